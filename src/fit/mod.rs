@@ -1,0 +1,4 @@
+//! Fitting: bounded least squares and uncertainty. Placeholder: being written.
+
+pub mod lsq;
+pub mod uncertainty;

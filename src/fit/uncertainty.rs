@@ -1,0 +1,1 @@
+//! Covariance and intervals. Placeholder: being written.

@@ -1,0 +1,1 @@
+//! SVG reports. Placeholder: being written.

@@ -1,0 +1,1 @@
+//! Units in CSV headers. Placeholder: being written.
