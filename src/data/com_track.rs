@@ -1,0 +1,135 @@
+//! Centre-of-mass tracks: planar position (and optionally heading) of a robot against time.
+//!
+//! Rows of several trials may be interleaved in the file; they are grouped by label in the order
+//! each label first appears, keeping file order within a trial. Time must strictly increase within
+//! a trial, because every consumer (interpolation, velocity, Fréchet distance against a simulated
+//! path) assumes a parametrised curve.
+
+use super::free_bending::TRIAL;
+use super::table::{ColKind, ColSpec, Table};
+use super::Column;
+use crate::error::Result;
+use crate::units::Dimension;
+
+const T: ColSpec = ColSpec {
+    name: "t",
+    kind: ColKind::Quantity(Dimension::Time),
+};
+const X: ColSpec = ColSpec {
+    name: "x",
+    kind: ColKind::Quantity(Dimension::Length),
+};
+const Y: ColSpec = ColSpec {
+    name: "y",
+    kind: ColKind::Quantity(Dimension::Length),
+};
+const THETA: ColSpec = ColSpec {
+    name: "theta",
+    kind: ColKind::Quantity(Dimension::Angle),
+};
+
+/// All trials of a centre-of-mass track file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComTrack {
+    /// The trials in order of first appearance (one trial labelled `""` without a `trial` column).
+    pub trials: Vec<ComTrial>,
+}
+
+/// One trial of a centre-of-mass track (SI: s, m, rad).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComTrial {
+    /// The trial label (`""` without a `trial` column).
+    pub label: String,
+    /// Time (s), strictly increasing.
+    pub t: Vec<f64>,
+    /// Position along x (m).
+    pub x: Vec<f64>,
+    /// Position along y (m).
+    pub y: Vec<f64>,
+    /// Heading (rad), when the file has a `theta` column.
+    pub theta: Option<Vec<f64>>,
+    /// 1-based file line of each sample.
+    pub lines: Vec<usize>,
+}
+
+impl ComTrack {
+    /// Reads the com-track columns of `table` and splits them into trials.
+    ///
+    /// # Errors
+    /// [`crate::Error::Csv`] for a missing column, a bad unit or cell, or a time that does not
+    /// increase within its trial (naming both times as written).
+    pub(crate) fn from_table(table: &Table) -> Result<(Self, Vec<Column>)> {
+        let tf = table.require(T)?;
+        let xf = table.require(X)?;
+        let yf = table.require(Y)?;
+        let thf = table.find(THETA)?;
+        let trialf = table.find(TRIAL)?;
+        let t = table.numbers(&tf)?;
+        let x = table.numbers(&xf)?;
+        let y = table.numbers(&yf)?;
+        let theta = thf.as_ref().map(|f| table.numbers(f)).transpose()?;
+        let labels = table.labels(trialf.as_ref());
+
+        let mut trials: Vec<ComTrial> = Vec::new();
+        // Index of the row that last extended each trial, to name the previous time on error.
+        let mut last_row: Vec<usize> = Vec::new();
+        for (i, label) in labels.iter().enumerate() {
+            let k = match trials.iter().position(|tr| &tr.label == label) {
+                Some(k) => k,
+                None => {
+                    trials.push(ComTrial {
+                        label: label.clone(),
+                        t: Vec::new(),
+                        x: Vec::new(),
+                        y: Vec::new(),
+                        theta: theta.as_ref().map(|_| Vec::new()),
+                        lines: Vec::new(),
+                    });
+                    last_row.push(i);
+                    trials.len() - 1
+                }
+            };
+            let (row, prev) = (&table.rows[i], &table.rows[last_row[k]]);
+            if let Some(&t_prev) = trials[k].t.last() {
+                if t[i] <= t_prev {
+                    let unit = tf.unit.map_or("", |u| u.symbol);
+                    let which = if label.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" of trial `{label}`")
+                    };
+                    return Err(table.err(
+                        row.line,
+                        tf.index + 1,
+                        format!(
+                            "time not strictly increasing{which}: t = {} {unit} here is not after \
+                             t = {} {unit} at line {}",
+                            table.cell(row, &tf),
+                            table.cell(prev, &tf),
+                            prev.line
+                        ),
+                    ));
+                }
+            }
+            last_row[k] = i;
+            let tr = &mut trials[k];
+            tr.t.push(t[i]);
+            tr.x.push(x[i]);
+            tr.y.push(y[i]);
+            if let (Some(dst), Some(src)) = (tr.theta.as_mut(), theta.as_ref()) {
+                dst.push(src[i]);
+            }
+            tr.lines.push(row.line);
+        }
+
+        let mut columns = vec![
+            table.column(&tf, &t),
+            table.column(&xf, &x),
+            table.column(&yf, &y),
+        ];
+        if let (Some(f), Some(v)) = (thf.as_ref(), theta.as_ref()) {
+            columns.push(table.column(f, v));
+        }
+        Ok((ComTrack { trials }, columns))
+    }
+}
