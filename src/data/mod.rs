@@ -1,7 +1,8 @@
 //! CSV loaders for the four kinds of lab measurement sorofit fits to.
 //!
 //! A file is a header of `name [unit]` cells and rows of numbers, with `#` comment lines anywhere
-//! (the citation block of /shared/data files) and blank lines ignored. The delimiter (`,`, `;` or
+//! (`#` as the first character of the line, as in the citation block of the shared data files)
+//! and blank lines ignored, including rows whose every field is empty (spreadsheet padding). The delimiter (`,`, `;` or
 //! tab) is taken from the header line; with [`LoadOptions::decimal_comma`] numbers are written
 //! `1,5` as in European spreadsheet exports. Every value is converted to SI on load
 //! ([`crate::units`]), and the parsed [`Dataset`] remembers each row's true file line, so later
@@ -10,7 +11,7 @@
 //! Why hand-written validation on top of the `csv` crate: serde deserialisation into row structs
 //! cannot express "this column's unit decides its scale", case-insensitive names in any order, or
 //! errors that name the line, the field and both offending values. `csv` does the quoting and
-//! splitting; [`table`] does the rest once for all kinds; one module per kind reads its columns.
+//! splitting; the private `table` module does the rest once for all kinds; one module per kind reads its columns.
 //!
 //! | kind | required columns | optional |
 //! |---|---|---|
@@ -246,24 +247,35 @@ impl Dataset {
         lines.copied()
     }
 
-    /// The number of trials: distinct `trial` labels (1 without a `trial` column; always 1 for a
-    /// speed sweep, which has none).
-    pub fn trials(&self) -> usize {
-        fn distinct(labels: &[String]) -> usize {
-            let mut seen: Vec<&String> = Vec::new();
+    /// Each trial's label and number of rows, in order of first appearance (one trial `""`
+    /// without a `trial` column; a speed sweep has no trials and counts as one).
+    pub fn trial_rows(&self) -> Vec<(String, usize)> {
+        fn count(labels: &[String]) -> Vec<(String, usize)> {
+            let mut out: Vec<(String, usize)> = Vec::new();
             for l in labels {
-                if !seen.contains(&l) {
-                    seen.push(l);
+                match out.iter_mut().find(|(seen, _)| seen == l) {
+                    Some((_, n)) => *n += 1,
+                    None => out.push((l.clone(), 1)),
                 }
             }
-            seen.len()
+            out
         }
         match &self.data {
-            Data::ComTrack(d) => d.trials.len(),
-            Data::ForceSpan(d) => distinct(&d.trial),
-            Data::FreeBending(d) => distinct(&d.trial),
-            Data::SpeedSweep(_) => 1,
+            Data::ComTrack(d) => d
+                .trials
+                .iter()
+                .map(|t| (t.label.clone(), t.t.len()))
+                .collect(),
+            Data::ForceSpan(d) => count(&d.trial),
+            Data::FreeBending(d) => count(&d.trial),
+            Data::SpeedSweep(_) => vec![(String::new(), self.rows)],
         }
+    }
+
+    /// The number of trials: distinct `trial` labels (1 without a `trial` column, and for a speed
+    /// sweep, which has none).
+    pub fn trials(&self) -> usize {
+        self.trial_rows().len()
     }
 
     /// Checks that the file has at least `n` data rows for `purpose` (e.g. "a 3-parameter fit").
@@ -288,15 +300,15 @@ impl Dataset {
     /// A human-readable summary for `sorofit check`: kind, rows, trials, and each column with
     /// its unit and range in the file's unit.
     pub fn summary(&self) -> String {
-        let trials = self.trials();
+        let n_trials = self.trials();
         let mut out = format!(
             "{}: {}, {} row{}, {} trial{}",
             self.path.display(),
             self.kind,
             self.rows,
             if self.rows == 1 { "" } else { "s" },
-            trials,
-            if trials == 1 { "" } else { "s" },
+            n_trials,
+            if n_trials == 1 { "" } else { "s" },
         );
         if let Data::SpeedSweep(d) = &self.data {
             out.push_str(match d.amplitude_kind {
@@ -305,6 +317,14 @@ impl Dataset {
             });
         }
         out.push('\n');
+        let trials = self.trial_rows();
+        if trials.iter().any(|(label, _)| !label.is_empty()) {
+            let list: Vec<String> = trials
+                .iter()
+                .map(|(label, n)| format!("`{label}` ({n})"))
+                .collect();
+            out.push_str(&format!("  trials (rows): {}\n", list.join(", ")));
+        }
         for c in &self.columns {
             let back = |si: f64| parse_unit(&c.unit).map_or(si, |u| u.from_si(si));
             let label = if c.unit.is_empty() {

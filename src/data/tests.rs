@@ -142,12 +142,12 @@ fn units_convert_to_si_and_columns_report_ranges() {
 
 #[test]
 fn comments_and_blank_lines_keep_true_line_numbers() {
-    let text = "# a\n\n#b\nforce [N],span [mm]\n# mid\n1,2\n\n   \n# more\n3,4\n\n\n";
+    let text = "# a\n\n#b\nforce [N],span [mm]\n# mid\n1,2\n\n   \n,\n# more\n3,4\n\n\n";
     let d = load_str(text, Kind::ForceSpan).unwrap();
     let Data::ForceSpan(f) = &d.data else {
         panic!()
     };
-    assert_eq!(f.lines, vec![6, 10]);
+    assert_eq!(f.lines, vec![6, 11]);
     assert_close(&f.span, &[0.002, 0.004]);
     assert_eq!(f.force, vec![1.0, 3.0]);
     // CRLF line ends and a byte-order mark (Excel) change nothing.
@@ -218,7 +218,11 @@ fn names_are_case_insensitive_in_any_order_and_extra_columns_are_ignored() {
     assert_eq!(fb.pressure, vec![500_000.0, 1_000_000.0]);
     assert_eq!(fb.trial, vec!["A".to_string(), "B".to_string()]);
     assert_eq!(d.trials(), 2);
-    assert!(d.summary().contains("2 trials"));
+    let s = d.summary();
+    assert!(
+        s.contains("2 trials") && s.contains("`A` (1), `B` (1)"),
+        "{s}"
+    );
     assert_eq!(d.columns.len(), 2);
 }
 
@@ -231,6 +235,10 @@ fn com_track_groups_interleaved_trials_in_first_appearance_order() {
     .unwrap();
     let Data::ComTrack(c) = &d.data else { panic!() };
     assert_eq!(d.trials(), 2);
+    assert_eq!(
+        d.trial_rows(),
+        vec![("B".to_string(), 2), ("A".to_string(), 2)]
+    );
     assert_eq!(c.trials[0].label, "B");
     assert_eq!(c.trials[0].t, vec![0.0, 1.0]);
     assert_eq!(c.trials[0].x, vec![1.0, 3.0]);
