@@ -96,7 +96,7 @@ impl ComTrack {
                     let which = if label.is_empty() {
                         String::new()
                     } else {
-                        format!(" of trial `{label}`")
+                        format!(" in trial `{label}`")
                     };
                     return Err(table.err(
                         row.line,
