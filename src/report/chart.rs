@@ -490,6 +490,12 @@ pub(super) fn format_tick(v: f64, step: f64, max: f64) -> String {
     // Ticks are multiples of the step: a sum that is not exactly zero would print as "-0.0".
     let v = if v.abs() < step * 1e-6 { 0.0 } else { v };
     let step_exp = (step.log10() + 1e-9).floor();
+    if v == 0.0 {
+        // "0.0e0" reads worse than a plain zero among scientific labels.
+        if !(1e-3..1e5).contains(&max) {
+            return "0".into();
+        }
+    }
     if max >= 1e5 || (max > 0.0 && max < 1e-3) {
         let digits = ((max.log10() + 1e-9).floor() - step_exp).clamp(0.0, 6.0) as usize;
         format!("{v:.digits$e}")
@@ -1177,6 +1183,8 @@ pub(super) mod tests {
         assert_eq!(format_tick(0.0025, 0.0005, 0.004), "0.0025");
         assert_eq!(format_tick(0.00015, 0.00005, 0.0003), "1.5e-4");
         assert_eq!(format_tick(2.5e6, 5e5, 3e6), "2.5e6");
+        assert_eq!(format_tick(0.0, 5e4, 1e5), "0");
+        assert_eq!(format_tick(0.0, 0.5, 1.0), "0.0");
     }
 
     #[test]

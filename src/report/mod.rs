@@ -7,7 +7,7 @@
 //! Choices, and why:
 //! - Charts are drawn with plotters' SVG backend into a `String`, without its `ttf` feature (that
 //!   needs system font libraries). Text is therefore written as SVG `<text>` and laid out by the
-//!   viewer, so every text width here is an *estimate* ([`text_width`]); margins are sized from
+//!   viewer, so every text width here is an *estimate* (0.62 em a character); margins are sized from
 //!   the estimate with slack, and tick counts are reduced until the estimated labels fit.
 //! - plotters does not clip to the plotting area in the SVG backend, so the data layer of a chart
 //!   is drawn into a second document with the same layout and spliced into the first inside an
