@@ -996,7 +996,7 @@ pub(super) mod tests {
         // The data layer is clipped to the plotting area.
         let doc = roxmltree::Document::parse(&svg).unwrap();
         assert!(doc.descendants().any(|n| n.has_tag_name("clipPath")));
-        // 20 markers, 20 error bars with 40 caps.
+        // The 20 measured points are drawn as r = 3 markers.
         let circles = doc
             .descendants()
             .filter(|n| n.has_tag_name("circle") && n.attribute("r") == Some("3"))
