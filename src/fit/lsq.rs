@@ -221,7 +221,8 @@ const INITIAL_FACTOR: f64 = 100.0;
 ///
 /// Bounds may be infinite; `lower[j] == upper[j]` fixes parameter `j`. The evaluation budget is
 /// checked before each trial step, and the Jacobian at the final point is always computed, so
-/// `evaluations` may exceed `max_evals` by one Jacobian (`p`, or `2p` central).
+/// `evaluations` may exceed `max_evals` by one Jacobian (`p`, or `2p` central). With no
+/// parameters (`p = 0`) the residuals at `x0` are returned with [`Termination::Gtol`].
 ///
 /// # Errors
 /// [`EvalError`] if the lengths of `x0`, `lower`, `upper` differ, a bound or `x0` is NaN,
@@ -776,7 +777,7 @@ fn trust_region_step(
             } else {
                 hi = lam;
             }
-            // Newton on 1/Δ − 1/‖z(λ)‖ (Moré 1978 eq. 5.5), bisection when it leaves the bracket.
+            // Newton on 1/Δ − 1/‖z(λ)‖ (Moré 1978 §5), bisection when it leaves the bracket.
             let newton = if dnorm < 0.0 {
                 lam - (norm - delta) * norm / (delta * dnorm)
             } else {
@@ -1257,6 +1258,37 @@ mod tests {
             f: |_: &[f64]| Ok(vec![f64::NAN]),
         };
         assert!(minimise(&nan, &[1.0], &[-INF], &[INF], &LmOptions::default()).is_err());
+    }
+
+    #[test]
+    fn difference_step_flips_side_when_the_evaluation_fails() {
+        // Undefined for x > 1; started at x = 1 the forward step fails and the backward one is used.
+        // Minimum of (x − 0.2)² + (2x)² is at x = 0.04.
+        let f = Direct {
+            n: 2,
+            f: |x: &[f64]| {
+                if x[0] > 1.0 {
+                    return Err(EvalError("undefined".into()));
+                }
+                Ok(vec![x[0] - 0.2, 2.0 * x[0]])
+            },
+        };
+        let rep = minimise(&f, &[1.0], &[-INF], &[INF], &LmOptions::default()).unwrap();
+        assert!(rep.termination.converged(), "{}", rep.termination);
+        assert!(rep.failed_evaluations >= 1);
+        assert!((rep.x[0] - 0.04).abs() < 1e-9, "{:?}", rep.x);
+        // Residuals defined only at exact integers: no difference step works at x0.
+        let g = Direct {
+            n: 1,
+            f: |x: &[f64]| {
+                if x[0].fract() != 0.0 {
+                    return Err(EvalError("not an integer".into()));
+                }
+                Ok(vec![x[0]])
+            },
+        };
+        let err = minimise(&g, &[3.0], &[-INF], &[INF], &LmOptions::default()).unwrap_err();
+        assert!(err.0.contains("Jacobian column of parameter 0"), "{err}");
     }
 
     #[test]
