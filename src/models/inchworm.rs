@@ -1376,6 +1376,7 @@ impl<'a> Engine<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn model() -> Inchworm {
         let p = ParamSet::from_schema("inchworm", SCHEMA).unwrap();
@@ -1387,17 +1388,349 @@ mod tests {
             .unwrap()
     }
 
+    /// Right-hand side of the hybrid ODE with the contacts frozen, `y = [xF, vF, xH, vH]`.
+    fn rhs(m: &Inchworm, front: Contact, hind: Contact, force: f64, y: [f64; 4]) -> [f64; 4] {
+        let u = y[0] - y[2] - m.rest_span;
+        let pf = -m.k * u - m.body_damping * (y[1] - y[3]) + force;
+        let acc = |c: Contact, p: f64, f: f64, v: f64, mass: f64| match c {
+            Contact::Stick => 0.0,
+            _ => (p - c.sign() * f - m.foot_viscous * v) / mass,
+        };
+        [
+            y[1],
+            acc(front, pf, m.f_front(), y[1], m.m_front),
+            y[3],
+            acc(hind, -pf, m.f_hind(), y[3], m.m_hind),
+        ]
+    }
+
+    /// Classical RK4 with a fixed step: the independent method the closed forms are checked on.
+    fn rk4(m: &Inchworm, st: &State, force: f64, t: f64, n: usize) -> [f64; 4] {
+        let mut y = [st.xh + m.rest_span + st.u, st.vf, st.xh, st.vh];
+        let h = t / n as f64;
+        let f = |y: [f64; 4]| rhs(m, st.front, st.hind, force, y);
+        let add = |y: [f64; 4], k: [f64; 4], s: f64| {
+            [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2], y[3] + s * k[3]]
+        };
+        for _ in 0..n {
+            let k1 = f(y);
+            let k2 = f(add(y, k1, h / 2.0));
+            let k3 = f(add(y, k2, h / 2.0));
+            let k4 = f(add(y, k3, h));
+            for i in 0..4 {
+                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+        y
+    }
+
+    fn state(u: f64, vf: f64, vh: f64, front: Contact, hind: Contact) -> State {
+        State {
+            t: 0.0,
+            xh: 0.01,
+            u,
+            vf,
+            vh,
+            front,
+            hind,
+        }
+    }
+
+    /// Compares a segment's closed form with RK4 at several times (positions to 1e-9 of the
+    /// rest span, velocities to 1e-9 of 1 m/s).
+    fn check_segment(m: &Inchworm, st: State, force: f64) {
+        let seg = Segment::new(m, st, true, force);
+        for t in [0.003, 0.011, 0.02] {
+            let k = seg.at(t);
+            let y = rk4(m, &st, force, t, 20_000);
+            let got = [k.xh + m.rest_span + k.u, k.vf, k.xh, k.vh];
+            for i in 0..4 {
+                assert!(
+                    (got[i] - y[i]).abs() < 1e-9 * if i % 2 == 0 { m.rest_span } else { 1.0 },
+                    "{:?} t={t} component {i}: closed {} vs rk4 {}",
+                    seg.mode,
+                    got[i],
+                    y[i]
+                );
+            }
+        }
+    }
+
     #[test]
-    fn explore() {
+    fn closed_form_segments_match_rk4() {
         let m = model();
-        for kv in [7.0, 8.0, 9.0] {
-            let v: Vec<String> = [
-                1.0, 2.0, 5.0, 10.0, 14.0, 16.0, 18.0, 20.0, 22.0, 25.0, 30.0, 40.0,
-            ]
-            .iter()
-            .map(|&f| format!("{f}:{:.2}", speed(&m, kv, f) * 1e3))
-            .collect();
-            eprintln!("{kv} kV: {}", v.join(" "));
+        let f = 0.178;
+        use Contact::{Backward, Forward, Stick};
+        check_segment(&m, state(0.002, 0.3, 0.0, Forward, Stick), f);
+        check_segment(&m, state(0.008, 0.0, 0.2, Stick, Forward), 0.0);
+        check_segment(&m, state(0.004, 0.5, 0.1, Forward, Forward), f);
+        check_segment(&m, state(-0.003, -0.2, 0.4, Backward, Forward), 0.05);
+        // Over-damped span (ζ ≈ 2.5) and undamped body.
+        let over = Inchworm {
+            body_damping: 1.0,
+            ..m
+        };
+        check_segment(&over, state(0.002, 0.3, 0.0, Forward, Stick), f);
+        check_segment(&over, state(0.004, 0.5, 0.1, Forward, Forward), f);
+        let undamped = Inchworm {
+            body_damping: 0.0,
+            ..m
+        };
+        check_segment(&undamped, state(0.004, 0.5, 0.1, Forward, Forward), f);
+        // Viscous feet: the coupled matrix-exponential mode and the one-foot closed form.
+        let visc = Inchworm {
+            foot_viscous: 0.3,
+            ..m
+        };
+        check_segment(&visc, state(0.004, 0.5, 0.1, Forward, Forward), f);
+        check_segment(&visc, state(0.008, 0.0, 0.2, Stick, Forward), 0.0);
+    }
+
+    #[test]
+    fn oscillator_basis_is_continuous_through_critical_damping() {
+        // ω0² = 100, α = 10 is critical; either side must agree with τ·e^{−ατ} to O(δ).
+        let crit = Osc::new(1.0, 20.0, 100.0);
+        assert_eq!(crit.kind, Kind::Critical);
+        for c in [20.0 * (1.0 + 1e-9), 20.0 * (1.0 - 1e-9)] {
+            let o = Osc::new(1.0, c, 100.0);
+            for t in [0.01, 0.1, 1.0] {
+                let (e, q) = o.basis(t);
+                let ea = (-10.0 * t).exp();
+                assert!((e - ea).abs() < 1e-7 * ea && (q - t * ea).abs() < 1e-7 * t * ea);
+            }
+        }
+        // Strong over-damping must neither overflow nor lose the slow mode.
+        let o = Osc::new(1e-4, 10.0, 1.0);
+        let (e, q) = o.basis(1.0);
+        let l1 = -0.1; // slow root ≈ −k/c
+        assert!(e.is_finite() && q.is_finite());
+        assert!((q - (l1 * 1.0f64).exp() / (10.0 / 1e-4)).abs() < 1e-3 * q);
+    }
+
+    #[test]
+    fn oscillator_zeros_are_zeros() {
+        for (m, c, k) in [(1.0, 0.5, 100.0), (1.0, 30.0, 100.0), (1.0, 20.0, 100.0)] {
+            let o = Osc::new(m, c, k);
+            for (z0, z1) in [(1.0, -3.0), (-0.2, 5.0), (0.0, 1.0), (1.0, -40.0)] {
+                let h = Hom { z0, z1 };
+                // Independent check: scan for sign changes on a fine grid.
+                let mut scan = Vec::new();
+                let n = 200_000;
+                let mut prev = h.eval(&o, 0.0).0;
+                for i in 1..=n {
+                    let t = 2.0 * i as f64 / n as f64;
+                    let v = h.eval(&o, t).0;
+                    if (prev > 0.0) != (v > 0.0) && i > 1 {
+                        scan.push(t);
+                    }
+                    prev = v;
+                }
+                let zs: Vec<f64> = h.zeros(&o).take_while(|t| *t < 2.0).collect();
+                assert_eq!(zs.len(), scan.len(), "{m} {c} {k} {z0} {z1}: {zs:?} vs {scan:?}");
+                for (a, b) in zs.iter().zip(&scan) {
+                    assert!((a - b).abs() < 2.0 * 2.0 / n as f64);
+                    assert!(h.eval(&o, *a).0.abs() < 1e-12 * (z0.abs() + z1.abs()));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn matrix_exponential_of_a_rotation_and_decay() {
+        // A = [[0, 1], [−ω², 0]] ⊕ [−λ] has exp(At) = rotation and e^{−λt}.
+        let w = 3.0;
+        let mut a = [[0.0; 5]; 5];
+        a[0][1] = 1.0;
+        a[1][0] = -w * w;
+        a[2][2] = -50.0;
+        let e = expm(&a, 2.0);
+        assert!((e[0][0] - (2.0 * w).cos()).abs() < 1e-13);
+        assert!((e[0][1] - (2.0 * w).sin() / w).abs() < 1e-13);
+        assert!((e[2][2] - (-100.0f64).exp()).abs() < 1e-50);
+        assert!((e[3][3] - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn first_stop_is_the_analytic_half_period() {
+        // From rest at 9 kV the front slides alone (P_H stays below its limit); it stops after
+        // half a damped period, π/ω_d, overshooting the anchor u* = (F − f_F)/k by e^{−απ/ω_d}.
+        let m = model();
+        let run = m
+            .simulate(&Drive::new(9e3, 1.0, 0.5).unwrap(), 0.2, 1e-3)
+            .unwrap();
+        let force = m.beta * 81e6;
+        let ustar = (force - m.friction / 3.0) / m.k;
+        let alpha = m.body_damping / (2.0 * m.m_front);
+        let wd = (m.k / m.m_front - alpha * alpha).sqrt();
+        let t_stop = std::f64::consts::PI / wd;
+        let u_stop = ustar * (1.0 + (-alpha * t_stop).exp());
+        assert!(m.k * u_stop - force < m.mu_static * 2.0 * m.friction / 3.0);
+        let i = ((t_stop / 1e-3).ceil() as usize) + 1;
+        for j in i..150 {
+            let span = run.x_front[j] - run.x_hind[j];
+            assert!((span - m.rest_span - u_stop).abs() < 1e-12, "{j}");
+            assert_eq!(run.x_hind[j], 0.0);
+        }
+        // Still moving just before the stop.
+        let j = (t_stop / 1e-3).floor() as usize - 1;
+        assert!(run.x_front[j + 1] - run.x_front[j] > 1e-7);
+    }
+
+    #[test]
+    fn headline_speed_at_9kv_16hz() {
+        let v = speed(&model(), 9.0, 16.0);
+        assert!((v - 0.161).abs() < 0.1 * 0.161, "{v}");
+    }
+
+    #[test]
+    fn peak_frequency_at_9kv_lies_in_16_to_22_hz() {
+        let m = model();
+        let (f_best, _) = (8..=36)
+            .map(|f| (f as f64, speed(&m, 9.0, f as f64)))
+            .fold((0.0, 0.0), |b, x| if x.1 > b.1 { x } else { b });
+        assert!((16.0..=22.0).contains(&f_best), "{f_best}");
+    }
+
+    #[test]
+    fn low_frequency_distance_per_cycle_is_constant() {
+        let m = model();
+        let per_cycle: Vec<f64> = (1..=5).map(|f| speed(&m, 9.0, f as f64) / f as f64).collect();
+        for d in &per_cycle {
+            assert!((d - 0.0105).abs() < 0.1 * 0.0105, "{per_cycle:?}");
+            assert!((d - per_cycle[0]).abs() < 0.01 * per_cycle[0], "{per_cycle:?}");
+        }
+    }
+
+    #[test]
+    fn speed_rises_with_voltage_and_7kv_stops_at_high_frequency() {
+        let m = model();
+        let (v7, v8, v9) = (speed(&m, 7.0, 16.0), speed(&m, 8.0, 16.0), speed(&m, 9.0, 16.0));
+        assert!(0.0 < v7 && v7 < v8 && v8 < v9, "{v7} {v8} {v9}");
+        for f in [25.0, 30.0, 35.0, 40.0] {
+            let v = speed(&m, 7.0, f);
+            assert!(v <= 0.003, "7 kV {f} Hz: {v}");
+        }
+    }
+
+    #[test]
+    fn symmetric_friction_gives_no_net_motion() {
+        let m = model();
+        let sym = Inchworm {
+            hooked: false,
+            ..m
+        };
+        for f in [2.0, 5.0, 10.0, 16.0, 30.0] {
+            let v = speed(&sym, 9.0, f);
+            assert!(v.abs() < 1e-6, "{f} Hz: {v}");
+            assert!(speed(&m, 9.0, f) > 0.01);
+        }
+    }
+
+    #[test]
+    fn span_settles_to_static_force_over_k_at_low_frequency() {
+        let m = Inchworm {
+            friction: 0.001,
+            ..model()
+        };
+        let d = Drive::new(9e3, 1.0, 0.5).unwrap();
+        let run = m.simulate(&d, 3.0, 1e-3).unwrap();
+        let static_u = m.beta * 81e6 / m.k;
+        // Stuck feet hold the span anywhere in the static-friction band around F/k.
+        let band = m.mu_static * m.friction / m.k;
+        for period in 0..3 {
+            for ms in [400, 450, 499] {
+                let i = period * 1000 + ms;
+                assert_eq!(run.voltage[i], 9e3);
+                let span = run.x_front[i] - run.x_hind[i];
+                assert!((span - m.rest_span - static_u).abs() <= band, "{i}: {span}");
+            }
+            // And relaxes to the rest span (within the band) when the voltage is off.
+            let i = period * 1000 + 990;
+            assert_eq!(run.voltage[i], 0.0);
+            assert!((run.x_front[i] - run.x_hind[i] - m.rest_span).abs() <= band);
+        }
+        assert!(band < 0.01 * static_u);
+    }
+
+    #[test]
+    fn stuck_feet_never_move() {
+        let m = Inchworm {
+            friction: 1.0,
+            ..model()
+        };
+        let run = m
+            .simulate(&Drive::new(9e3, 16.0, 0.5).unwrap(), 2.0, 1e-3)
+            .unwrap();
+        assert_eq!(run.events, 0);
+        assert!(run.x_hind.iter().all(|x| *x == 0.0));
+        assert!(run.x_front.iter().all(|x| *x == m.rest_span));
+        assert_eq!(run.mean_speed, 0.0);
+    }
+
+    #[test]
+    fn run_mean_speed_matches_steady_speed() {
+        let m = model();
+        let d = Drive::new(9e3, 16.0, 0.5).unwrap();
+        let run = m.simulate(&d, 10.0, 1e-3).unwrap();
+        assert_eq!(run.t.len(), 10_001);
+        assert!((run.t[10_000] - 10.0).abs() < 1e-12);
+        let v = m.steady_speed(&d).unwrap();
+        assert!((run.mean_speed - v).abs() < 1e-9 * v, "{} {v}", run.mean_speed);
+        // Hooked feet never move backward.
+        assert!(run.x_hind.windows(2).all(|w| w[1] >= w[0]));
+        let worst = run.x_front.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::min);
+        // xF = xH + rest_span + u is rounded at the metre scale (ulp 2e-16 m).
+        assert!(worst >= -1e-15, "front moved back by {worst}");
+    }
+
+    #[test]
+    fn power_is_c_v2_f() {
+        let m = model();
+        let p = m.power(&Drive::new(9e3, 16.0, 0.5).unwrap());
+        assert!((p - 35e-12 * 81e6 * 16.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(Drive::new(-1.0, 16.0, 0.5).is_err());
+        assert!(Drive::new(9e3, 0.0, 0.5).is_err());
+        assert!(Drive::new(9e3, 16.0, 1.0).is_err());
+        assert!(Drive::new(f64::NAN, 16.0, 0.5).is_err());
+        let m = model();
+        let d = Drive::new(9e3, 16.0, 0.5).unwrap();
+        assert!(m.simulate(&d, 0.0, 1e-3).is_err());
+        assert!(m.simulate(&d, 1.0, 0.0).is_err());
+        let bad = Inchworm { m_front: 0.0, ..m };
+        assert!(matches!(bad.steady_speed(&d), Err(Error::Invalid(_))));
+        let bad = Inchworm { mu_static: 0.5, ..m };
+        assert!(bad.simulate(&d, 1.0, 1e-3).is_err());
+    }
+
+    fn in_range(name: &str) -> std::ops::RangeInclusive<f64> {
+        let s = SCHEMA.iter().find(|s| s.name == name).unwrap();
+        (s.min * s.to_si)..=(s.max * s.to_si)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+        #[test]
+        fn any_parameters_in_range_give_a_finite_speed(
+            mf in in_range("m_front"), mh in in_range("m_hind"), k in in_range("k"),
+            a in in_range("rest_span"), beta in in_range("beta"), fr in in_range("friction"),
+            mus in in_range("mu_static"), c in in_range("body_damping"),
+            cv in prop_oneof![Just(0.0), in_range("foot_viscous")],
+            volt in 0.0..10e3, hz in 1.0..40.0, duty in 0.05..0.95, hooked in any::<bool>(),
+        ) {
+            let m = Inchworm {
+                m_front: mf, m_hind: mh, k, rest_span: a, beta, friction: fr, mu_static: mus,
+                body_damping: c, foot_viscous: cv, capacitance: 35e-12, hooked,
+            };
+            let d = Drive::new(volt, hz, duty).unwrap();
+            let v = m.steady_speed(&d).unwrap();
+            prop_assert!(v.is_finite());
+            if hooked {
+                prop_assert!(v >= 0.0);
+            }
         }
     }
 }
