@@ -1196,14 +1196,21 @@ fn push_front(m: &Inchworm, s: &State, force: f64) -> f64 {
     -m.k * s.u - m.body_damping * (s.vf - s.vh) + force
 }
 
-/// The first stop of a foot in the viscous two-foot mode. The exact propagator over a step
-/// `h` (a sixth of the span's half oscillation, so a velocity has at most one extremum per step)
-/// marches the state; a sign change, or a minimum inside a step found from the slopes, brackets
-/// the stop, which is then polished on the exact matrix exponential.
+/// The first stop of a foot in the viscous two-foot mode. The exact propagator marches the
+/// state in steps that start at a quarter of the fastest rate's time (`0.25/‖A‖`, so a strongly
+/// damped velocity that rises and falls back right after breaking loose is resolved) and double,
+/// by squaring the propagator, up to a sixth of the span's half oscillation, so that a velocity
+/// has at most one extremum per step. A sign change, or a minimum inside a step found from the
+/// slopes, brackets the stop, which is then polished on the exact matrix exponential.
 fn viscous_stop(m: &Inchworm, a: &M5, s: &State, horizon: f64) -> Option<(f64, Event)> {
     let mu = m.m_front * m.m_hind / (m.m_front + m.m_hind);
-    let h = (std::f64::consts::PI / (6.0 * (m.k / mu).sqrt())).min(horizon);
-    let phi = expm(a, h);
+    let h_max = (std::f64::consts::PI / (6.0 * (m.k / mu).sqrt())).min(horizon);
+    // 1-norm of the dynamic 3×3 block (the forcing column is not a rate).
+    let rate = (0..3)
+        .map(|j| (0..3).map(|i| a[i][j].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let mut h = (0.25 / rate).min(h_max);
+    let mut phi = expm(a, h);
     let a2 = mat_mul(a, a);
     let feet = [
         (Foot::Front, 1, s.front.sign()),
@@ -1228,14 +1235,19 @@ fn viscous_stop(m: &Inchworm, a: &M5, s: &State, horizon: f64) -> Option<(f64, E
                 let d = mat_vec(mat, &y);
                 (sign * y[i], sign * d[i])
             };
+            let deriv = |t: f64| {
+                let y = mat_vec(&expm(a, t - ta), &ya);
+                (sign * mat_vec(a, &y)[i], sign * mat_vec(&a2, &y)[i])
+            };
             let root = if ga[n] > 0.0 && gb <= 0.0 {
                 Some(refine(|t| along(a, t), ta, tb, ga[n], gb))
+            } else if ga[n] == 0.0 && gb <= 0.0 && sign * da[i] > 0.0 && sign * db[i] < 0.0 {
+                // Just broken loose and already back: the velocity peaked inside the step.
+                let tm = refine(deriv, ta, tb, sign * da[i], sign * db[i]);
+                let gm = along(a, tm).0;
+                (gm > 0.0).then(|| refine(|t| along(a, t), tm, tb, gm, gb))
             } else if ga[n] > 0.0 && gb > 0.0 && sign * da[i] < 0.0 && sign * db[i] > 0.0 {
                 // g' goes from − to +: a minimum inside the step, possibly below zero.
-                let deriv = |t: f64| {
-                    let y = mat_vec(&expm(a, t - ta), &ya);
-                    (sign * mat_vec(a, &y)[i], sign * mat_vec(&a2, &y)[i])
-                };
                 let tm = refine(deriv, ta, tb, sign * da[i], sign * db[i]);
                 let gm = along(a, tm).0;
                 (gm <= 0.0).then(|| refine(|t| along(a, t), ta, tm, ga[n], gm))
@@ -1257,6 +1269,10 @@ fn viscous_stop(m: &Inchworm, a: &M5, s: &State, horizon: f64) -> Option<(f64, E
         }
         ta = tb;
         ya = yb;
+        if 2.0 * h <= h_max {
+            h *= 2.0;
+            phi = mat_mul(&phi, &phi);
+        }
     }
 }
 
@@ -1410,7 +1426,12 @@ mod tests {
         let h = t / n as f64;
         let f = |y: [f64; 4]| rhs(m, st.front, st.hind, force, y);
         let add = |y: [f64; 4], k: [f64; 4], s: f64| {
-            [y[0] + s * k[0], y[1] + s * k[1], y[2] + s * k[2], y[3] + s * k[3]]
+            [
+                y[0] + s * k[0],
+                y[1] + s * k[1],
+                y[2] + s * k[2],
+                y[3] + s * k[3],
+            ]
         };
         for _ in 0..n {
             let k1 = f(y);
@@ -1526,7 +1547,11 @@ mod tests {
                     prev = v;
                 }
                 let zs: Vec<f64> = h.zeros(&o).take_while(|t| *t < 2.0).collect();
-                assert_eq!(zs.len(), scan.len(), "{m} {c} {k} {z0} {z1}: {zs:?} vs {scan:?}");
+                assert_eq!(
+                    zs.len(),
+                    scan.len(),
+                    "{m} {c} {k} {z0} {z1}: {zs:?} vs {scan:?}"
+                );
                 for (a, b) in zs.iter().zip(&scan) {
                     assert!((a - b).abs() < 2.0 * 2.0 / n as f64);
                     assert!(h.eval(&o, *a).0.abs() < 1e-12 * (z0.abs() + z1.abs()));
@@ -1594,17 +1619,26 @@ mod tests {
     #[test]
     fn low_frequency_distance_per_cycle_is_constant() {
         let m = model();
-        let per_cycle: Vec<f64> = (1..=5).map(|f| speed(&m, 9.0, f as f64) / f as f64).collect();
+        let per_cycle: Vec<f64> = (1..=5)
+            .map(|f| speed(&m, 9.0, f as f64) / f as f64)
+            .collect();
         for d in &per_cycle {
             assert!((d - 0.0105).abs() < 0.1 * 0.0105, "{per_cycle:?}");
-            assert!((d - per_cycle[0]).abs() < 0.01 * per_cycle[0], "{per_cycle:?}");
+            assert!(
+                (d - per_cycle[0]).abs() < 0.01 * per_cycle[0],
+                "{per_cycle:?}"
+            );
         }
     }
 
     #[test]
     fn speed_rises_with_voltage_and_7kv_stops_at_high_frequency() {
         let m = model();
-        let (v7, v8, v9) = (speed(&m, 7.0, 16.0), speed(&m, 8.0, 16.0), speed(&m, 9.0, 16.0));
+        let (v7, v8, v9) = (
+            speed(&m, 7.0, 16.0),
+            speed(&m, 8.0, 16.0),
+            speed(&m, 9.0, 16.0),
+        );
         assert!(0.0 < v7 && v7 < v8 && v8 < v9, "{v7} {v8} {v9}");
         for f in [25.0, 30.0, 35.0, 40.0] {
             let v = speed(&m, 7.0, f);
@@ -1615,10 +1649,7 @@ mod tests {
     #[test]
     fn symmetric_friction_gives_no_net_motion() {
         let m = model();
-        let sym = Inchworm {
-            hooked: false,
-            ..m
-        };
+        let sym = Inchworm { hooked: false, ..m };
         for f in [2.0, 5.0, 10.0, 16.0, 30.0] {
             let v = speed(&sym, 9.0, f);
             assert!(v.abs() < 1e-6, "{f} Hz: {v}");
@@ -1675,10 +1706,18 @@ mod tests {
         assert_eq!(run.t.len(), 10_001);
         assert!((run.t[10_000] - 10.0).abs() < 1e-12);
         let v = m.steady_speed(&d).unwrap();
-        assert!((run.mean_speed - v).abs() < 1e-9 * v, "{} {v}", run.mean_speed);
+        assert!(
+            (run.mean_speed - v).abs() < 1e-9 * v,
+            "{} {v}",
+            run.mean_speed
+        );
         // Hooked feet never move backward.
         assert!(run.x_hind.windows(2).all(|w| w[1] >= w[0]));
-        let worst = run.x_front.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::min);
+        let worst = run
+            .x_front
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(0.0, f64::min);
         // xF = xH + rest_span + u is rounded at the metre scale (ulp 2e-16 m).
         assert!(worst >= -1e-15, "front moved back by {worst}");
     }
@@ -1702,8 +1741,35 @@ mod tests {
         assert!(m.simulate(&d, 1.0, 0.0).is_err());
         let bad = Inchworm { m_front: 0.0, ..m };
         assert!(matches!(bad.steady_speed(&d), Err(Error::Invalid(_))));
-        let bad = Inchworm { mu_static: 0.5, ..m };
+        let bad = Inchworm {
+            mu_static: 0.5,
+            ..m
+        };
         assert!(bad.simulate(&d, 1.0, 1e-3).is_err());
+    }
+
+    #[test]
+    fn viscous_break_that_falls_back_is_a_stop() {
+        // Found by proptest: at the off-switch the hind foot breaks loose, but the heavily
+        // damped front decelerates so fast that the hind velocity returns to zero within
+        // ~0.1 ms; missing that stop let the hooked hind foot slide backward (speed < 0).
+        let m = Inchworm {
+            m_front: 0.005787057736691851,
+            m_hind: 0.007190624456002591,
+            k: 1.0,
+            rest_span: 0.005,
+            beta: 8.762111727390636e-8,
+            friction: 0.4033539499075641,
+            mu_static: 1.0,
+            body_damping: 4.053304163905452,
+            foot_viscous: 4.317521213945398,
+            capacitance: 35e-12,
+            hooked: true,
+        };
+        let d = Drive::new(2698.6092859062264, 1.0, 0.8432719879322786).unwrap();
+        assert!(m.steady_speed(&d).unwrap() >= 0.0);
+        let run = m.simulate(&d, 3.0, 1e-4).unwrap();
+        assert!(run.x_hind.windows(2).all(|w| w[1] >= w[0] - 1e-15));
     }
 
     fn in_range(name: &str) -> std::ops::RangeInclusive<f64> {
@@ -1730,6 +1796,12 @@ mod tests {
             prop_assert!(v.is_finite());
             if hooked {
                 prop_assert!(v >= 0.0);
+                // A missed stop would let a hooked foot slide backward inside a segment.
+                let run = m.simulate(&d, 1.5, 2e-4).unwrap();
+                for x in [&run.x_front, &run.x_hind] {
+                    let worst = x.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::min);
+                    prop_assert!(worst >= -1e-12, "moved back by {}", worst);
+                }
             }
         }
     }
