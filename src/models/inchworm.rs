@@ -838,7 +838,7 @@ fn refine(f: impl Fn(f64) -> (f64, f64), a: f64, b: f64, fa: f64, fb: f64) -> f6
             dx = fx / dfx;
             x = newton;
         }
-        if dx.abs() <= 4.0 * f64::EPSILON * x.abs() + f64::MIN_POSITIVE {
+        if dx.abs() <= 4.0 * f64::EPSILON * x.abs() + 1e-16 {
             return x;
         }
         (fx, dfx) = f(x);
