@@ -81,8 +81,9 @@ impl ParamSet {
                     s.name
                 )));
             }
-            if !(s.min <= s.max) || !s.default.is_finite() || s.default < s.min || s.default > s.max
-            {
+            // Written so that a NaN bound fails too.
+            let ordered = s.min <= s.max;
+            if !ordered || !s.default.is_finite() || s.default < s.min || s.default > s.max {
                 return Err(Error::Invalid(format!(
                     "model `{model}`: schema of `{}` is inconsistent (default {} outside [{}, {}])",
                     s.name, s.default, s.min, s.max

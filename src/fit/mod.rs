@@ -1,4 +1,895 @@
-//! Fitting: bounded least squares and uncertainty. Placeholder: being written.
+//! Fitting model parameters to lab data: weighted least squares with honest uncertainty.
+//!
+//! The pipeline for one experiment file:
+//! 1. each dataset becomes a *block* of residuals `model − data` (in SI), with a per-point noise
+//!    scale when the data carry one (`speed_std`/√n) or the user gives one (`sigma`);
+//! 2. blocks whose noise is unknown are weighted in two passes: a first fit with each block scaled
+//!    by the spread of its own data, then each block rescaled by its own RMS residual and refitted.
+//!    This is what "each dataset's residuals scaled by its noise" needs when the noise is not
+//!    given: a force curve in newtons and a speed sweep in m/s then count by information, not by
+//!    unit;
+//! 3. [`lsq::minimise`] (bounded Levenberg–Marquardt) on the free parameters;
+//! 4. [`uncertainty::estimate`]: covariance σ²(JᵀJ)⁻¹, standard errors, Student-t 95 % intervals,
+//!    correlations and the warnings a careful reader needs.
+//!
+//! Model-specific residuals live beside this module (`inchworm.rs`); this file is generic.
 
+pub mod inchworm;
 pub mod lsq;
 pub mod uncertainty;
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::{self, Dataset};
+use crate::error::{Error, Result};
+use crate::experiment::{DataSpec, Experiment};
+use crate::params::ParamSet;
+use lsq::{EvalError, LmOptions, Residuals};
+
+/// Where a block's noise scale came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaSource {
+    /// Per-point standard errors from the data (`speed_std`/√n).
+    Data,
+    /// Given in the experiment file (`sigma`).
+    Given,
+    /// Estimated from the block's own RMS residual (two-pass fit).
+    Estimated,
+}
+
+/// One dataset's residuals, as a model's objective produces them.
+#[derive(Debug, Clone)]
+pub struct Block {
+    /// The dataset's spec in the experiment.
+    pub spec: DataSpec,
+    /// The loaded dataset.
+    pub dataset: Dataset,
+    /// Per-point relative noise scale (SI); all 1.0 when the data carry none.
+    pub point_sigma: Vec<f64>,
+    /// Where the scale comes from.
+    pub source: SigmaSource,
+    /// The unit the block's residuals are reported in, and its factor to SI.
+    pub unit: (&'static str, f64),
+    /// The observed values (SI), for RMS-of-data scaling and reports.
+    pub observed: Vec<f64>,
+}
+
+/// A model's objective: raw residuals `model − data` (SI) of every block, concatenated.
+pub trait Objective: Sync {
+    /// The blocks, in experiment order.
+    fn blocks(&self) -> &[Block];
+    /// Writes `model − data` for every point of every block, for parameters `p`.
+    ///
+    /// # Errors
+    /// [`EvalError`] when the model cannot be evaluated at `p` (the fitter rejects the step).
+    fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError>;
+    /// The model's predictions (SI) at the data points, per block (for reports).
+    ///
+    /// # Errors
+    /// As [`Objective::raw_residuals`].
+    fn predictions(&self, p: &ParamSet) -> std::result::Result<Vec<Vec<f64>>, EvalError> {
+        let n: usize = self.blocks().iter().map(|b| b.observed.len()).sum();
+        let mut r = vec![0.0; n];
+        self.raw_residuals(p, &mut r)?;
+        let mut out = Vec::new();
+        let mut i = 0;
+        for b in self.blocks() {
+            let m = b.observed.len();
+            out.push(
+                r[i..i + m]
+                    .iter()
+                    .zip(&b.observed)
+                    .map(|(r, o)| r + o)
+                    .collect(),
+            );
+            i += m;
+        }
+        Ok(out)
+    }
+}
+
+/// The residual function the solver sees: free parameters in, weighted residuals out.
+struct Weighted<'a> {
+    objective: &'a dyn Objective,
+    base: &'a ParamSet,
+    /// One weight per residual: 1/(point σ × block scale).
+    weights: Vec<f64>,
+}
+
+impl Residuals for Weighted<'_> {
+    fn len(&self) -> usize {
+        self.weights.len()
+    }
+    fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
+        let p = self
+            .base
+            .with_free(x)
+            .map_err(|e| EvalError(e.to_string()))?;
+        self.objective.raw_residuals(&p, out)?;
+        for (r, w) in out.iter_mut().zip(&self.weights) {
+            *r *= w;
+        }
+        if out.iter().all(|r| r.is_finite()) {
+            Ok(())
+        } else {
+            Err(EvalError("non-finite residual".into()))
+        }
+    }
+}
+
+fn weights(blocks: &[Block], scales: &[f64]) -> Vec<f64> {
+    blocks
+        .iter()
+        .zip(scales)
+        .flat_map(|(b, s)| b.point_sigma.iter().map(move |p| 1.0 / (p * s)))
+        .collect()
+}
+
+/// One parameter of a fit result, in its reporting unit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParamResult {
+    /// Fitted (or fixed) value.
+    pub value: f64,
+    /// Reporting unit.
+    pub unit: String,
+    /// Standard error, when the covariance exists and the parameter was free.
+    pub stderr: Option<f64>,
+    /// 95 % confidence interval (Student t), when available.
+    pub ci95: Option<[f64; 2]>,
+    /// Whether the fit varied it.
+    pub vary: bool,
+    /// Starting value.
+    pub initial: f64,
+    /// Bounds.
+    pub min: Option<f64>,
+    /// Bounds.
+    pub max: Option<f64>,
+}
+
+/// A labelled square matrix (correlation, covariance) of the free parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedMatrix {
+    /// Row and column names.
+    pub names: Vec<String>,
+    /// Rows.
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// Provenance of one dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetProvenance {
+    /// Path as written in the experiment file.
+    pub path: String,
+    /// SHA-256 of the file.
+    pub sha256: String,
+    /// Data rows read.
+    pub rows: usize,
+}
+
+/// What produced a fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// sorofit's version.
+    pub sorofit_version: String,
+    /// SHA-256 of the experiment file.
+    pub config_sha256: String,
+    /// The datasets.
+    pub datasets: Vec<DatasetProvenance>,
+    /// The experiment's seed.
+    pub seed: u64,
+}
+
+/// How well one dataset is fitted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockResult {
+    /// Path as written in the experiment file.
+    pub path: String,
+    /// Data kind.
+    pub kind: String,
+    /// Points.
+    pub n: usize,
+    /// RMS of `model − data` in `unit`.
+    pub rmse: f64,
+    /// The noise scale the block was weighted by (median over points), in `unit`.
+    pub sigma: f64,
+    /// Unit of `rmse` and `sigma`.
+    pub unit: String,
+    /// Where `sigma` came from.
+    pub sigma_source: SigmaSource,
+}
+
+/// The result of one fit, as written to `fits/NAME.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitResult {
+    /// Model name.
+    pub model: String,
+    /// Experiment name.
+    pub name: String,
+    /// Every parameter, in schema order (JSON object in that order).
+    pub params: serde_json::Map<String, serde_json::Value>,
+    /// Σ r² of the weighted residuals at the optimum.
+    pub cost: f64,
+    /// √(cost / n_data): the RMS weighted residual (≈1 when the noise model is right).
+    pub rmse: f64,
+    /// Residuals.
+    pub n_data: usize,
+    /// Free parameters.
+    pub n_free: usize,
+    /// Why the solver stopped.
+    pub termination: String,
+    /// Whether that counts as converged.
+    pub converged: bool,
+    /// Residual evaluations (each one a full set of model simulations).
+    pub evaluations: usize,
+    /// Evaluations that failed and were rejected.
+    pub failed_evaluations: usize,
+    /// What the reader should doubt.
+    pub warnings: Vec<String>,
+    /// Correlation of the free parameters (absent when the covariance is singular).
+    pub correlation: Option<NamedMatrix>,
+    /// Covariance of the free parameters in their reporting units.
+    pub covariance: Option<NamedMatrix>,
+    /// Per-dataset fit quality.
+    pub datasets: Vec<BlockResult>,
+    /// Inputs.
+    pub provenance: Provenance,
+    /// Wall time (the only key that changes between identical runs).
+    pub elapsed_s: f64,
+}
+
+impl FitResult {
+    /// The fitted value of `name` in its reporting unit.
+    pub fn param(&self, name: &str) -> Option<ParamResult> {
+        self.params
+            .get(name)
+            .and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
+    /// Reads a fit JSON file.
+    ///
+    /// # Errors
+    /// [`Error::Io`] or [`Error::Invalid`] naming the file when it is not a sorofit fit.
+    pub fn read(path: &Path) -> Result<FitResult> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, &e))?;
+        serde_json::from_str(&text).map_err(|e| {
+            Error::Invalid(format!(
+                "{}:{}:{}: not a sorofit fit JSON: {e}",
+                path.display(),
+                e.line(),
+                e.column()
+            ))
+        })
+    }
+
+    /// Applies the fitted values to `params` (same model).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for another model's fit, or the errors of [`ParamSet::set_display`].
+    pub fn apply(&self, params: &mut ParamSet) -> Result<()> {
+        if self.model != params.model() {
+            return Err(Error::Invalid(format!(
+                "the fit is of model `{}`, not `{}`",
+                self.model,
+                params.model()
+            )));
+        }
+        for name in self.params.keys() {
+            let p = self
+                .param(name)
+                .ok_or_else(|| Error::Invalid(format!("fit parameter `{name}` is malformed")))?;
+            params.configure(name, Some(p.value), None, None, None)?;
+        }
+        Ok(())
+    }
+
+    /// The covariance of the free parameters in SI, with their names, if the fit had one.
+    pub fn covariance_si(
+        &self,
+        params: &ParamSet,
+    ) -> Option<(Vec<String>, nalgebra::DMatrix<f64>)> {
+        let c = self.covariance.as_ref()?;
+        let n = c.names.len();
+        let scale: Vec<f64> = c
+            .names
+            .iter()
+            .map(|n| params.param(n).map(|p| p.to_si).unwrap_or(f64::NAN))
+            .collect();
+        let m = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            c.matrix
+                .get(i)
+                .and_then(|r| r.get(j))
+                .copied()
+                .unwrap_or(f64::NAN)
+                * scale[i]
+                * scale[j]
+        });
+        m.iter()
+            .all(|v| v.is_finite())
+            .then(|| (c.names.clone(), m))
+    }
+}
+
+/// A finished fit: the JSON-able result plus what reports need.
+pub struct FitOutcome {
+    /// The result as written to JSON.
+    pub result: FitResult,
+    /// Fitted parameters.
+    pub params: ParamSet,
+    /// Covariance of the free parameters (SI), if it exists.
+    pub covariance: Option<nalgebra::DMatrix<f64>>,
+    /// Names of the free parameters the covariance is over (those the data constrain locally).
+    pub free: Vec<&'static str>,
+    /// The noise scale of each block (SI).
+    pub block_sigma: Vec<f64>,
+}
+
+/// Loads every dataset of `exp`, checking its kind is one `accepted` by the model.
+///
+/// # Errors
+/// The loader's errors, or [`Error::Config`] for a kind the model cannot use.
+pub fn load_datasets(exp: &Experiment, accepted: &[data::Kind]) -> Result<Vec<Dataset>> {
+    exp.data
+        .iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            if !accepted.contains(&spec.kind) {
+                return Err(Error::Config {
+                    path: exp.path.clone(),
+                    key: format!("data[{i}].kind"),
+                    message: format!(
+                        "model `{}` cannot use `{}` data (it uses: {})",
+                        exp.model,
+                        spec.kind,
+                        accepted
+                            .iter()
+                            .map(|k| k.to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                });
+            }
+            data::load(&spec.path, spec.kind, &Experiment::load_options(spec))
+        })
+        .collect()
+}
+
+/// Fits `exp` with `objective`, from the experiment's initial values.
+///
+/// `progress` is called with the number of residual evaluations so far (for a progress bar).
+///
+/// # Errors
+/// [`Error::Invalid`] when no parameter is free, the data are too few for the free parameters, or
+/// the model cannot be evaluated at the initial values.
+pub fn run(
+    exp: &Experiment,
+    objective: &dyn Objective,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<FitOutcome> {
+    let start = Instant::now();
+    let blocks = objective.blocks();
+    let base = &exp.params;
+    let free = base.free_names();
+    let n_data: usize = blocks.iter().map(|b| b.observed.len()).sum();
+    if free.is_empty() {
+        return Err(Error::Config {
+            path: exp.path.clone(),
+            key: "params".into(),
+            message: "no parameter is free: give at least one as a table (`k = { value = 20 }`)"
+                .into(),
+        });
+    }
+    if n_data <= free.len() {
+        let last = blocks.last().map(|b| &b.dataset);
+        return Err(match last {
+            Some(d) => d
+                .require_rows(d.rows + free.len() + 1 - n_data, "this fit")
+                .err()
+                .unwrap_or_else(|| Error::Invalid("too few data".into())),
+            None => Error::Invalid("no data".into()),
+        });
+    }
+    // Pass 1 scale of a block with unknown noise: the spread of its observations (never zero).
+    let mut scales: Vec<f64> = blocks
+        .iter()
+        .map(|b| match b.source {
+            SigmaSource::Data | SigmaSource::Given => 1.0,
+            SigmaSource::Estimated => {
+                let n = b.observed.len().max(1) as f64;
+                let mean = b.observed.iter().sum::<f64>() / n;
+                let sd = (b.observed.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / n).sqrt();
+                let rms = (b.observed.iter().map(|o| o * o).sum::<f64>() / n).sqrt();
+                (0.05 * sd).max(1e-6 * rms).max(f64::MIN_POSITIVE)
+            }
+        })
+        .collect();
+    let (lower, upper) = base.free_bounds();
+    let opts = LmOptions {
+        max_evals: exp.fit.max_evals,
+        ..LmOptions::default()
+    };
+    let counted = Counted {
+        inner: Weighted {
+            objective,
+            base,
+            weights: weights(blocks, &scales),
+        },
+        count: std::sync::atomic::AtomicUsize::new(0),
+        progress,
+    };
+    let mut total_evals = 0;
+    let mut failed = 0;
+    let passes = if blocks.iter().any(|b| b.source == SigmaSource::Estimated) {
+        2
+    } else {
+        1
+    };
+    let mut counted = counted;
+    let mut report = None;
+    let mut profiles = Vec::new();
+    let mut x0 = base.free_values();
+    for pass in 0..passes {
+        // Pass 1 searches globally (when asked); later passes only reweight, from its answer.
+        let r = if pass == 0 {
+            let r = lsq::minimise(&counted, &x0, &lower, &upper, &opts).map_err(|e| {
+                Error::Invalid(format!(
+                    "{}: the model cannot be evaluated at the initial values: {e}",
+                    exp.path.display()
+                ))
+            })?;
+            total_evals += r.evaluations;
+            r
+        } else {
+            let r = lsq::minimise(&counted, &x0, &lower, &upper, &opts).map_err(|e| {
+                Error::Invalid(format!(
+                    "{}: the model cannot be evaluated at the first-pass values: {e}",
+                    exp.path.display()
+                ))
+            })?;
+            total_evals += r.evaluations;
+            r
+        };
+        let (r, prof, e) =
+            refine_flat(&counted, r, (&lower, &upper), &opts, exp.fit.profile_points);
+        total_evals += e;
+        profiles = prof;
+        failed += r.failed_evaluations;
+        x0 = r.x.clone();
+        if pass + 1 < passes {
+            // Rescale each estimated block by its own RMS residual (in SI), then refit.
+            let mut i = 0;
+            for (b, s) in blocks.iter().zip(scales.iter_mut()) {
+                let m = b.observed.len();
+                if b.source == SigmaSource::Estimated {
+                    let rms = (r.residuals[i..i + m]
+                        .iter()
+                        .map(|w| (w * *s).powi(2))
+                        .sum::<f64>()
+                        / m.max(1) as f64)
+                        .sqrt();
+                    if rms > 0.0 && rms.is_finite() {
+                        *s = rms;
+                    }
+                }
+                i += m;
+            }
+            counted.inner.weights = weights(blocks, &scales);
+        }
+        report = Some(r);
+    }
+    let report = report.ok_or_else(|| Error::Invalid("no solver pass ran".into()))?;
+    let fitted = base
+        .with_free(&report.x)
+        .map_err(|e| Error::Invalid(e.to_string()))?;
+
+    // A parameter whose Jacobian column is exactly zero does not move the residuals at all near
+    // the optimum (the inchworm's static friction only gates whether a foot breaks loose at a
+    // voltage switch, so the cost is piecewise constant in it). Leaving it in makes JᵀJ singular
+    // and would deny every other parameter its interval; it is decoupled, so the covariance of
+    // the rest is exact without it, and its own interval comes from its profile.
+    let flat = flat_columns(&report.jacobian);
+    let keep: Vec<usize> = (0..free.len()).filter(|j| !flat.contains(j)).collect();
+    let pick = |v: &[f64]| keep.iter().map(|&j| v[j]).collect::<Vec<f64>>();
+    let kept_names: Vec<&str> = keep.iter().map(|&j| free[j]).collect();
+    let sub = report.jacobian.select_columns(keep.iter());
+    let unc = uncertainty::estimate(
+        &kept_names,
+        &pick(&report.x),
+        &pick(&lower),
+        &pick(&upper),
+        &sub,
+        &report.residuals,
+    );
+    let mut warnings = unc.warnings.clone();
+    if !report.termination.converged() {
+        warnings.push(format!(
+            "the solver did not converge: {}; the values are the best found",
+            report.termination
+        ));
+    }
+    let mut stderr_si: Vec<Option<f64>> = vec![None; free.len()];
+    let mut ci_si: Vec<Option<(f64, f64)>> = vec![None; free.len()];
+    for (k, &j) in keep.iter().enumerate() {
+        stderr_si[j] = unc.stderr[k];
+        ci_si[j] = unc.ci95[k];
+    }
+    let dof = n_data.saturating_sub(keep.len()).max(1);
+    let t = statrs::distribution::StudentsT::new(0.0, 1.0, dof as f64)
+        .map(|d| statrs::distribution::ContinuousCDF::inverse_cdf(&d, 0.975))
+        .unwrap_or(1.96);
+    let threshold = report.cost * (1.0 + t * t / dof as f64);
+    for (j, prof) in &profiles {
+        let j = *j;
+        match profile_interval(prof, threshold) {
+            Some((lo, hi)) => {
+                ci_si[j] = Some((lo, hi));
+                let p = fitted.param(free[j])?;
+                warnings.push(format!(
+                    "`{}` does not change the residuals near the optimum (zero Jacobian column): \
+                     no standard error; its 95 % interval [{:.4}, {:.4}] {} is where its profile \
+                     (the other parameters re-fitted) stays within the F-test threshold, at the \
+                     resolution of a {}-point scan",
+                    free[j],
+                    p.to_display(lo),
+                    p.to_display(hi),
+                    p.unit,
+                    prof.len()
+                ));
+            }
+            None => warnings.push(format!(
+                "`{}` does not change the residuals near the optimum (zero Jacobian column) and \
+                 its profile could not be scanned",
+                free[j]
+            )),
+        }
+    }
+
+    let mut params = serde_json::Map::new();
+    for p in fitted.iter() {
+        let idx = free.iter().position(|n| *n == p.name);
+        let stderr = idx.and_then(|i| stderr_si[i]).map(|s| p.to_display(s));
+        let ci95 = idx
+            .and_then(|i| ci_si[i])
+            .map(|(lo, hi)| [p.to_display(lo), p.to_display(hi)]);
+        let initial = base.param(p.name).map(|q| q.display_value())?;
+        let r = ParamResult {
+            value: p.display_value(),
+            unit: p.unit.to_string(),
+            stderr,
+            ci95,
+            vary: p.vary,
+            initial,
+            min: Some(p.to_display(p.min)).filter(|v| v.is_finite()),
+            max: Some(p.to_display(p.max)).filter(|v| v.is_finite()),
+        };
+        params.insert(
+            p.name.to_string(),
+            serde_json::to_value(r).map_err(|e| Error::Invalid(e.to_string()))?,
+        );
+    }
+    let names: Vec<String> = kept_names.iter().map(|s| s.to_string()).collect();
+    let to_rows = |m: &nalgebra::DMatrix<f64>, f: &dyn Fn(usize, usize, f64) -> f64| {
+        (0..m.nrows())
+            .map(|i| (0..m.ncols()).map(|j| f(i, j, m[(i, j)])).collect())
+            .collect::<Vec<Vec<f64>>>()
+    };
+    let to_si: Vec<f64> = kept_names
+        .iter()
+        .map(|n| fitted.param(n).map(|p| p.to_si))
+        .collect::<Result<_>>()?;
+    let correlation = unc.correlation.as_ref().map(|c| NamedMatrix {
+        names: names.clone(),
+        matrix: to_rows(c, &|_, _, v| v),
+    });
+    let covariance = unc.covariance.as_ref().map(|c| NamedMatrix {
+        names: names.clone(),
+        matrix: to_rows(c, &|i, j, v| v / (to_si[i] * to_si[j])),
+    });
+
+    let mut block_results = Vec::new();
+    let mut i = 0;
+    for (b, s) in blocks.iter().zip(&scales) {
+        let m = b.observed.len();
+        let raw: Vec<f64> = report.residuals[i..i + m]
+            .iter()
+            .zip(&b.point_sigma)
+            .map(|(w, p)| w * p * s)
+            .collect();
+        i += m;
+        let rmse = (raw.iter().map(|r| r * r).sum::<f64>() / m.max(1) as f64).sqrt();
+        let mut sig: Vec<f64> = b.point_sigma.iter().map(|p| p * s).collect();
+        sig.sort_by(f64::total_cmp);
+        block_results.push(BlockResult {
+            path: b.spec.path_as_written.clone(),
+            kind: b.spec.kind.to_string(),
+            n: m,
+            rmse: rmse / b.unit.1,
+            sigma: sig.get(m / 2).copied().unwrap_or(f64::NAN) / b.unit.1,
+            unit: b.unit.0.to_string(),
+            sigma_source: b.source,
+        });
+    }
+    let block_sigma = scales.clone();
+    let cost = report.cost;
+    let result = FitResult {
+        model: exp.model.to_string(),
+        name: exp.name.clone(),
+        params,
+        cost,
+        rmse: (cost / n_data as f64).sqrt(),
+        n_data,
+        n_free: free.len(),
+        termination: report.termination.to_string(),
+        converged: report.termination.converged(),
+        evaluations: total_evals,
+        failed_evaluations: failed,
+        warnings,
+        correlation,
+        covariance,
+        datasets: block_results,
+        provenance: Provenance {
+            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
+            config_sha256: exp.sha256.clone(),
+            datasets: blocks
+                .iter()
+                .map(|b| DatasetProvenance {
+                    path: b.spec.path_as_written.clone(),
+                    sha256: b.dataset.sha256.clone(),
+                    rows: b.dataset.rows,
+                })
+                .collect(),
+            seed: exp.seed,
+        },
+        elapsed_s: start.elapsed().as_secs_f64(),
+    };
+    Ok(FitOutcome {
+        result,
+        params: fitted,
+        covariance: unc.covariance,
+        free: kept_names,
+        block_sigma,
+    })
+}
+
+/// The residuals with free parameter `j` held at `value`: the reduced problem a profile
+/// re-optimises at each scan point.
+struct Pinned<'a> {
+    f: &'a dyn Residuals,
+    j: usize,
+    value: f64,
+}
+
+impl Pinned<'_> {
+    fn full(&self, x: &[f64]) -> Vec<f64> {
+        let mut y = Vec::with_capacity(x.len() + 1);
+        y.extend_from_slice(&x[..self.j]);
+        y.push(self.value);
+        y.extend_from_slice(&x[self.j..]);
+        y
+    }
+}
+
+impl Residuals for Pinned<'_> {
+    fn len(&self) -> usize {
+        self.f.len()
+    }
+    fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
+        self.f.eval(&self.full(x), out)
+    }
+}
+
+/// One point of a profile: the pinned value, the least cost over the other parameters, and the
+/// full parameter vector that reaches it.
+#[derive(Debug, Clone)]
+struct ProfilePoint {
+    value: f64,
+    cost: f64,
+    x: Vec<f64>,
+}
+
+/// The profile of the cost along free parameter `j`: `points` values across its bounds
+/// (log-spaced when they are positive and span more than a decade), each with the other
+/// parameters re-optimised by least squares from `x` (in parallel). Returns the points and the
+/// evaluations used.
+///
+/// This is how a parameter with a zero Jacobian column is searched and bounded: the cost is
+/// piecewise constant in it, so a local method can neither move it nor give it an interval,
+/// while the profile sees across the steps (profile intervals: Venzon & Moolgavkar 1988).
+fn profile(
+    f: &dyn Residuals,
+    x: &[f64],
+    j: usize,
+    (lower, upper): (&[f64], &[f64]),
+    points: usize,
+    opts: &LmOptions,
+) -> (Vec<ProfilePoint>, usize) {
+    use rayon::prelude::*;
+    let (lo, hi) = (lower[j], upper[j]);
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) || points < 2 {
+        return (Vec::new(), 0);
+    }
+    let log = lo > 0.0 && hi / lo > 10.0;
+    let drop = |v: &[f64]| {
+        let mut w = v.to_vec();
+        w.remove(j);
+        w
+    };
+    let (l, h, start) = (drop(lower), drop(upper), drop(x));
+    let runs: Vec<(Option<ProfilePoint>, usize)> = (0..points)
+        .into_par_iter()
+        .map(|i| {
+            let u = i as f64 / (points - 1) as f64;
+            let value = if log {
+                (lo.ln() + u * (hi.ln() - lo.ln())).exp()
+            } else {
+                lo + u * (hi - lo)
+            };
+            let pinned = Pinned { f, j, value };
+            if start.is_empty() {
+                let mut r = vec![0.0; f.len()];
+                return match f.eval(&pinned.full(&[]), &mut r) {
+                    Ok(()) => (
+                        Some(ProfilePoint {
+                            value,
+                            cost: r.iter().map(|v| v * v).sum(),
+                            x: pinned.full(&[]),
+                        }),
+                        1,
+                    ),
+                    Err(_) => (None, 1),
+                };
+            }
+            match lsq::minimise(&pinned, &start, &l, &h, opts) {
+                Ok(r) => (
+                    Some(ProfilePoint {
+                        value,
+                        cost: r.cost,
+                        x: pinned.full(&r.x),
+                    }),
+                    r.evaluations,
+                ),
+                Err(_) => (None, 0),
+            }
+        })
+        .collect();
+    let evals = runs.iter().map(|r| r.1).sum();
+    (runs.into_iter().filter_map(|r| r.0).collect(), evals)
+}
+
+/// The range of a profile whose cost stays at or below `threshold`, widened to the neighbouring
+/// scan points so that the grid's resolution errs on the side of a wider interval.
+fn profile_interval(s: &[ProfilePoint], threshold: f64) -> Option<(f64, f64)> {
+    let inside: Vec<usize> = (0..s.len()).filter(|&i| s[i].cost <= threshold).collect();
+    let (a, b) = (*inside.first()?, *inside.last()?);
+    Some((
+        s[a.saturating_sub(1)].value,
+        s[(b + 1).min(s.len() - 1)].value,
+    ))
+}
+
+/// Indices of the Jacobian's all-zero columns: parameters the residuals do not move with at all.
+fn flat_columns(jac: &nalgebra::DMatrix<f64>) -> Vec<usize> {
+    (0..jac.ncols())
+        .filter(|&j| jac.column(j).iter().all(|v| *v == 0.0))
+        .collect()
+}
+
+/// After a local fit, searches every flat parameter by its profile and restarts least squares
+/// from a profile point that beats the fit; repeats (at most three rounds) until no profile
+/// improves. Returns the final fit, the profiles of its flat parameters, and the evaluations.
+fn refine_flat(
+    f: &dyn Residuals,
+    mut r: lsq::LsqReport,
+    bounds: (&[f64], &[f64]),
+    opts: &LmOptions,
+    points: usize,
+) -> (lsq::LsqReport, Vec<(usize, Vec<ProfilePoint>)>, usize) {
+    let mut evals = 0;
+    for _round in 0..3 {
+        let profiles: Vec<(usize, Vec<ProfilePoint>)> = flat_columns(&r.jacobian)
+            .into_iter()
+            .map(|j| {
+                let (p, e) = profile(f, &r.x, j, bounds, points, opts);
+                evals += e;
+                (j, p)
+            })
+            .collect();
+        let best = profiles
+            .iter()
+            .flat_map(|(_, p)| p.iter())
+            .min_by(|a, b| a.cost.total_cmp(&b.cost));
+        let better = best
+            .filter(|b| b.cost < r.cost * (1.0 - 1e-9))
+            .and_then(|b| lsq::minimise(f, &b.x, bounds.0, bounds.1, opts).ok());
+        match better {
+            Some(n) if n.cost < r.cost => {
+                evals += n.evaluations;
+                r = n;
+            }
+            _ => return (r, profiles, evals),
+        }
+    }
+    let profiles = flat_columns(&r.jacobian)
+        .into_iter()
+        .map(|j| {
+            let (p, e) = profile(f, &r.x, j, bounds, points, opts);
+            evals += e;
+            (j, p)
+        })
+        .collect();
+    (r, profiles, evals)
+}
+
+/// Counts evaluations for the progress callback.
+struct Counted<'a> {
+    inner: Weighted<'a>,
+    count: std::sync::atomic::AtomicUsize,
+    progress: &'a (dyn Fn(usize) + Sync),
+}
+
+impl Residuals for Counted<'_> {
+    fn len(&self) -> usize {
+        self.inner.len()
+    }
+    fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
+        let n = self
+            .count
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        (self.progress)(n + 1);
+        self.inner.eval(x, out)
+    }
+}
+
+/// Writes a fit result as pretty JSON, atomically.
+///
+/// # Errors
+/// [`Error::Io`] naming the file.
+pub fn write_json(result: &FitResult, path: &Path) -> Result<()> {
+    let mut text =
+        serde_json::to_string_pretty(result).map_err(|e| Error::Invalid(e.to_string()))?;
+    text.push('\n');
+    crate::io::write_atomic(path, text.as_bytes())
+}
+
+/// Propagates the covariance `cov` (SI, of the parameters `names`) to a scalar prediction
+/// `f(params)` by the delta method: returns `(f(params), √(gᵀ·cov·g))`.
+///
+/// The gradient `g` is taken by central differences at a tenth of each parameter's standard
+/// error — a step matched to the scale on which the parameter is uncertain rather than to machine
+/// precision, because model predictions such as the inchworm's steady speed are only piecewise
+/// smooth in the parameters. Steps are clipped to the parameter bounds.
+///
+/// # Errors
+/// The errors of `f`, and [`Error::UnknownParam`] for a name `params` does not have.
+pub fn propagate(
+    params: &ParamSet,
+    names: &[String],
+    cov: &nalgebra::DMatrix<f64>,
+    f: &(dyn Fn(&ParamSet) -> Result<f64> + Sync),
+) -> Result<(f64, f64)> {
+    use rayon::prelude::*;
+    let value = f(params)?;
+    let grad = names
+        .par_iter()
+        .enumerate()
+        .map(|(j, name)| {
+            let p = params.param(name)?;
+            let h = 0.1 * cov[(j, j)].sqrt().max(1e-9 * p.value.abs().max(1e-12));
+            let (a, b) = ((p.value - h).max(p.min), (p.value + h).min(p.max));
+            if b <= a {
+                return Ok(0.0);
+            }
+            let at = |v: f64| -> Result<f64> {
+                let mut q = params.clone();
+                q.set(name, v)?;
+                f(&q)
+            };
+            Ok((at(b)? - at(a)?) / (b - a))
+        })
+        .collect::<Result<Vec<f64>>>()?;
+    let g = nalgebra::DVector::from_vec(grad);
+    Ok((value, (g.transpose() * cov * &g)[(0, 0)].max(0.0).sqrt()))
+}

@@ -23,11 +23,14 @@
 mod chart;
 mod heatmap;
 mod html;
+pub mod inchworm;
+mod summary;
 mod table;
 
 pub use chart::{chart_svg, Chart, Series, SeriesKind};
 pub use heatmap::{heatmap_svg, Heatmap};
 pub use html::{index_html, IndexEntry};
+pub use summary::{write_index, Summary};
 pub use table::{table_html, table_svg, Table};
 
 use plotters::style::RGBColor;

@@ -1,0 +1,414 @@
+//! The command line: argument structs (clap derive) and their handlers.
+//!
+//! Handlers return the process exit code: 0 success, 1 finished without converging, 2 bad input
+//! or usage (errors are mapped to 2 by `main`).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{bail, Context};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use sorofit::data::{self, Kind, LoadOptions};
+use sorofit::fit::FitResult;
+use sorofit::models::{self, inchworm};
+use sorofit::params::ParamSet;
+use sorofit::{io, pipeline, report, synth};
+
+/// Calibrated models and better gaits for soft robots.
+#[derive(Debug, Parser)]
+#[command(name = "sorofit", version, about)]
+pub struct Cli {
+    /// No progress bars.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check a lab CSV file and summarise it.
+    Check {
+        /// The CSV file.
+        file: PathBuf,
+        /// com-track, force-span, free-bending or speed-sweep.
+        #[arg(long)]
+        kind: Kind,
+        /// Numbers use a decimal comma (delimiter `;` or tab).
+        #[arg(long)]
+        decimal_comma: bool,
+    },
+    /// Fit an experiment file: writes fits/NAME.json and reports/NAME/.
+    Fit {
+        /// The experiment TOML.
+        experiment: PathBuf,
+        /// Output JSON (default: NAME.json beside the TOML).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Report folder (default: reports/NAME).
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Simulate a model and write its trajectory as CSV.
+    Simulate(SimulateArgs),
+    /// Optimise actuation for a problem file: writes the best schedule as JSON.
+    Optimise {
+        /// The problem TOML.
+        problem: PathBuf,
+        /// Output JSON (default: NAME.json beside the TOML).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Report folder (default: reports/NAME).
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// List each model's parameters: name, unit, default, range.
+    Models {
+        /// As JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The main job: fit every fits/*.toml, run every fits/optimise/*.toml, write reports/.
+    All {
+        /// Folder of experiment files.
+        #[arg(long, default_value = "fits")]
+        fits: PathBuf,
+        /// Folder of reports.
+        #[arg(long, default_value = "reports")]
+        reports: PathBuf,
+    },
+    /// Generate a labelled synthetic dataset from stated true parameters.
+    Synth {
+        /// The model (inchworm).
+        model: String,
+        /// Seed of the noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Parameter values NAME=VALUE (model units).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Output folder.
+        #[arg(long)]
+        out_dir: PathBuf,
+    },
+}
+
+/// `sorofit simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// The model (see `sorofit models`).
+    pub model: String,
+    /// Parameter values NAME=VALUE, in the unit `sorofit models` reports.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Start from a fit's parameters (then `--set` on top).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Inchworm: square-wave amplitude [kV].
+    #[arg(long)]
+    pub voltage: Option<f64>,
+    /// Drive frequency [Hz].
+    #[arg(long)]
+    pub frequency: Option<f64>,
+    /// Inchworm: fraction of each period the voltage is on.
+    #[arg(long, default_value_t = 0.5)]
+    pub duty: f64,
+    /// Simulated time [s].
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output sample interval [s].
+    #[arg(long, default_value_t = 1e-3)]
+    pub dt: f64,
+    /// Output CSV.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
+    let pb = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr())
+    };
+    let style = if len == 0 {
+        ProgressStyle::with_template("{spinner} {msg} {pos} evaluations [{elapsed}]")
+    } else {
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} [{elapsed}]")
+    };
+    if let Ok(s) = style {
+        pb.set_style(s.progress_chars("=> "));
+    }
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(Duration::from_millis(200));
+    pb
+}
+
+/// Parses `NAME=VALUE` pairs onto `params`.
+fn apply_sets(params: &mut ParamSet, sets: &[String]) -> anyhow::Result<()> {
+    for s in sets {
+        let (name, value) = s
+            .split_once('=')
+            .with_context(|| format!("--set `{s}`: expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--set `{s}`: `{value}` is not a number"))?;
+        params.set_display(name.trim(), v)?;
+    }
+    Ok(())
+}
+
+fn report_dir(given: Option<PathBuf>, name: &str) -> PathBuf {
+    given.unwrap_or_else(|| Path::new("reports").join(name))
+}
+
+/// Runs the parsed command.
+///
+/// # Errors
+/// Any input or output error (the binary maps it to exit code 2).
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let quiet = cli.quiet;
+    match cli.command {
+        Command::Check {
+            file,
+            kind,
+            decimal_comma,
+        } => {
+            let ds = data::load(&file, kind, &LoadOptions { decimal_comma })?;
+            println!("{}", ds.summary());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Fit {
+            experiment,
+            out,
+            report,
+        } => {
+            let name = sorofit::experiment::Experiment::read(&experiment)?.name;
+            let dir = report_dir(report, &name);
+            let pb = bar(quiet, 0, &format!("fitting {name}"));
+            let run = pipeline::fit_file(&experiment, out.as_deref(), Some(&dir), &|n| {
+                pb.set_position(n as u64)
+            })?;
+            pb.finish_and_clear();
+            if let Some(parent) = dir.parent() {
+                report::write_index(parent)?;
+            }
+            print_fit(&run.result);
+            println!("wrote {} and {}/", run.json.display(), dir.display());
+            Ok(if run.result.converged {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Command::Simulate(args) => simulate(args),
+        Command::Optimise {
+            problem,
+            out,
+            report,
+        } => {
+            let name = sorofit::optimise::Problem::read(&problem)?.name;
+            let dir = report_dir(report, &name);
+            let pb = bar(quiet, 0, &format!("optimising {name}"));
+            let run = pipeline::optimise_file(&problem, out.as_deref(), Some(&dir), &|n| {
+                pb.set_position(n)
+            })?;
+            pb.finish_and_clear();
+            if let Some(parent) = dir.parent() {
+                report::write_index(parent)?;
+            }
+            println!("{name}: {}", run.summary);
+            println!("wrote {} and {}/", run.json.display(), dir.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Models { json } => {
+            if json {
+                println!("{}", models_json()?);
+            } else {
+                print!("{}", models_text()?);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::All { fits, reports } => all(&fits, &reports, quiet),
+        Command::Synth {
+            model,
+            seed,
+            set,
+            out_dir,
+        } => {
+            if model != "inchworm" {
+                bail!("synth: model `{model}` has no generator yet (known: inchworm)");
+            }
+            let mut params = models::defaults(&model)?;
+            apply_sets(&mut params, &set)?;
+            let files =
+                synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?;
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn print_fit(r: &FitResult) {
+    println!(
+        "{} ({}): {}, {} evaluations",
+        r.name, r.model, r.termination, r.evaluations
+    );
+    for (name, _) in r.params.iter() {
+        if let Some(p) = r.param(name).filter(|p| p.vary) {
+            let se = p
+                .stderr
+                .map_or("   n/a".to_string(), |s| format!("{s:.4e}"));
+            let ci = p
+                .ci95
+                .map_or("n/a".to_string(), |[a, b]| format!("[{a:.5e}, {b:.5e}]"));
+            println!(
+                "  {name:<14} {:>12.5e} ± {se} {:<7} 95% {ci}",
+                p.value, p.unit
+            );
+        }
+    }
+    for w in &r.warnings {
+        println!("  warning: {w}");
+    }
+}
+
+fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
+    let mut params = models::defaults(&a.model)?;
+    if let Some(p) = &a.params {
+        FitResult::read(p)?.apply(&mut params)?;
+    }
+    apply_sets(&mut params, &a.set)?;
+    match a.model.as_str() {
+        "inchworm" => {
+            let (Some(v), Some(f), Some(d)) = (a.voltage, a.frequency, a.duration) else {
+                bail!("simulate inchworm needs --voltage KV --frequency HZ --duration S");
+            };
+            if !(d > 0.0 && d <= 3600.0 && a.dt > 0.0 && d / a.dt <= 1e7) {
+                bail!("--duration {d} s with --dt {} s: expected 0 < duration ≤ 3600 s and at most 1e7 samples", a.dt);
+            }
+            let model = inchworm::Inchworm::from_params(&params)?;
+            let drive = inchworm::Drive::new(v * 1e3, f, a.duty)?;
+            let run = model.simulate(&drive, d, a.dt)?;
+            let mut csv = String::from("t [s],x_front [mm],x_hind [mm],voltage [kV]\n");
+            for i in 0..run.t.len() {
+                csv.push_str(&format!(
+                    "{:.6},{:.6},{:.6},{}\n",
+                    run.t[i],
+                    run.x_front[i] * 1e3,
+                    run.x_hind[i] * 1e3,
+                    run.voltage[i] / 1e3
+                ));
+            }
+            io::write_atomic(&a.out, csv.as_bytes())?;
+            println!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
+            Ok(ExitCode::SUCCESS)
+        }
+        other => bail!("simulate: model `{other}` is not implemented yet"),
+    }
+}
+
+fn fmt_bound(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "–".into()
+    }
+}
+
+fn models_text() -> anyhow::Result<String> {
+    let mut s = String::new();
+    for m in models::MODELS {
+        s.push_str(&format!("{m}\n"));
+        s.push_str(&format!(
+            "  {:<14} {:<10} {:>12} {:>22}  meaning\n",
+            "name", "unit", "default", "range"
+        ));
+        for p in models::schema(m)? {
+            s.push_str(&format!(
+                "  {:<14} {:<10} {:>12} {:>22}  {}\n",
+                p.name,
+                p.unit,
+                p.default,
+                format!("{} – {}", fmt_bound(p.min), fmt_bound(p.max)),
+                p.meaning
+            ));
+        }
+    }
+    Ok(s)
+}
+
+fn models_json() -> anyhow::Result<String> {
+    let mut out = serde_json::Map::new();
+    for m in models::MODELS {
+        let params: Vec<serde_json::Value> = models::schema(m)?
+            .iter()
+            .map(|p| {
+                serde_json::json!({
+                    "name": p.name, "unit": p.unit, "default": p.default,
+                    "min": Some(p.min).filter(|v| v.is_finite()),
+                    "max": Some(p.max).filter(|v| v.is_finite()),
+                    "meaning": p.meaning,
+                })
+            })
+            .collect();
+        out.insert(m.to_string(), serde_json::Value::Array(params));
+    }
+    Ok(serde_json::to_string_pretty(&out)?)
+}
+
+fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
+    let exps = pipeline::toml_files(fits)?;
+    let opt_dir = fits.join("optimise");
+    let problems = if opt_dir.is_dir() {
+        pipeline::toml_files(&opt_dir)?
+    } else {
+        Vec::new()
+    };
+    if exps.is_empty() && problems.is_empty() {
+        bail!("{}: no *.toml experiment or problem files", fits.display());
+    }
+    let pb = bar(quiet, (exps.len() + problems.len()) as u64, "sorofit all");
+    let mut rows = Vec::new();
+    let mut code = ExitCode::SUCCESS;
+    for e in &exps {
+        let name = sorofit::experiment::Experiment::read(e)?.name;
+        pb.set_message(format!("fitting {name}"));
+        let dir = reports.join(&name);
+        let run = pipeline::fit_file(e, None, Some(&dir), &|_| {})?;
+        if !run.result.converged {
+            code = ExitCode::from(1);
+        }
+        rows.push(format!(
+            "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
+            name,
+            run.result.model,
+            run.result.termination,
+            run.result.rmse,
+            run.result.warnings.len()
+        ));
+        pb.inc(1);
+    }
+    for p in &problems {
+        let name = sorofit::optimise::Problem::read(p)?.name;
+        pb.set_message(format!("optimising {name}"));
+        let dir = reports.join(&name);
+        let run = pipeline::optimise_file(p, None, Some(&dir), &|_| {})?;
+        rows.push(format!("{name:<24} {:<9} optimise  {}", "", run.summary));
+        pb.inc(1);
+    }
+    report::write_index(reports)?;
+    pb.finish_and_clear();
+    println!("{:<24} {:<9} {:<9} result", "name", "model", "job");
+    for r in rows {
+        println!("{r}");
+    }
+    println!("reports: {}", reports.join("index.html").display());
+    Ok(code)
+}

@@ -1,0 +1,446 @@
+//! Experiment files: which model, which datasets, which parameters to fit.
+//!
+//! ```toml
+//! name = "inchworm"
+//! model = "inchworm"
+//! seed = 1
+//! [[data]]
+//! kind = "force-span"
+//! path = "../datasets/inchworm/force_span.csv"
+//! [[data]]
+//! kind = "speed-sweep"
+//! path = "../datasets/inchworm/speed_sweep.csv"
+//! [params]            # values in the unit `sorofit models` reports; omitted = default, fixed
+//! k = { value = 20.0, min = 1.0, max = 200.0 }
+//! friction = { value = 0.09, vary = false }
+//! ```
+//!
+//! A parameter given as a table is free unless it says `vary = false`; a bare number fixes it at
+//! that value. Paths are relative to the experiment file. Every key is checked: an unknown key, an
+//! unknown parameter, a wrong type, min > max or a value outside its bounds is an error that names
+//! the key (`params.k.min`), so a typo never silently falls back to a default.
+//!
+//! The file is parsed into a `toml::Table` and walked by hand rather than through serde derive,
+//! because serde's untagged enums (number *or* table) lose the key name in their errors.
+
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use crate::data::{Kind, LoadOptions};
+use crate::error::{Error, Result};
+use crate::models;
+use crate::params::ParamSet;
+
+/// One dataset entry of an experiment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DataSpec {
+    /// The data kind (`kind = "speed-sweep"`).
+    pub kind: Kind,
+    /// The path as written in the file (relative to it), for provenance.
+    pub path_as_written: String,
+    /// The resolved path.
+    pub path: PathBuf,
+    /// Parse numbers with a decimal comma.
+    pub decimal_comma: bool,
+    /// The measurement noise of the dataset's observed quantity, in the data file's SI unit, when
+    /// the user knows it (`sigma`, given in the unit of `sigma_unit`); otherwise estimated.
+    pub sigma: Option<f64>,
+    /// Duty cycle of the drive for speed sweeps (inchworm), default 0.5.
+    pub duty: f64,
+}
+
+/// Solver settings of an experiment (`[fit]` table).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitSettings {
+    /// Maximum residual evaluations of one least-squares run.
+    pub max_evals: usize,
+    /// Scan points of the profile that searches and bounds a parameter the residuals are locally
+    /// flat in (a zero Jacobian column, as the inchworm's static friction ratio is).
+    pub profile_points: usize,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        FitSettings {
+            max_evals: 2000,
+            profile_points: 21,
+        }
+    }
+}
+
+/// A parsed, checked experiment file.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// The experiment file.
+    pub path: PathBuf,
+    /// The experiment's name (names the fit JSON and the report folder).
+    pub name: String,
+    /// The model name.
+    pub model: &'static str,
+    /// The seed of every random choice the fit makes.
+    pub seed: u64,
+    /// Datasets to fit jointly.
+    pub data: Vec<DataSpec>,
+    /// Initial values, bounds and free/fixed flags.
+    pub params: ParamSet,
+    /// Solver settings.
+    pub fit: FitSettings,
+    /// SHA-256 of the file's bytes, for provenance.
+    pub sha256: String,
+}
+
+fn cfg(path: &Path, key: impl Into<String>, message: impl Into<String>) -> Error {
+    Error::Config {
+        path: path.to_path_buf(),
+        key: key.into(),
+        message: message.into(),
+    }
+}
+
+fn number(path: &Path, key: &str, v: &toml::Value) -> Result<f64> {
+    match v {
+        toml::Value::Float(f) => Ok(*f),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        other => Err(cfg(
+            path,
+            key,
+            format!("expected a number, found {}", other.type_str()),
+        )),
+    }
+}
+
+fn string<'a>(path: &Path, key: &str, v: &'a toml::Value) -> Result<&'a str> {
+    v.as_str().ok_or_else(|| {
+        cfg(
+            path,
+            key,
+            format!("expected a string, found {}", v.type_str()),
+        )
+    })
+}
+
+fn boolean(path: &Path, key: &str, v: &toml::Value) -> Result<bool> {
+    v.as_bool().ok_or_else(|| {
+        cfg(
+            path,
+            key,
+            format!("expected true or false, found {}", v.type_str()),
+        )
+    })
+}
+
+/// Checks that `table` holds only `allowed` keys.
+fn only_keys(path: &Path, prefix: &str, table: &toml::Table, allowed: &[&str]) -> Result<()> {
+    for k in table.keys() {
+        if !allowed.contains(&k.as_str()) {
+            return Err(cfg(
+                path,
+                format!("{prefix}{k}"),
+                format!("unknown key (expected one of: {})", allowed.join(", ")),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// SHA-256 of `bytes` as lower-case hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+impl Experiment {
+    /// Reads and checks an experiment file. Datasets are not loaded here (see
+    /// [`crate::data::load`]); their paths are resolved against the file's folder.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when unreadable, [`Error::Config`] naming the key for any bad key or value,
+    /// [`Error::UnknownModel`], and the parameter errors of [`ParamSet::configure`] wrapped in
+    /// [`Error::Config`] with the key `params.NAME`.
+    pub fn read(path: &Path) -> Result<Experiment> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+        let text = String::from_utf8(bytes.clone())
+            .map_err(|_| cfg(path, "(file)", "the file is not valid UTF-8"))?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| cfg(path, "(syntax)", e.to_string()))?;
+        only_keys(
+            path,
+            "",
+            &table,
+            &["name", "model", "seed", "data", "params", "fit"],
+        )?;
+        let req = |k: &str| {
+            table
+                .get(k)
+                .ok_or_else(|| cfg(path, k, "missing (required)"))
+        };
+        let name = string(path, "name", req("name")?)?.to_string();
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(cfg(
+                path,
+                "name",
+                format!("`{name}` must be non-empty letters, digits, `_` or `-` (it names files)"),
+            ));
+        }
+        let model_name = string(path, "model", req("model")?)?;
+        let mut params =
+            models::defaults(model_name).map_err(|e| cfg(path, "model", e.to_string()))?;
+        let model = params.model();
+        let seed = match table.get("seed") {
+            None => 0,
+            Some(v) => v
+                .as_integer()
+                .filter(|i| *i >= 0)
+                .map(|i| i as u64)
+                .ok_or_else(|| cfg(path, "seed", "expected a non-negative integer"))?,
+        };
+        let base = path.parent().unwrap_or(Path::new("."));
+        let data = match table.get("data") {
+            None => return Err(cfg(path, "data", "missing: at least one [[data]] entry")),
+            Some(toml::Value::Array(items)) if !items.is_empty() => items
+                .iter()
+                .enumerate()
+                .map(|(i, item)| data_spec(path, base, i, item))
+                .collect::<Result<Vec<_>>>()?,
+            Some(_) => {
+                return Err(cfg(
+                    path,
+                    "data",
+                    "expected one or more [[data]] tables with `kind` and `path`",
+                ))
+            }
+        };
+        if let Some(p) = table.get("params") {
+            let p = p
+                .as_table()
+                .ok_or_else(|| cfg(path, "params", "expected a table"))?;
+            for (pname, v) in p {
+                let key = format!("params.{pname}");
+                let wrap = |e: Error| cfg(path, &key, e.to_string());
+                match v {
+                    toml::Value::Table(t) => {
+                        only_keys(
+                            path,
+                            &format!("{key}."),
+                            t,
+                            &["value", "min", "max", "vary"],
+                        )?;
+                        let get = |k: &str| {
+                            t.get(k)
+                                .map(|v| number(path, &format!("{key}.{k}"), v))
+                                .transpose()
+                        };
+                        let vary = t
+                            .get("vary")
+                            .map(|v| boolean(path, &format!("{key}.vary"), v))
+                            .transpose()?
+                            .unwrap_or(true);
+                        params
+                            .configure(pname, get("value")?, get("min")?, get("max")?, Some(vary))
+                            .map_err(wrap)?;
+                    }
+                    other => {
+                        let v = number(path, &key, other)?;
+                        params
+                            .configure(pname, Some(v), None, None, Some(false))
+                            .map_err(wrap)?;
+                    }
+                }
+            }
+        }
+        let mut fit = FitSettings::default();
+        if let Some(f) = table.get("fit") {
+            let f = f
+                .as_table()
+                .ok_or_else(|| cfg(path, "fit", "expected a table"))?;
+            only_keys(path, "fit.", f, &["max_evals", "profile_points"])?;
+            let count = |k: &str, max: i64| -> Result<Option<usize>> {
+                f.get(k)
+                    .map(|v| {
+                        v.as_integer()
+                            .filter(|i| *i > 0 && *i <= max)
+                            .map(|i| i as usize)
+                            .ok_or_else(|| {
+                                cfg(
+                                    path,
+                                    format!("fit.{k}"),
+                                    format!("expected an integer from 1 to {max}"),
+                                )
+                            })
+                    })
+                    .transpose()
+            };
+            if let Some(n) = count("max_evals", 1_000_000)? {
+                fit.max_evals = n;
+            }
+            if let Some(n) = count("profile_points", 1_000)? {
+                fit.profile_points = n.max(2);
+            }
+        }
+        Ok(Experiment {
+            path: path.to_path_buf(),
+            name,
+            model,
+            seed,
+            data,
+            params,
+            fit,
+            sha256: sha256_hex(&bytes),
+        })
+    }
+
+    /// The load options of dataset `i`.
+    pub fn load_options(spec: &DataSpec) -> LoadOptions {
+        LoadOptions {
+            decimal_comma: spec.decimal_comma,
+        }
+    }
+}
+
+fn data_spec(path: &Path, base: &Path, i: usize, item: &toml::Value) -> Result<DataSpec> {
+    let prefix = format!("data[{i}].");
+    let t = item
+        .as_table()
+        .ok_or_else(|| cfg(path, format!("data[{i}]"), "expected a table"))?;
+    only_keys(
+        path,
+        &prefix,
+        t,
+        &["kind", "path", "decimal_comma", "sigma", "duty"],
+    )?;
+    let key = |k: &str| format!("{prefix}{k}");
+    let kind_s = string(
+        path,
+        &key("kind"),
+        t.get("kind")
+            .ok_or_else(|| cfg(path, key("kind"), "missing (required)"))?,
+    )?;
+    let kind: Kind = kind_s.parse().map_err(|_| {
+        cfg(
+            path,
+            key("kind"),
+            format!("`{kind_s}`: expected com-track, force-span, free-bending or speed-sweep"),
+        )
+    })?;
+    let rel = string(
+        path,
+        &key("path"),
+        t.get("path")
+            .ok_or_else(|| cfg(path, key("path"), "missing (required)"))?,
+    )?;
+    let decimal_comma = t
+        .get("decimal_comma")
+        .map(|v| boolean(path, &key("decimal_comma"), v))
+        .transpose()?
+        .unwrap_or(false);
+    let sigma = t
+        .get("sigma")
+        .map(|v| number(path, &key("sigma"), v))
+        .transpose()?;
+    if let Some(s) = sigma {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(cfg(
+                path,
+                key("sigma"),
+                format!("{s}: expected a positive number"),
+            ));
+        }
+    }
+    let duty = t
+        .get("duty")
+        .map(|v| number(path, &key("duty"), v))
+        .transpose()?
+        .unwrap_or(0.5);
+    if !(duty > 0.0 && duty < 1.0) {
+        return Err(cfg(
+            path,
+            key("duty"),
+            format!("{duty}: expected 0 < duty < 1"),
+        ));
+    }
+    Ok(DataSpec {
+        kind,
+        path_as_written: rel.to_string(),
+        path: base.join(rel),
+        decimal_comma,
+        sigma: sigma.map(|s| s * sigma_scale(kind)),
+        duty,
+    })
+}
+
+/// The unit `sigma` is written in for each data kind (the observed quantity's reporting unit),
+/// as its factor to SI.
+pub fn sigma_scale(kind: Kind) -> f64 {
+    match kind {
+        Kind::ForceSpan => 1e-3,  // mN
+        Kind::SpeedSweep => 1e-3, // mm/s
+        Kind::ComTrack => 1e-3,   // mm
+        Kind::FreeBending => 1e3, // kPa
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, text: &str) -> PathBuf {
+        let p = dir.join("e.toml");
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const GOOD: &str = r#"
+name = "inchworm"
+model = "inchworm"
+seed = 1
+[[data]]
+kind = "force-span"
+path = "fs.csv"
+[params]
+k = { value = 20.0, min = 1.0, max = 200.0 }
+friction = { value = 0.09, vary = false }
+rest_span = 41
+"#;
+
+    #[test]
+    fn reads_a_good_file() {
+        let d = tempfile::tempdir().unwrap();
+        let e = Experiment::read(&write(d.path(), GOOD)).unwrap();
+        assert_eq!(e.model, "inchworm");
+        assert_eq!(e.params.free_names(), vec!["k"]);
+        assert!((e.params.get("rest_span").unwrap() - 0.041).abs() < 1e-15);
+        assert_eq!(e.data[0].path, d.path().join("fs.csv"));
+        assert_eq!(e.sha256.len(), 64);
+    }
+
+    fn err_of(text: &str) -> String {
+        let d = tempfile::tempdir().unwrap();
+        Experiment::read(&write(d.path(), text))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn every_bad_key_is_named() {
+        assert!(err_of(&GOOD.replace("seed = 1", "sed = 1")).contains("`sed`: unknown key"));
+        assert!(err_of(&GOOD.replace("k = {", "kk = {")).contains("`params.kk`"));
+        assert!(err_of(&GOOD.replace("min = 1.0", "min = 300.0")).contains("greater than max"));
+        assert!(err_of(&GOOD.replace("value = 20.0", "value = 250.0")).contains("outside"));
+        assert!(err_of(&GOOD.replace("max = 200.0", "maxx = 200.0")).contains("`params.k.maxx`"));
+        assert!(err_of(&GOOD.replace("force-span", "force")).contains("`data[0].kind`"));
+        assert!(err_of(&GOOD.replace("\"inchworm\"\nseed", "\"worm\"\nseed")).contains("`model`"));
+        assert!(
+            err_of(&GOOD.replace("value = 20.0", "value = \"a\"")).contains("expected a number")
+        );
+        assert!(err_of("name = \"x\"\nmodel = \"inchworm\"\n").contains("`data`"));
+        assert!(err_of("name = [").contains("(syntax)"));
+    }
+}

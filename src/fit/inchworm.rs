@@ -1,0 +1,224 @@
+//! The inchworm's residuals: pull tests and speed sweeps against [`Inchworm`].
+//!
+//! - force–span (pull test, feet held, no voltage): `F = k·(span − rest_span)`, so the block pins
+//!   `k` (slope) and `rest_span` (intercept) and nothing else;
+//! - speed–frequency sweeps at several voltages: the steady speed of the event-exact model at each
+//!   (voltage, frequency) point, evaluated in parallel. One voltage alone confounds `beta` with
+//!   damping (MODELS.md §1); three voltages separate them.
+
+use rayon::prelude::*;
+
+use super::lsq::EvalError;
+use super::{load_datasets, Block, Objective, SigmaSource};
+use crate::data::{Amplitude, Data, Kind};
+use crate::error::{Error, Result};
+use crate::experiment::Experiment;
+use crate::models::inchworm::{Drive, Inchworm};
+use crate::params::ParamSet;
+
+/// What one block compares.
+#[derive(Debug, Clone)]
+enum Target {
+    /// Spans (m) of a pull test.
+    Pull { span: Vec<f64> },
+    /// Drives of a speed sweep.
+    Sweep { drives: Vec<Drive> },
+}
+
+/// The inchworm's objective over an experiment's datasets.
+#[derive(Debug, Clone)]
+pub struct InchwormObjective {
+    blocks: Vec<Block>,
+    targets: Vec<Target>,
+}
+
+impl InchwormObjective {
+    /// Loads and checks the experiment's datasets.
+    ///
+    /// # Errors
+    /// Loader errors; [`Error::Config`] for a sweep whose amplitude is a pressure; too few rows.
+    pub fn new(exp: &Experiment) -> Result<Self> {
+        let sets = load_datasets(exp, &[Kind::ForceSpan, Kind::SpeedSweep])?;
+        let mut blocks = Vec::new();
+        let mut targets = Vec::new();
+        for (i, (spec, ds)) in exp.data.iter().zip(sets).enumerate() {
+            let given = spec.sigma;
+            let (observed, point_sigma, source, target, unit) = match &ds.data {
+                Data::ForceSpan(fs) => {
+                    ds.require_rows(2, "a force–span fit (slope and intercept)")?;
+                    let n = fs.force.len();
+                    (
+                        fs.force.clone(),
+                        vec![given.unwrap_or(1.0); n],
+                        if given.is_some() {
+                            SigmaSource::Given
+                        } else {
+                            SigmaSource::Estimated
+                        },
+                        Target::Pull {
+                            span: fs.span.clone(),
+                        },
+                        ("mN", 1e-3),
+                    )
+                }
+                Data::SpeedSweep(sw) => {
+                    if sw.amplitude_kind != Amplitude::Voltage {
+                        return Err(Error::Config {
+                            path: exp.path.clone(),
+                            key: format!("data[{i}]"),
+                            message: format!(
+                                "{}: the inchworm is driven by voltage; this sweep's amplitude is a pressure",
+                                spec.path.display()
+                            ),
+                        });
+                    }
+                    ds.require_rows(2, "a speed-sweep fit")?;
+                    let drives = sw
+                        .amplitude
+                        .iter()
+                        .zip(&sw.frequency)
+                        .map(|(v, f)| Drive::new(*v, *f, spec.duty))
+                        .collect::<Result<Vec<_>>>()?;
+                    let (point_sigma, source) = match (&sw.speed_std, given) {
+                        (_, Some(g)) => (vec![g; drives.len()], SigmaSource::Given),
+                        (Some(sd), None) => {
+                            let n = sw.n.clone().unwrap_or_else(|| vec![1.0; sd.len()]);
+                            (standard_errors(&sw.speed, sd, &n), SigmaSource::Data)
+                        }
+                        (None, None) => (vec![1.0; drives.len()], SigmaSource::Estimated),
+                    };
+                    (
+                        sw.speed.clone(),
+                        point_sigma,
+                        source,
+                        Target::Sweep { drives },
+                        ("mm/s", 1e-3),
+                    )
+                }
+                _ => {
+                    return Err(Error::Invalid(format!(
+                        "{}: the inchworm uses only force-span and speed-sweep data",
+                        spec.path.display()
+                    )))
+                }
+            };
+            blocks.push(Block {
+                spec: spec.clone(),
+                dataset: ds,
+                point_sigma,
+                source,
+                unit,
+                observed,
+            });
+            targets.push(target);
+        }
+        Ok(InchwormObjective { blocks, targets })
+    }
+}
+
+/// Standard errors of the sweep's means from its spreads, through a variance function.
+///
+/// A spread from three repeats is itself uncertain by ±50 %, and weighting each point by its own
+/// spread lets the luckiest points dominate and understates the parameters' uncertainty (Carroll
+/// & Ruppert 1988, *Transformation and Weighting in Regression*, ch. 2). So the spreads are
+/// pooled through the noise model a lab tracker has, `sd = a + b·|speed|` (a, b ≥ 0, least
+/// squares), and each mean gets `(a + b·|speed|)/√n`. When the model degenerates (all spreads
+/// zero) the raw `sd/√n` is used, floored at a tenth of its median so no weight is infinite.
+fn standard_errors(speed: &[f64], sd: &[f64], n: &[f64]) -> Vec<f64> {
+    let m = speed.len() as f64;
+    let (sx, sy) = (
+        speed.iter().map(|v| v.abs()).sum::<f64>(),
+        sd.iter().sum::<f64>(),
+    );
+    let sxx: f64 = speed.iter().map(|v| v * v).sum();
+    let sxy: f64 = speed.iter().zip(sd).map(|(v, s)| v.abs() * s).sum();
+    let det = m * sxx - sx * sx;
+    let (mut a, mut b) = if det > 0.0 {
+        ((sxx * sy - sx * sxy) / det, (m * sxy - sx * sy) / det)
+    } else {
+        (sy / m.max(1.0), 0.0)
+    };
+    if b < 0.0 {
+        (a, b) = (sy / m.max(1.0), 0.0);
+    }
+    if a < 0.0 {
+        (a, b) = (0.0, if sxx > 0.0 { sxy / sxx } else { 0.0 });
+    }
+    let model: Vec<f64> = speed
+        .iter()
+        .zip(n)
+        .map(|(v, n)| (a + b * v.abs()) / n.max(1.0).sqrt())
+        .collect();
+    if model.iter().all(|s| *s > 0.0 && s.is_finite()) {
+        return model;
+    }
+    let se: Vec<f64> = sd
+        .iter()
+        .zip(n)
+        .map(|(s, n)| s / n.max(1.0).sqrt())
+        .collect();
+    let mut sorted: Vec<f64> = se.iter().copied().filter(|s| *s > 0.0).collect();
+    sorted.sort_by(f64::total_cmp);
+    let floor = 0.1 * sorted.get(sorted.len() / 2).copied().unwrap_or(1e-3);
+    se.iter().map(|s| s.max(floor)).collect()
+}
+
+impl Objective for InchwormObjective {
+    fn blocks(&self) -> &[Block] {
+        &self.blocks
+    }
+
+    fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
+        let model = Inchworm::from_params(p).map_err(|e| EvalError(e.to_string()))?;
+        let mut i = 0;
+        for (b, t) in self.blocks.iter().zip(&self.targets) {
+            let m = b.observed.len();
+            let dst = &mut out[i..i + m];
+            match t {
+                Target::Pull { span } => {
+                    for ((r, s), f) in dst.iter_mut().zip(span).zip(&b.observed) {
+                        *r = model.k * (s - model.rest_span) - f;
+                    }
+                }
+                Target::Sweep { drives } => {
+                    let speeds: Vec<std::result::Result<f64, EvalError>> = drives
+                        .par_iter()
+                        .map(|d| model.steady_speed(d).map_err(|e| EvalError(e.to_string())))
+                        .collect();
+                    for ((r, v), o) in dst.iter_mut().zip(speeds).zip(&b.observed) {
+                        *r = v? - o;
+                    }
+                }
+            }
+            i += m;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spreads_are_pooled_through_the_noise_model() {
+        // Spreads exactly 2 mm/s + 5 % of speed: the pooled model reproduces them.
+        let v = [0.0, 0.05, 0.1, 0.15];
+        let sd: Vec<f64> = v.iter().map(|v| 2e-3 + 0.05 * v).collect();
+        let se = standard_errors(&v, &sd, &[4.0; 4]);
+        for (s, d) in se.iter().zip(&sd) {
+            assert!((s - d / 2.0).abs() < 1e-12, "{s} vs {}", d / 2.0);
+        }
+        // A noisy spread is replaced by the model's value, not taken at face value.
+        let mut noisy = sd.clone();
+        noisy[1] = 1e-5;
+        let se = standard_errors(&v, &noisy, &[4.0; 4]);
+        assert!(se[1] > 1e-3, "{}", se[1]);
+    }
+
+    #[test]
+    fn zero_spreads_fall_back_to_a_floor() {
+        let se = standard_errors(&[0.1, 0.2], &[0.0, 0.0], &[3.0, 3.0]);
+        assert!(se.iter().all(|s| *s > 0.0 && s.is_finite()));
+    }
+}

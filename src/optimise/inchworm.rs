@@ -1,0 +1,409 @@
+//! The inchworm's fastest drive: voltage, frequency and duty within the supply's limits.
+//!
+//! Limits (`[limits]`, in the units shown): `voltage_max` kV (default 9, the paper's top),
+//! `voltage_min` kV (default 1), `frequency = [lo, hi]` Hz (default [1, 40]), `duty` (default 0.5
+//! fixed; a range frees it), `power_max` mW (optional; P = C·V²·f with C the `capacitance`
+//! parameter). The predicted speed's standard error is propagated from the fit's covariance by
+//! the delta method ([`fit::propagate`]).
+
+use argmin::core::{CostFunction, Executor};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Problem, Quantity};
+use crate::error::{Error, Result};
+use crate::fit;
+use crate::models::inchworm::{Drive, Inchworm};
+
+/// The search box, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// Voltage range (V).
+    pub voltage: (f64, f64),
+    /// Frequency range (Hz).
+    pub frequency: (f64, f64),
+    /// Duty range.
+    pub duty: (f64, f64),
+    /// Power cap (W).
+    pub power_max: Option<f64>,
+}
+
+impl Limits {
+    /// Reads and checks the `[limits]` of an inchworm problem.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for unknown keys or ranges outside what the model accepts.
+    pub fn from_problem(p: &Problem) -> Result<Limits> {
+        p.only_limits(&[
+            "voltage_max",
+            "voltage_min",
+            "frequency",
+            "duty",
+            "power_max",
+        ])?;
+        let vmax = p.limit("voltage_max", Some(9.0))?.unwrap_or(9.0);
+        let vmin = p.limit("voltage_min", Some(1.0))?.unwrap_or(1.0).min(vmax);
+        let bad = |key: &str, msg: String| Error::Config {
+            path: p.path.clone(),
+            key: format!("limits.{key}"),
+            message: msg,
+        };
+        if !(vmax > 0.0 && vmax <= 20.0 && vmin >= 0.0) {
+            return Err(bad(
+                "voltage_max",
+                format!("{vmax} kV: expected 0 < V ≤ 20 kV"),
+            ));
+        }
+        let f = p.range("frequency", (1.0, 40.0))?;
+        if !(f.0 > 0.0 && f.1 <= 500.0) {
+            return Err(bad(
+                "frequency",
+                format!("{f:?} Hz: expected within (0, 500] Hz"),
+            ));
+        }
+        let d = p.range("duty", (0.5, 0.5))?;
+        if !(d.0 > 0.0 && d.1 < 1.0) {
+            return Err(bad("duty", format!("{d:?}: expected within (0, 1)")));
+        }
+        let power_max = p.limit("power_max", None)?.map(|mw| mw * 1e-3);
+        if let Some(pm) = power_max {
+            if pm <= 0.0 {
+                return Err(bad("power_max", format!("{} mW: expected > 0", pm * 1e3)));
+            }
+        }
+        Ok(Limits {
+            voltage: (vmin * 1e3, vmax * 1e3),
+            frequency: f,
+            duty: d,
+            power_max,
+        })
+    }
+
+    fn lo(&self) -> [f64; 3] {
+        [self.voltage.0, self.frequency.0, self.duty.0]
+    }
+    fn hi(&self) -> [f64; 3] {
+        [self.voltage.1, self.frequency.1, self.duty.1]
+    }
+}
+
+/// The optimiser's answer, as written to JSON.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InchwormOptimum {
+    /// Problem name.
+    pub name: String,
+    /// Model name.
+    pub model: String,
+    /// What was maximised.
+    pub objective: String,
+    /// The best drive found.
+    pub schedule: Schedule,
+    /// Its predicted performance.
+    pub predicted: Predicted,
+    /// The limits searched within (in the units of the problem file).
+    pub limits: LimitsOut,
+    /// Limits the optimum presses against.
+    pub active_limits: Vec<String>,
+    /// Where the parameters came from (`defaults` or the fit's path).
+    pub params_source: String,
+    /// Model evaluations used.
+    pub evaluations: usize,
+    /// What the reader should doubt.
+    pub warnings: Vec<String>,
+    /// Inputs.
+    pub provenance: OptProvenance,
+    /// Wall time.
+    pub elapsed_s: f64,
+}
+
+/// The schedule variables, with units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Schedule {
+    /// Amplitude of the unipolar square wave.
+    pub voltage: Quantity,
+    /// Drive frequency.
+    pub frequency: Quantity,
+    /// Fraction of the period the voltage is on.
+    pub duty: Quantity,
+}
+
+/// Predicted performance at the optimum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Predicted {
+    /// Steady speed (± from the fit's covariance).
+    pub speed: Quantity,
+    /// Electrical power C·V²·f.
+    pub power: Quantity,
+    /// Energy per cycle C·V².
+    pub energy_per_cycle: Quantity,
+}
+
+/// The limits in file units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LimitsOut {
+    /// kV.
+    pub voltage_kv: [f64; 2],
+    /// Hz.
+    pub frequency_hz: [f64; 2],
+    /// –.
+    pub duty: [f64; 2],
+    /// mW.
+    pub power_max_mw: Option<f64>,
+}
+
+/// Inputs of an optimisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptProvenance {
+    /// sorofit's version.
+    pub sorofit_version: String,
+    /// SHA-256 of the problem file.
+    pub config_sha256: String,
+}
+
+/// What the report needs besides the JSON.
+#[derive(Debug, Clone)]
+pub struct Search {
+    /// The fitted/default model.
+    pub model: Inchworm,
+    /// The limits.
+    pub limits: Limits,
+    /// The best drive.
+    pub best: Drive,
+    /// Grid voltages (V) and frequencies (Hz) and the speed map (m/s, NaN where infeasible) at the
+    /// best duty: `map[iv][if]`.
+    pub grid: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+}
+
+fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if n <= 1 || hi <= lo {
+        return vec![lo];
+    }
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect()
+}
+
+struct Cost<'a> {
+    model: &'a Inchworm,
+    limits: &'a Limits,
+    /// Which of (V, f, duty) are free, and their index in the search vector.
+    free: Vec<usize>,
+    base: [f64; 3],
+    evals: std::sync::atomic::AtomicUsize,
+}
+
+impl Cost<'_> {
+    /// The drive at box-normalised coordinates `u` (clamped into the box).
+    fn drive(&self, u: &[f64]) -> [f64; 3] {
+        let (lo, hi) = (self.limits.lo(), self.limits.hi());
+        let mut x = self.base;
+        for (k, &i) in self.free.iter().enumerate() {
+            x[i] = lo[i] + (hi[i] - lo[i]) * u[k].clamp(0.0, 1.0);
+        }
+        x
+    }
+
+    /// Speed (m/s) at `x`, and the power-cap violation (W).
+    fn speed(&self, x: [f64; 3]) -> Result<(f64, f64)> {
+        self.evals
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let d = Drive::new(x[0], x[1], x[2])?;
+        let over = self
+            .limits
+            .power_max
+            .map_or(0.0, |pm| (self.model.power(&d) - pm).max(0.0));
+        Ok((self.model.steady_speed(&d)?, over))
+    }
+}
+
+impl CostFunction for &Cost<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, u: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
+        let outside: f64 = u.iter().map(|v| (v - v.clamp(0.0, 1.0)).abs()).sum();
+        let (v, over) = self
+            .speed(self.drive(u))
+            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        // 1 m/s per W over the cap, and per unit outside the box: far above any speed gain.
+        Ok(-v + over * 1e3 + outside)
+    }
+}
+
+/// Finds the fastest drive for `problem`.
+///
+/// # Errors
+/// Limit and model errors; [`Error::Invalid`] when no grid point satisfies the power cap.
+pub fn optimise(
+    problem: &Problem,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(InchwormOptimum, Search)> {
+    let start = std::time::Instant::now();
+    let limits = Limits::from_problem(problem)?;
+    let model = Inchworm::from_params(&problem.params)?;
+    let (lo, hi) = (limits.lo(), limits.hi());
+    let free: Vec<usize> = (0..3).filter(|&i| hi[i] > lo[i]).collect();
+    let cost = Cost {
+        model: &model,
+        limits: &limits,
+        free: free.clone(),
+        base: lo,
+        evals: std::sync::atomic::AtomicUsize::new(0),
+    };
+    let vs = linspace(lo[0], hi[0], 9);
+    let fs = linspace(lo[1], hi[1], ((hi[1] - lo[1]) / 0.5).round() as usize + 1);
+    let ds = linspace(lo[2], hi[2], 5);
+    let points: Vec<[f64; 3]> = vs
+        .iter()
+        .flat_map(|&v| {
+            let ds = &ds;
+            fs.iter()
+                .flat_map(move |&f| ds.iter().map(move |&d| [v, f, d]))
+        })
+        .collect();
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let speeds: Vec<Result<(f64, f64)>> = points
+        .par_iter()
+        .map(|x| {
+            let r = cost.speed(*x);
+            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            r
+        })
+        .collect();
+    let mut scored = Vec::with_capacity(points.len());
+    for (x, s) in points.iter().zip(speeds) {
+        let (v, over) = s?;
+        scored.push((*x, if over > 0.0 { f64::NAN } else { v }));
+    }
+    let mut ranked: Vec<&([f64; 3], f64)> = scored.iter().filter(|(_, v)| v.is_finite()).collect();
+    if ranked.is_empty() {
+        return Err(Error::Config {
+            path: problem.path.clone(),
+            key: "limits.power_max".into(),
+            message: "no drive in the box satisfies the power cap".into(),
+        });
+    }
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut best = *ranked[0];
+    if !free.is_empty() {
+        for (x, _) in ranked.iter().take(3) {
+            let u0: Vec<f64> = free
+                .iter()
+                .map(|&i| (x[i] - lo[i]) / (hi[i] - lo[i]))
+                .collect();
+            let mut simplex = vec![u0.clone()];
+            for k in 0..u0.len() {
+                let mut p = u0.clone();
+                p[k] = if p[k] > 0.5 { p[k] - 0.03 } else { p[k] + 0.03 };
+                simplex.push(p);
+            }
+            let solver = NelderMead::new(simplex)
+                .with_sd_tolerance(1e-7)
+                .map_err(|e| Error::Invalid(e.to_string()))?;
+            let res = Executor::new(&cost, solver)
+                .configure(|s| s.max_iters(150))
+                .run()
+                .map_err(|e| Error::Invalid(format!("Nelder–Mead failed: {e}")))?;
+            if let Some(u) = res.state.best_param.as_ref() {
+                let x = cost.drive(u);
+                let (v, over) = cost.speed(x)?;
+                if over == 0.0 && v > best.1 {
+                    best = (x, v);
+                }
+            }
+        }
+    }
+    let (x, speed) = best;
+    let drive = Drive::new(x[0], x[1], x[2])?;
+    let mut warnings = Vec::new();
+    let mut params_source = "defaults".to_string();
+    let mut stderr = None;
+    if let Some((rel, fit)) = &problem.fit {
+        params_source = rel.clone();
+        match fit.covariance_si(&problem.params) {
+            Some((names, cov)) => {
+                let (_, se) = fit::propagate(&problem.params, &names, &cov, &|q| {
+                    Inchworm::from_params(q)?.steady_speed(&drive)
+                })?;
+                stderr = Some(se);
+            }
+            None => warnings.push(
+                "the fit has no covariance: the predicted speed carries no uncertainty".into(),
+            ),
+        }
+    } else {
+        warnings.push("parameters are the model defaults, not a fit: no uncertainty".into());
+    }
+    let mut active = Vec::new();
+    let tol = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b.abs().max(1e-12);
+    if tol(x[0], hi[0]) {
+        active.push("voltage_max".to_string());
+    }
+    for (i, name) in [(1, "frequency"), (2, "duty")] {
+        if hi[i] > lo[i] && (tol(x[i], lo[i]) || tol(x[i], hi[i])) {
+            active.push(name.to_string());
+        }
+    }
+    if let Some(pm) = limits.power_max {
+        if model.power(&drive) >= pm * (1.0 - 1e-3) {
+            active.push("power_max".to_string());
+        }
+    }
+    // The speed map at the best duty, for the report.
+    let di = ds
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - x[2]).abs().total_cmp(&(b.1 - x[2]).abs()))
+        .map_or(0, |(i, _)| i);
+    let map: Vec<Vec<f64>> = (0..vs.len())
+        .map(|iv| {
+            (0..fs.len())
+                .map(|jf| scored[(iv * fs.len() + jf) * ds.len() + di].1)
+                .collect()
+        })
+        .collect();
+    let power = model.power(&drive);
+    let out = InchwormOptimum {
+        name: problem.name.clone(),
+        model: problem.model.to_string(),
+        objective: problem.objective.clone(),
+        schedule: Schedule {
+            voltage: Quantity::new(x[0] / 1e3, "kV"),
+            frequency: Quantity::new(x[1], "Hz"),
+            duty: Quantity::new(x[2], "–"),
+        },
+        predicted: Predicted {
+            speed: Quantity {
+                value: speed * 1e3,
+                unit: "mm/s".into(),
+                stderr: stderr.map(|s| s * 1e3),
+            },
+            power: Quantity::new(power * 1e3, "mW"),
+            energy_per_cycle: Quantity::new(power / x[1] * 1e3, "mJ"),
+        },
+        limits: LimitsOut {
+            voltage_kv: [lo[0] / 1e3, hi[0] / 1e3],
+            frequency_hz: [lo[1], hi[1]],
+            duty: [lo[2], hi[2]],
+            power_max_mw: limits.power_max.map(|p| p * 1e3),
+        },
+        active_limits: active,
+        params_source,
+        evaluations: cost.evals.load(std::sync::atomic::Ordering::Relaxed),
+        warnings,
+        provenance: OptProvenance {
+            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
+            config_sha256: problem.sha256.clone(),
+        },
+        elapsed_s: start.elapsed().as_secs_f64(),
+    };
+    Ok((
+        out,
+        Search {
+            model,
+            limits,
+            best: drive,
+            grid: (vs, fs, map),
+        },
+    ))
+}

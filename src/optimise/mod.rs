@@ -1,0 +1,229 @@
+//! Optimising actuation within the actuators' limits.
+//!
+//! A problem file names the model, where its parameters come from (a fit JSON, whose covariance
+//! is then propagated to the predicted performance) and the limits:
+//!
+//! ```toml
+//! name = "inchworm_fastest"
+//! model = "inchworm"
+//! fit = "../inchworm.json"   # optional; defaults otherwise
+//! objective = "speed"        # maximise steady speed
+//! [limits]
+//! voltage_max = 9.0          # kV (default 9, the paper's top)
+//! frequency = [1.0, 40.0]    # Hz
+//! duty = [0.5, 0.5]          # a range lets the optimiser move it
+//! power_max = 40.0           # mW, optional: P = C·V²·f
+//! [set]                      # optional parameter overrides, in model units
+//! capacitance = 35.0
+//! ```
+//!
+//! The search is a parallel grid over the free schedule variables, then Nelder–Mead (argmin)
+//! refinement from the best grid points in box-normalised coordinates. The objective is only
+//! piecewise smooth (the ratchet switches between stick–slip regimes), so a gradient method would
+//! stall on its kinks; the grid guards against the local optima those regimes create.
+
+pub mod inchworm;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::experiment::sha256_hex;
+use crate::fit::FitResult;
+use crate::models;
+use crate::params::ParamSet;
+
+/// A checked optimisation problem file.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// The problem file.
+    pub path: PathBuf,
+    /// Names the output JSON and report.
+    pub name: String,
+    /// Model name.
+    pub model: &'static str,
+    /// The objective (`speed`).
+    pub objective: String,
+    /// Model parameters (from the fit, then `[set]`).
+    pub params: ParamSet,
+    /// The fit the parameters came from, with its path as written.
+    pub fit: Option<(String, FitResult)>,
+    /// The `[limits]` table, checked by the model's optimiser.
+    pub limits: toml::Table,
+    /// SHA-256 of the problem file.
+    pub sha256: String,
+}
+
+fn cfg(path: &Path, key: &str, message: impl Into<String>) -> Error {
+    Error::Config {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        message: message.into(),
+    }
+}
+
+impl Problem {
+    /// Reads and checks a problem file (the model's optimiser checks `[limits]`).
+    ///
+    /// # Errors
+    /// [`Error::Io`], [`Error::Config`] naming the key, errors reading the fit JSON.
+    pub fn read(path: &Path) -> Result<Problem> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+        let text = String::from_utf8(bytes.clone())
+            .map_err(|_| cfg(path, "(file)", "the file is not valid UTF-8"))?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| cfg(path, "(syntax)", e.to_string()))?;
+        let allowed = ["name", "model", "fit", "objective", "limits", "set"];
+        if let Some(k) = table.keys().find(|k| !allowed.contains(&k.as_str())) {
+            return Err(cfg(
+                path,
+                k,
+                format!("unknown key (expected one of: {})", allowed.join(", ")),
+            ));
+        }
+        let s = |k: &str| -> Result<Option<String>> {
+            table
+                .get(k)
+                .map(|v| {
+                    v.as_str()
+                        .map(str::to_string)
+                        .ok_or_else(|| cfg(path, k, "expected a string"))
+                })
+                .transpose()
+        };
+        let name = s("name")?.ok_or_else(|| cfg(path, "name", "missing (required)"))?;
+        let model_name = s("model")?.ok_or_else(|| cfg(path, "model", "missing (required)"))?;
+        let mut params =
+            models::defaults(&model_name).map_err(|e| cfg(path, "model", e.to_string()))?;
+        let model = params.model();
+        let objective = s("objective")?.unwrap_or_else(|| "speed".to_string());
+        let base = path.parent().unwrap_or(Path::new("."));
+        let fit = match s("fit")? {
+            None => None,
+            Some(rel) => {
+                let f = FitResult::read(&base.join(&rel))?;
+                f.apply(&mut params)
+                    .map_err(|e| cfg(path, "fit", e.to_string()))?;
+                Some((rel, f))
+            }
+        };
+        if let Some(set) = table.get("set") {
+            let set = set
+                .as_table()
+                .ok_or_else(|| cfg(path, "set", "expected a table of NAME = VALUE"))?;
+            for (k, v) in set {
+                let key = format!("set.{k}");
+                let x = v
+                    .as_float()
+                    .or_else(|| v.as_integer().map(|i| i as f64))
+                    .ok_or_else(|| cfg(path, &key, "expected a number"))?;
+                params
+                    .set_display(k, x)
+                    .map_err(|e| cfg(path, &key, e.to_string()))?;
+            }
+        }
+        let limits = match table.get("limits") {
+            None => toml::Table::new(),
+            Some(v) => v
+                .as_table()
+                .cloned()
+                .ok_or_else(|| cfg(path, "limits", "expected a table"))?,
+        };
+        Ok(Problem {
+            path: path.to_path_buf(),
+            name,
+            model,
+            objective,
+            params,
+            fit,
+            limits,
+            sha256: sha256_hex(&bytes),
+        })
+    }
+
+    /// A number in `[limits]`, or `default`.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for a non-number.
+    pub fn limit(&self, key: &str, default: Option<f64>) -> Result<Option<f64>> {
+        match self.limits.get(key) {
+            None => Ok(default),
+            Some(v) => v
+                .as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .filter(|x| x.is_finite())
+                .map(Some)
+                .ok_or_else(|| cfg(&self.path, &format!("limits.{key}"), "expected a number")),
+        }
+    }
+
+    /// A `[lo, hi]` range (or a single number, meaning fixed) in `[limits]`, or `default`.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for a malformed range or lo > hi.
+    pub fn range(&self, key: &str, default: (f64, f64)) -> Result<(f64, f64)> {
+        let k = format!("limits.{key}");
+        let num = |v: &toml::Value| {
+            v.as_float()
+                .or_else(|| v.as_integer().map(|i| i as f64))
+                .filter(|x| x.is_finite())
+        };
+        let r = match self.limits.get(key) {
+            None => default,
+            Some(toml::Value::Array(a)) if a.len() == 2 => match (num(&a[0]), num(&a[1])) {
+                (Some(lo), Some(hi)) => (lo, hi),
+                _ => return Err(cfg(&self.path, &k, "expected [min, max] numbers")),
+            },
+            Some(v) => match num(v) {
+                Some(x) => (x, x),
+                None => return Err(cfg(&self.path, &k, "expected a number or [min, max]")),
+            },
+        };
+        if r.0 > r.1 {
+            return Err(cfg(
+                &self.path,
+                &k,
+                format!("min {} is greater than max {}", r.0, r.1),
+            ));
+        }
+        Ok(r)
+    }
+
+    /// Checks that `[limits]` holds only `allowed` keys.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the unknown key.
+    pub fn only_limits(&self, allowed: &[&str]) -> Result<()> {
+        match self.limits.keys().find(|k| !allowed.contains(&k.as_str())) {
+            Some(k) => Err(cfg(
+                &self.path,
+                &format!("limits.{k}"),
+                format!("unknown limit (expected one of: {})", allowed.join(", ")),
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A value with its unit (and, for predictions, its standard error), as written to JSON.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Quantity {
+    /// The value.
+    pub value: f64,
+    /// Its unit.
+    pub unit: String,
+    /// Standard error propagated from the fit's covariance, when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stderr: Option<f64>,
+}
+
+impl Quantity {
+    /// A quantity without an error.
+    pub fn new(value: f64, unit: &str) -> Self {
+        Quantity {
+            value,
+            unit: unit.to_string(),
+            stderr: None,
+        }
+    }
+}

@@ -1,0 +1,270 @@
+//! The real `sorofit` binary on real files: the CLI contract of the issues (commands, flags,
+//! exit codes, error format, output columns and JSON keys).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sorofit(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sorofit"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run sorofit")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// `../shared/data` beside the checkout (CI lays `shared/` next to the clone).
+fn shared_data() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for c in [
+        here.join("../shared/data"),
+        PathBuf::from("/work/shared/data"),
+    ] {
+        if c.is_dir() {
+            return c;
+        }
+    }
+    panic!("../shared/data not found beside {}", here.display());
+}
+
+#[test]
+fn check_accepts_the_real_free_bending_files() {
+    let dir = tempfile::tempdir().unwrap();
+    for f in [
+        "free_bending_marchese2015_pleated.csv",
+        "free_bending_marchese2015_ribbed.csv",
+    ] {
+        let p = shared_data().join(f);
+        let o = sorofit(
+            &["check", p.to_str().unwrap(), "--kind", "free-bending"],
+            dir.path(),
+        );
+        let (out, err) = text(&o);
+        assert_eq!(o.status.code(), Some(0), "{f}: {err}");
+        assert!(out.contains("pressure") && out.contains("kPa"), "{out}");
+        assert!(out.contains("curvature") && out.contains("1/m"), "{out}");
+    }
+}
+
+#[test]
+fn check_rejects_bad_files_with_file_line_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.csv");
+    std::fs::write(&p, "# a comment\nspan [mm],force [mN]\n40,1\n41,abc\n").unwrap();
+    let o = sorofit(&["check", "bad.csv", "--kind", "force-span"], dir.path());
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.csv:4:2:"), "{err}");
+    assert!(err.contains("abc"), "{err}");
+}
+
+#[test]
+fn usage_errors_exit_2_without_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        vec!["check"],
+        vec!["check", "x.csv", "--kind", "nonsense"],
+        vec!["check", "missing.csv", "--kind", "com-track"],
+        vec!["fit", "missing.toml"],
+        vec!["simulate", "inchworm", "--out", "a.csv"],
+        vec![
+            "simulate",
+            "inchworm",
+            "--voltage",
+            "9",
+            "--frequency",
+            "-3",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        vec![
+            "simulate",
+            "inchworm",
+            "--set",
+            "k=1e9",
+            "--voltage",
+            "9",
+            "--frequency",
+            "16",
+            "--duration",
+            "1",
+            "--out",
+            "a.csv",
+        ],
+        vec!["simulate", "worm", "--out", "a.csv"],
+        vec!["frobnicate"],
+    ] {
+        let o = sorofit(&args, dir.path());
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn models_lists_every_parameter_with_unit_and_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sorofit(&["models", "--json"], dir.path());
+    assert_eq!(o.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let worm = v["inchworm"].as_array().unwrap();
+    let beta = worm.iter().find(|p| p["name"] == "beta").unwrap();
+    assert_eq!(beta["unit"], "N/kV²");
+    assert_eq!(beta["default"], 2.2e-3);
+    assert_eq!(beta["min"], 1e-5);
+    let o = sorofit(&["models"], dir.path());
+    let (out, _) = text(&o);
+    assert!(out.contains("rest_span") && out.contains("mm"), "{out}");
+}
+
+#[test]
+fn simulate_writes_the_contract_columns_and_prints_the_speed() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sorofit(
+        &[
+            "simulate",
+            "inchworm",
+            "--voltage",
+            "9",
+            "--frequency",
+            "16",
+            "--duration",
+            "2",
+            "--out",
+            "sim.csv",
+        ],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let csv = std::fs::read_to_string(dir.path().join("sim.csv")).unwrap();
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "t [s],x_front [mm],x_hind [mm],voltage [kV]"
+    );
+    assert!(csv.lines().count() > 1900, "2 s at 1 ms");
+    let speed: f64 = out
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .next()
+        .unwrap();
+    assert!(speed > 100.0 && speed < 250.0, "{out}");
+    // The written file is itself a valid com-track-like table: sorofit reads its own output.
+    let last = csv.lines().last().unwrap();
+    assert_eq!(last.split(',').count(), 4);
+}
+
+/// Synthetic data, fit, optimise: the whole chain through the binary, with the JSON contract.
+#[test]
+fn synth_fit_optimise_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = sorofit(
+        &[
+            "synth",
+            "inchworm",
+            "--seed",
+            "11",
+            "--set",
+            "k=30",
+            "--out-dir",
+            "data",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o).1);
+    std::fs::write(
+        d.join("e.toml"),
+        r#"name = "worm"
+model = "inchworm"
+seed = 3
+[[data]]
+kind = "force-span"
+path = "data/force_span.csv"
+[[data]]
+kind = "speed-sweep"
+path = "data/speed_sweep.csv"
+[params]
+k = { value = 20.0, min = 1.0, max = 200.0 }
+rest_span = { value = 35.0 }
+beta = { value = 1.5e-3 }
+mu_static = { value = 1.3 }
+body_damping = { value = 0.08 }
+"#,
+    )
+    .unwrap();
+    let o = sorofit(&["--quiet", "fit", "e.toml"], d);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("worm.json")).unwrap()).unwrap();
+    for key in [
+        "model",
+        "name",
+        "params",
+        "cost",
+        "rmse",
+        "n_data",
+        "n_free",
+        "termination",
+        "evaluations",
+        "warnings",
+        "correlation",
+        "provenance",
+        "elapsed_s",
+    ] {
+        assert!(fit.get(key).is_some(), "missing key {key}");
+    }
+    let k = &fit["params"]["k"];
+    for key in ["value", "unit", "stderr", "ci95", "vary"] {
+        assert!(k.get(key).is_some(), "params.k lacks {key}");
+    }
+    let [lo, hi] = [
+        k["ci95"][0].as_f64().unwrap(),
+        k["ci95"][1].as_f64().unwrap(),
+    ];
+    assert!(lo < 30.0 && 30.0 < hi, "true k = 30 outside [{lo}, {hi}]");
+    let prov = &fit["provenance"];
+    assert_eq!(prov["seed"], 3);
+    assert_eq!(prov["datasets"].as_array().unwrap().len(), 2);
+    assert_eq!(prov["datasets"][0]["sha256"].as_str().unwrap().len(), 64);
+    for f in ["params.svg", "residuals.svg", "feet.svg", "summary.json"] {
+        assert!(d.join("reports/worm").join(f).is_file(), "{f}");
+    }
+    assert!(d.join("reports/index.html").is_file());
+
+    // Identical inputs give identical JSON apart from elapsed_s.
+    let o = sorofit(&["--quiet", "fit", "e.toml", "--out", "again.json"], d);
+    assert_eq!(o.status.code(), Some(0));
+    let strip = |p: &str| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(p)).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("elapsed_s");
+        v
+    };
+    assert_eq!(strip("worm.json"), strip("again.json"));
+
+    std::fs::write(
+        d.join("p.toml"),
+        "name = \"fast\"\nmodel = \"inchworm\"\nfit = \"worm.json\"\n[limits]\nvoltage_max = 8.0\nfrequency = [2.0, 30.0]\n",
+    )
+    .unwrap();
+    let o = sorofit(&["--quiet", "optimise", "p.toml"], d);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    let opt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("fast.json")).unwrap()).unwrap();
+    let v = opt["schedule"]["voltage"]["value"].as_f64().unwrap();
+    let f = opt["schedule"]["frequency"]["value"].as_f64().unwrap();
+    assert!(v <= 8.0 + 1e-9, "voltage {v} kV above the 8 kV limit");
+    assert!((2.0..=30.0).contains(&f), "frequency {f}");
+    assert!(opt["predicted"]["speed"]["stderr"].as_f64().unwrap() > 0.0);
+}
