@@ -4,6 +4,7 @@ pub mod data;
 pub mod error;
 pub mod fit;
 pub mod io;
+pub mod metrics;
 pub mod models;
 pub mod params;
 pub mod report;
