@@ -23,11 +23,11 @@
 //!   still compares correctly; only when the *result* overflows are both polylines scaled by an
 //!   exact power of two and the sweep repeated, so every finite input with a representable
 //!   distance gets the exact answer.
-//! - **Several rows per sweep.** Along a row each entry depends on its left neighbour, so a plain
-//!   sweep is a chain of dependent `min`/`max` operations. Eight rows are swept together on an
-//!   anti-diagonal wavefront (row `r` works on column `t − r` at step `t`), which gives the CPU
-//!   eight independent chains and reads the row buffer once per eight rows. The entries are the
-//!   same operations on the same values, so the result is bit-identical to the plain sweep.
+//! - **One plain row sweep.** Along a row each entry depends on its left neighbour (a chain of
+//!   one `min` and one `max`). An 8-row anti-diagonal wavefront, which breaks that chain, was tried
+//!   and measured no faster (0.8–1.5 ns/cell against 1.0 ns/cell for the plain sweep, on-CPU time,
+//!   n = m = 4000): the plain sweep is already limited by its ~8 floating-point operations per
+//!   cell, not by the chain, so the simpler code stays.
 //! - **Coupling with 2-bit back-pointers.** [`frechet_coupling`] records, per cell, which
 //!   predecessor gave the minimum (ties go to the diagonal, then to `i − 1`), in 2 bits, and walks
 //!   them back. That is `n·m/4` bytes, so it refuses more than [`MAX_COUPLING_CELLS`] cells
@@ -54,10 +54,6 @@ pub type Point = [f64; 2];
 
 /// Largest `n·m` that [`frechet_coupling`] accepts (its back-pointers take `n·m/4` bytes).
 pub const MAX_COUPLING_CELLS: usize = 100_000_000;
-
-// Rows swept together by the wavefront in `sweep`: enough independent chains to hide the
-// `min`/`max` latency.
-const ROWS: usize = 8;
 
 /// Discrete Fréchet distance (Eiter & Mannila 1994) between `a` and `b` with the Euclidean point
 /// distance: an iterative sweep in O(n·m) time and O(min(n, m)) memory.
@@ -331,7 +327,7 @@ fn hi(x: f64, y: f64) -> f64 {
 /// Squared discrete Fréchet distance, rows along `rows`, the in-place buffer along `cols`.
 /// Both are non-empty (checked by the callers).
 fn sweep(rows: &[Point], cols: &[Point]) -> f64 {
-    let (Some((&p0, rest)), Some(_)) = (rows.split_first(), cols.first()) else {
+    let Some((&p0, rest)) = rows.split_first() else {
         return 0.0;
     };
     // Row 0 is reachable only from the left.
@@ -343,23 +339,18 @@ fn sweep(rows: &[Point], cols: &[Point]) -> f64 {
             acc
         })
         .collect();
-    let mut blocks = rest.chunks_exact(ROWS);
-    for block in &mut blocks {
-        let mut p = [[0.0; 2]; ROWS];
-        p.copy_from_slice(block);
-        sweep_block(&p, cols, &mut buf);
-    }
-    for &p in blocks.remainder() {
+    for &p in rest {
         sweep_row(p, cols, &mut buf);
     }
     buf.last().copied().unwrap_or(0.0)
 }
 
-/// Advances `buf` (the previous row, `buf.len() == cols.len() >= 1`) by one row for point `p`.
+/// Advances `buf` (the previous row, `buf.len() == cols.len()`) by one row for point `p`.
 fn sweep_row(p: Point, cols: &[Point], buf: &mut [f64]) {
     let (Some(first), Some((&q0, cols))) = (buf.first_mut(), cols.split_first()) else {
         return;
     };
+    // `diag` is the previous row's value left of the cell, saved before it is overwritten.
     let mut diag = *first;
     let mut left = hi(dist2(p, q0), diag);
     *first = left;
@@ -368,62 +359,6 @@ fn sweep_row(p: Point, cols: &[Point], buf: &mut [f64]) {
         left = hi(dist2(p, q), lo(lo(diag, up), left));
         diag = up;
         *c = left;
-    }
-}
-
-/// Advances `buf` by `ROWS` rows at once on an anti-diagonal wavefront: at step `t` row `r` works
-/// on column `t − r`. Row `r` reads `buf[j]` just written by row `r − 1` and keeps that value as
-/// its next diagonal; the rows of one step touch distinct columns, so they are independent.
-fn sweep_block(p: &[Point; ROWS], cols: &[Point], buf: &mut [f64]) {
-    let m = cols.len().min(buf.len());
-    let mut left = [0.0; ROWS];
-    let mut diag = [0.0; ROWS];
-    let steps = m + ROWS - 1;
-    for t in 0..ROWS.min(steps) {
-        edge_step(t, p, cols, buf, &mut left, &mut diag);
-    }
-    // Steady state: every row is on a column in 1..m.
-    for t in ROWS..m {
-        for r in 0..ROWS {
-            let j = t - r;
-            let up = buf[j];
-            let c = hi(dist2(p[r], cols[j]), lo(lo(diag[r], up), left[r]));
-            diag[r] = up;
-            left[r] = c;
-            buf[j] = c;
-        }
-    }
-    for t in ROWS.max(m)..steps {
-        edge_step(t, p, cols, buf, &mut left, &mut diag);
-    }
-}
-
-/// One ramp-up or ramp-down step of [`sweep_block`], where some rows are outside the columns or
-/// on column 0 (reachable only from above).
-fn edge_step(
-    t: usize,
-    p: &[Point; ROWS],
-    cols: &[Point],
-    buf: &mut [f64],
-    left: &mut [f64; ROWS],
-    diag: &mut [f64; ROWS],
-) {
-    for r in 0..ROWS {
-        let Some(j) = t.checked_sub(r) else {
-            continue;
-        };
-        let (Some(up), Some(&q)) = (buf.get(j).copied(), cols.get(j)) else {
-            continue;
-        };
-        let d = dist2(p[r], q);
-        let c = if j == 0 {
-            hi(d, up)
-        } else {
-            hi(d, lo(lo(diag[r], up), left[r]))
-        };
-        diag[r] = up;
-        left[r] = c;
-        buf[j] = c;
     }
 }
 
@@ -662,9 +597,8 @@ mod tests {
     }
 
     #[test]
-    fn wavefront_matches_brute_force_on_long_walks() {
-        // Long enough for the steady state of the 8-row wavefront, both orientations, with a
-        // remainder of rows.
+    fn sweep_matches_brute_force_on_long_walks() {
+        // Longer than the proptest cases, both orientations.
         let mut rng = StdRng::seed_from_u64(7);
         for (n, m) in [(301, 250), (64, 517), (9, 9), (17, 3)] {
             let a = random_walk(&mut rng, n);
