@@ -3,7 +3,7 @@
 //! Targets: < 10 ms at n = m = 2000, < 0.3 s at n = m = 10 000.
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, SamplingMode};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use sorofit::metrics::frechet::{discrete_frechet, frechet_coupling, Point};
@@ -23,6 +23,8 @@ fn frechet(c: &mut Criterion) {
     let mut group = c.benchmark_group("discrete_frechet");
     group
         .sample_size(10)
+        // Iterations take 5–500 ms: flat sampling fits 10 samples into the short time.
+        .sampling_mode(SamplingMode::Flat)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(4));
     let mut rng = StdRng::seed_from_u64(20_261_213);

@@ -18,11 +18,12 @@
 //!   recursion on 10⁴-point tracks overflows the stack and an `n × m` table does not fit in cache.
 //!   The table is swept row by row over the *shorter* polyline, so memory is O(min(n, m)).
 //! - **Squared distances, one square root.** `max` and `min` commute with the monotone `sqrt`, so
-//!   the recursion runs on `|a_i − b_j|²` and the result is the exact square root of one entry.
+//!   the recursion runs on `|a_i − b_j|²` and the result is the square root of one entry (the
+//!   min/max steps are exact, so only the point distances themselves are rounded).
 //!   When a squared distance overflows (coordinates beyond ≈1e154) the entry becomes `+inf`, which
 //!   still compares correctly; only when the *result* overflows are both polylines scaled by an
 //!   exact power of two and the sweep repeated, so every finite input with a representable
-//!   distance gets the exact answer.
+//!   distance gets an accurate finite answer.
 //! - **One plain row sweep.** Along a row each entry depends on its left neighbour (a chain of
 //!   one `min` and one `max`). An 8-row anti-diagonal wavefront, which breaks that chain, was tried
 //!   and measured no faster (0.8–1.5 ns/cell against 1.0 ns/cell for the plain sweep, on-CPU time,
@@ -34,9 +35,9 @@
 //!   (25 MB); it is meant for plots, not for the fitting loop.
 //!
 //! # Why hand-written
-//! `geo` 0.34 has a discrete Fréchet distance on its `LineString`s, but it keeps the whole table,
-//! has no coupling, and would bring a geometry stack for ~100 lines of dynamic programming that the
-//! fitter calls thousands of times per fit.
+//! `geo` 0.34 has a discrete Fréchet distance on its `LineString`s, but no coupling, and it would
+//! bring a geometry stack for a few dozen lines of dynamic programming that the fitter calls
+//! thousands of times per fit.
 //!
 //! # Normalisation
 //! The rolling-robot paper reports 6.9 % / 9.4 % without saying relative to what (MODELS.md §3).
