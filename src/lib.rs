@@ -24,6 +24,7 @@ pub mod error;
 pub mod experiment;
 pub mod fit;
 pub mod io;
+pub mod metrics;
 pub mod models;
 pub mod optimise;
 pub mod params;
