@@ -29,6 +29,9 @@
 //!   minimum on `[0, κmax]` is known in closed form ([`slope_minimum`]). After each solve the
 //!   exact minimiser is added as one more constraint node while it dips below ε (a cutting-plane
 //!   refinement, a few rounds at most); the final minimum is reported in [`CubicFit::min_slope`].
+//! - **Polish.** An interior-point solution sits a hair inside its active constraints; the final
+//!   coefficients solve the equality-constrained problem on the detected active set exactly (KKT
+//!   system), kept only if feasible and no worse than clarabel's.
 //! - **Uncertainty.** Linearisation about the final active set: with the active constraints
 //!   (rows `a` at the exact minimiser of `f′`, by the envelope theorem, and `c0 = P_knee`) taken
 //!   as equalities, `Cov = σ²·Z(ZᵀXᵀWXZ)⁻¹Zᵀ` with `Z` a basis of their null space and
@@ -106,6 +109,8 @@ pub struct CubicFit {
     /// Number of constraints active at the solution, counted exactly: `f′ = ε` at each point where
     /// `f′` attains its minimum, and `c0 = knee_pressure`.
     pub active_constraints: usize,
+    /// What each active constraint is, e.g. `"f′ = ε at κ = 2.1e1 1/m"`, `"c0 = knee pressure …"`.
+    pub active_set: Vec<String>,
     /// Root-mean-square residual `f(κᵢ) − Pᵢ` over the used points, unweighted (Pa).
     pub rmse: f64,
     /// Everything the fit cannot vouch for (active constraints, correlations, contradictions).
@@ -487,7 +492,8 @@ pub fn fit_cubic(pressure: &[f64], curvature: &[f64], opts: &CubicOptions) -> Re
             names.join(", ")
         ));
     }
-    let active_rows: Vec<Vec<f64>> = active.into_iter().map(|a| a.0).collect();
+    let (active_rows, active_set): (Vec<Vec<f64>>, Vec<String>) =
+        active.into_iter().map(|a| (a.0, a.2)).unzip();
 
     let residuals: Vec<f64> = used
         .iter()
@@ -511,6 +517,7 @@ pub fn fit_cubic(pressure: &[f64], curvature: &[f64], opts: &CubicOptions) -> Re
         kappa_max,
         min_slope,
         active_constraints: active_rows.len(),
+        active_set,
         rmse,
         warnings,
     };
@@ -1175,20 +1182,22 @@ mod tests {
             kappa_max: 0.5,
             min_slope: (0.5, 0.75),
             active_constraints: 0,
+            active_set: Vec::new(),
             rmse: 0.0,
             warnings: Vec::new(),
         };
         assert!((fit.monotone_limit() - 1.0).abs() < 1e-15);
         let k = fit.curvature(0.6);
-        assert!((k - 0.6 * 1.0).abs() < 1.0 && (k - k.powi(3) / 3.0 - 0.6).abs() < 1e-14);
-        assert!(k < 1.0);
+        // κ³ − 3κ + 1.8 = 0 by Viète: κ = 2·cos((acos(−0.9) + 2πn)/3); n = 2 is the root on the
+        // increasing branch (0.7315; the others are 1.2467 and −1.978).
+        let viete = 2.0 * ((-0.9f64).acos() / 3.0 + 4.0 * std::f64::consts::PI / 3.0).cos();
+        assert!((k - viete).abs() < 1e-14, "κ = {k} vs {viete}");
         assert!(fit.curvature(0.7).is_nan());
     }
 
     #[test]
     fn slope_minimum_cases() {
-        // Convex, vertex inside: f′ = 1 − 2κ + 3κ²·(1/3)·3 → c = [0, 1, −1, 1/3·...]
-        // f′ = 2 − 4κ + 3κ² (c1 = 2, c2 = −2, c3 = 1): vertex 2/3, value 2 − 8/3 + 4/3 = 2/3.
+        // Convex, vertex inside: f′ = 2 − 4κ + 3κ² (c1 = 2, c2 = −2, c3 = 1): vertex 2/3, value 2 − 8/3 + 4/3 = 2/3.
         let (k, v) = slope_minimum(&[0.0, 2.0, -2.0, 1.0], 1.0);
         assert!((k - 2.0 / 3.0).abs() < 1e-15 && (v - 2.0 / 3.0).abs() < 1e-15);
         // Same cubic on [0, 0.5]: vertex outside, minimum at the right end, 2 − 2 + 0.75.
