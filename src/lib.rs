@@ -7,6 +7,7 @@ pub mod io;
 pub mod models;
 pub mod params;
 pub mod report;
+pub mod sim;
 pub mod units;
 
 pub use error::{Error, Result};

@@ -5,12 +5,13 @@
 //! experiment reader and `sorofit models` go through.
 
 pub mod inchworm;
+pub mod snake;
 
 use crate::error::{Error, Result};
 use crate::params::{ParamSet, ParamSpec};
 
 /// The names of the models sorofit knows, in the order `sorofit models` lists them.
-pub const MODELS: &[&str] = &["inchworm"];
+pub const MODELS: &[&str] = &["inchworm", "snake"];
 
 /// The parameter schema of `model`.
 ///
@@ -19,6 +20,7 @@ pub const MODELS: &[&str] = &["inchworm"];
 pub fn schema(model: &str) -> Result<&'static [ParamSpec]> {
     match model {
         "inchworm" => Ok(inchworm::SCHEMA),
+        "snake" => Ok(snake::SCHEMA),
         _ => Err(Error::UnknownModel(model.to_string())),
     }
 }

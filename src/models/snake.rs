@@ -1,0 +1,791 @@
+//! Pressure-operated soft snake (MODELS.md §2; Luo, Agheli & Onal, IDETC 2014).
+//!
+//! N rigid links (mass m, inertia J, half-length l1) joined by N−1 constant-curvature soft
+//! segments of arc length l2. Link 0 is the tail, link N−1 the head. Generalised coordinates
+//! q = (x₀, y₀, θ₀ … θ_{N−1}): the centre of the tail link and every link's angle.
+//!
+//! # Equations
+//! - Kinematics, exact and non-singular when straight: with ū_k = (θ_k+θ_{k+1})/2,
+//!   w_k = (θ_{k+1}−θ_k)/2, e(φ) = (cos φ, sin φ), sinc w = sin w / w,
+//!   r_{k+1} = r_k + l1·e(θ_k) + l2·sinc(w_k)·e(ū_k) + l1·e(θ_{k+1})
+//!   (the chord of an arc of length l2 turning from θ_k to θ_{k+1}). The paper's eqs. 3/17 divide
+//!   by κ and are dimensionally wrong; sinc and its two derivatives use their Taylor series for
+//!   |w| < 0.1 so nothing cancels catastrophically at κ = 0.
+//! - Lagrange: M(q)·q̈ = Σ_k J_kᵀ(f_k − m·J̇_k·q̇) + [0, 0, Dᵀτ], M = m·Σ J_kᵀJ_k +
+//!   diag(0, 0, J·I_N), J_k = ∂r_k/∂q, written analytically (checked against finite differences by
+//!   proptest); J̇_k·q̇ is the quadratic velocity term, also analytic. M is solved by Cholesky.
+//! - Segment moment τ_k = u_k − EI·κ_k − η·κ̇_k, κ_k = (θ_k − θ_{k+1})/l2, u_k = ΔS·l2·P̃_k. The
+//!   paper has only the pressure term; without the stiffness a constant pressure bends a segment
+//!   without bound and friction never shapes the body.
+//! - Actuators: two chambers per segment, one bending each way, u_k = u⁺_k − u⁻_k, each with a
+//!   first-order lag τ·u̇ = ΔS·l2·P_cmd − u, τ = `tau_a` while a chamber is commanded to
+//!   inflate and `tau_vent` while it vents. With `tau_vent` = `tau_a` this is exactly MODELS.md's
+//!   single lag τ_a·dP̃/dt = P(t) − P̃ on the net pressure (the equations are linear). Torques are
+//!   kept as state (N·m) rather than pascals so one absolute tolerance fits every component.
+//! - Gait (serpentine square wave): P_k(t) = P0·sign(sin(2π·f·t + k·Δφ)); the wave travels from
+//!   head to tail, so the snake crawls headward (+x from the initial straight pose).
+//! - Friction on every link, anisotropic Coulomb regularised (paper eq. 5 with the sign of its
+//!   second row fixed): f_k = −m·g·[Ut·tanh(v_t/v_eps)·t_k + Un·tanh(v_n/v_eps)·n_k], with
+//!   t_k = e(θ_k), n_k = e(θ_k + π/2), v_t, v_n the link centre's velocity along them. It acts at
+//!   the link centre, so it exerts no couple about the link itself (the paper's assumption too).
+//!   tanh replaces sign: a true Coulomb law needs stick/slip switching with no unique solution for
+//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps. The headline speeds
+//!   change by less than 0.5 % over v_eps = 0.5–2 mm/s (tested), so the default 2 mm/s stands for
+//!   the Coulomb limit. The regularisation is what makes the system stiff (see below).
+//! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
+//!   and the complete model tends to the simplified one as l1 → 0 (tested).
+//!
+//! # Integration
+//! [`crate::sim::Dopri5`] on y = (q, q̇, u⁺, u⁻), restarted at every valve switch (the command is
+//! piecewise constant and each interval's command is evaluated at its midpoint, so round-off at a
+//! switch time cannot pick the wrong side). The friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s)
+//! limits the explicit steps to about 1 ms while links stick; that is what the run costs.
+//!
+//! # Parameters
+//! | name | unit | default | range | meaning |
+//! |---|---|---|---|---|
+//! | n_links | – | 5 | 2–20 | number of links N (fixed, not fitted) |
+//! | l1 | mm | 0 | 0–50 | half-length of a rigid link (0 = simplified model) |
+//! | l2 | mm | 55 | 10–200 | soft segment length |
+//! | m | kg | 0.1 | 0.01–1 | mass of a link |
+//! | J | kg·m² | 2e-5 | 1e-7–1e-3 | link inertia |
+//! | Ut | – | 0.0966 | 0.001–1 | tangential friction coefficient |
+//! | Un | – | 0.68 | 0.001–2 | normal friction coefficient |
+//! | dS | cm² | 1 | 0.01–10 | actuator cross-section ΔS |
+//! | EI | N·m² | 0.01 | 1e-4–1 | segment bending stiffness |
+//! | eta | N·m²·s | 5e-4 | 0–1e-1 | segment bending damping |
+//! | tau_a | s | 0.9 | 0.01–10 | actuator time constant (inflating) |
+//! | phase_lag | rad | π/2 | 0–π | Δφ between segments (a gait parameter) |
+//! | v_eps | mm/s | 2 | 0.1–10 | friction regularisation speed |
+//! | tau_vent | s | 0.9 | 0.01–10 | actuator time constant (venting) |
+//!
+//! `tau_vent` is a parameter of its own: its default equals `tau_a`'s, but setting `tau_a` does
+//! not move it. Set both for a symmetric actuator.
+//!
+//! Paper errata followed from MODELS.md: eqs. 11 and 12 are identical, eq. 21 treats κ as an
+//! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
+
+use nalgebra::{Cholesky, DMatrix, DVector};
+
+use crate::error::{Error, Result};
+use crate::params::{ParamSet, ParamSpec};
+use crate::sim::{Dopri5, OdeSystem, Tolerances};
+
+/// One pound-force per square inch, in pascals.
+pub const PSI: f64 = 6894.757;
+/// Gravitational acceleration (m/s²).
+pub const G: f64 = 9.81;
+/// The integration gives up after this many steps in one run (≈ 100× a default 12-s run).
+pub const MAX_STEPS: usize = 2_000_000;
+/// At most this many output samples (or valve switches) in one run.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+const fn spec(
+    name: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    default: f64,
+    min: f64,
+    max: f64,
+    meaning: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        unit,
+        to_si,
+        default,
+        min,
+        max,
+        meaning,
+    }
+}
+
+/// Parameters of the snake (MODELS.md §2 table, plus `v_eps` and `tau_vent`).
+pub const SCHEMA: &[ParamSpec] = &[
+    spec(
+        "n_links",
+        "–",
+        1.0,
+        5.0,
+        2.0,
+        20.0,
+        "number of links N (fixed, not fitted)",
+    ),
+    spec(
+        "l1",
+        "mm",
+        1e-3,
+        0.0,
+        0.0,
+        50.0,
+        "half-length of a rigid link (0 = simplified model)",
+    ),
+    spec("l2", "mm", 1e-3, 55.0, 10.0, 200.0, "soft segment length"),
+    spec("m", "kg", 1.0, 0.1, 0.01, 1.0, "mass of a link"),
+    spec("J", "kg·m²", 1.0, 2e-5, 1e-7, 1e-3, "link inertia"),
+    spec(
+        "Ut",
+        "–",
+        1.0,
+        0.0966,
+        0.001,
+        1.0,
+        "tangential friction coefficient",
+    ),
+    spec(
+        "Un",
+        "–",
+        1.0,
+        0.68,
+        0.001,
+        2.0,
+        "normal friction coefficient",
+    ),
+    spec(
+        "dS",
+        "cm²",
+        1e-4,
+        1.0,
+        0.01,
+        10.0,
+        "actuator cross-section ΔS",
+    ),
+    spec(
+        "EI",
+        "N·m²",
+        1.0,
+        0.01,
+        1e-4,
+        1.0,
+        "segment bending stiffness",
+    ),
+    spec(
+        "eta",
+        "N·m²·s",
+        1.0,
+        5e-4,
+        0.0,
+        1e-1,
+        "segment bending damping",
+    ),
+    spec(
+        "tau_a",
+        "s",
+        1.0,
+        0.9,
+        0.01,
+        10.0,
+        "actuator time constant (inflating)",
+    ),
+    spec(
+        "phase_lag",
+        "rad",
+        1.0,
+        std::f64::consts::FRAC_PI_2,
+        0.0,
+        std::f64::consts::PI,
+        "phase lag Δφ between segments (a gait parameter)",
+    ),
+    spec(
+        "v_eps",
+        "mm/s",
+        1e-3,
+        2.0,
+        0.1,
+        10.0,
+        "friction regularisation speed",
+    ),
+    spec(
+        "tau_vent",
+        "s",
+        1.0,
+        0.9,
+        0.01,
+        10.0,
+        "actuator time constant (venting)",
+    ),
+];
+
+/// A serpentine square-wave gait: P_k(t) = pressure·sign(sin(2π·frequency·t + k·phase_lag)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gait {
+    /// Valve pressure P0 (Pa).
+    pub pressure: f64,
+    /// Undulation frequency f (Hz).
+    pub frequency: f64,
+    /// Phase lag Δφ between neighbouring segments (rad).
+    pub phase_lag: f64,
+}
+
+impl Gait {
+    /// A checked gait.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] unless 0 ≤ pressure, 0 < frequency and 0 ≤ phase_lag ≤ π, all finite.
+    pub fn new(pressure: f64, frequency: f64, phase_lag: f64) -> Result<Self> {
+        let pi = std::f64::consts::PI;
+        if !(pressure.is_finite() && pressure >= 0.0) {
+            return Err(Error::Invalid(format!(
+                "gait: pressure must be ≥ 0 Pa (got {pressure})"
+            )));
+        }
+        if !(frequency.is_finite() && frequency > 0.0) {
+            return Err(Error::Invalid(format!(
+                "gait: frequency must be > 0 Hz (got {frequency})"
+            )));
+        }
+        if !(0.0..=pi).contains(&phase_lag) {
+            return Err(Error::Invalid(format!(
+                "gait: phase lag must lie in [0, π] rad (got {phase_lag})"
+            )));
+        }
+        Ok(Gait {
+            pressure,
+            frequency,
+            phase_lag,
+        })
+    }
+
+    /// The commanded pressure of segment `k` at time `t` (Pa, signed: + bends one way).
+    pub fn command(&self, k: usize, t: f64) -> f64 {
+        let phase = 2.0 * std::f64::consts::PI * self.frequency * t + k as f64 * self.phase_lag;
+        let s = phase.sin();
+        if s > 0.0 {
+            self.pressure
+        } else if s < 0.0 {
+            -self.pressure
+        } else {
+            0.0
+        }
+    }
+
+    /// The valve switch times in (0, duration) of `n_seg` segments, sorted, without duplicates.
+    fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
+        let pi = std::f64::consts::PI;
+        let omega = 2.0 * pi * self.frequency;
+        let per_seg = (2.0 * self.frequency * duration).ceil() + 2.0;
+        if !(per_seg * n_seg as f64 <= MAX_SAMPLES as f64) {
+            return Err(Error::Invalid(format!(
+                "gait: {} Hz over {duration} s switches more than {MAX_SAMPLES} times",
+                self.frequency
+            )));
+        }
+        let mut out = Vec::new();
+        for k in 0..n_seg {
+            let shift = k as f64 * self.phase_lag;
+            // Zeros of sin(ω t + shift): t = (jπ − shift)/ω.
+            let j0 = (shift / pi).floor() as i64;
+            let j1 = ((omega * duration + shift) / pi).ceil() as i64;
+            for j in j0..=j1 {
+                let t = (j as f64 * pi - shift) / omega;
+                if t > 0.0 && t < duration {
+                    out.push(t);
+                }
+            }
+        }
+        out.sort_by(f64::total_cmp);
+        out.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
+        Ok(out)
+    }
+}
+
+/// The soft snake's parameters, SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snake {
+    n_links: usize,
+    l1: f64,
+    l2: f64,
+    m: f64,
+    j: f64,
+    ut: f64,
+    un: f64,
+    ds: f64,
+    ei: f64,
+    eta: f64,
+    tau_a: f64,
+    tau_vent: f64,
+    v_eps: f64,
+    phase_lag: f64,
+    tol: Tolerances,
+}
+
+/// A simulated run: samples of the body from rest, straight along +x, tail link at the origin.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SnakeRun {
+    /// Sample times (s), from 0 to the duration inclusive.
+    pub t: Vec<f64>,
+    /// Centre of mass x (m).
+    pub x: Vec<f64>,
+    /// Centre of mass y (m).
+    pub y: Vec<f64>,
+    /// Heading: the mean link angle (rad, continuous, 0 at the start).
+    pub heading: Vec<f64>,
+    /// Per sample, per link (tail first): centre (x, y) in m and angle θ in rad.
+    pub links: Vec<Vec<[f64; 3]>>,
+    /// Mean CoM speed: |CoM(end) − CoM(0)| / duration (m/s).
+    pub mean_speed: f64,
+    /// Right-hand-side evaluations the integration took.
+    pub rhs_evals: usize,
+}
+
+impl Snake {
+    /// The snake described by `p` (a `snake` parameter set).
+    ///
+    /// # Errors
+    /// [`Error::UnknownParam`] for a missing parameter; [`Error::Invalid`] when `n_links` is not
+    /// an integer in 2–20 or a length, mass, inertia, time constant or `v_eps` is not positive.
+    pub fn from_params(p: &ParamSet) -> Result<Self> {
+        let n = p.get("n_links")?;
+        if !(2.0..=20.0).contains(&n) || n.fract() != 0.0 {
+            return Err(Error::Invalid(format!(
+                "snake: n_links must be an integer in 2–20 (got {n})"
+            )));
+        }
+        let s = Snake {
+            n_links: n as usize,
+            l1: p.get("l1")?,
+            l2: p.get("l2")?,
+            m: p.get("m")?,
+            j: p.get("J")?,
+            ut: p.get("Ut")?,
+            un: p.get("Un")?,
+            ds: p.get("dS")?,
+            ei: p.get("EI")?,
+            eta: p.get("eta")?,
+            tau_a: p.get("tau_a")?,
+            tau_vent: p.get("tau_vent")?,
+            v_eps: p.get("v_eps")?,
+            phase_lag: p.get("phase_lag")?,
+            tol: Tolerances {
+                rtol: 1e-6,
+                atol: 1e-9,
+            },
+        };
+        let positive = [
+            ("l2", s.l2),
+            ("m", s.m),
+            ("J", s.j),
+            ("tau_a", s.tau_a),
+            ("tau_vent", s.tau_vent),
+            ("v_eps", s.v_eps),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Invalid(format!(
+                    "snake: {name} must be > 0 (got {v})"
+                )));
+            }
+        }
+        let nonneg = [
+            ("l1", s.l1),
+            ("Ut", s.ut),
+            ("Un", s.un),
+            ("dS", s.ds),
+            ("EI", s.ei),
+            ("eta", s.eta),
+        ];
+        for (name, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::Invalid(format!(
+                    "snake: {name} must be ≥ 0 (got {v})"
+                )));
+            }
+        }
+        Ok(s)
+    }
+
+    /// The same snake integrated to other tolerances (default rtol 1e-6, atol 1e-9 on states in
+    /// m, rad, m/s, rad/s and N·m).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a tolerance that is not positive and finite.
+    pub fn with_tolerances(mut self, rtol: f64, atol: f64) -> Result<Self> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !ok(rtol) || !ok(atol) {
+            return Err(Error::Invalid(format!(
+                "snake: tolerances must be > 0 (got rtol {rtol}, atol {atol})"
+            )));
+        }
+        self.tol = Tolerances { rtol, atol };
+        Ok(self)
+    }
+
+    /// The number of links N.
+    pub fn n_links(&self) -> usize {
+        self.n_links
+    }
+
+    /// The gait at `pressure` (Pa) and `frequency` (Hz) with this snake's `phase_lag`.
+    ///
+    /// # Errors
+    /// As [`Gait::new`].
+    pub fn gait(&self, pressure: f64, frequency: f64) -> Result<Gait> {
+        Gait::new(pressure, frequency, self.phase_lag)
+    }
+
+    /// Simulates `duration` seconds from rest, sampling every `sample_dt` seconds (and at the
+    /// end).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a non-positive duration or sample interval or more than
+    /// [`MAX_SAMPLES`] samples; [`Error::Integration`] when the integration fails (step size
+    /// underflow, a non-finite state, more than [`MAX_STEPS`] steps, a singular mass matrix).
+    pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
+        if !(duration.is_finite() && duration > 0.0 && sample_dt.is_finite() && sample_dt > 0.0) {
+            return Err(Error::Invalid(format!(
+                "snake: duration and sample interval must be > 0 s (got {duration}, {sample_dt})"
+            )));
+        }
+        let n_samples = (duration / sample_dt).ceil();
+        if !(n_samples < MAX_SAMPLES as f64) {
+            return Err(Error::Invalid(format!(
+                "snake: {duration} s every {sample_dt} s is more than {MAX_SAMPLES} samples"
+            )));
+        }
+        let n_samples = n_samples as usize;
+        let mut samples: Vec<f64> = (1..n_samples).map(|i| i as f64 * sample_dt).collect();
+        // Drop a sample that would sit a hair before the end.
+        samples.retain(|&t| t < duration - 1e-9 * sample_dt);
+        samples.push(duration);
+
+        let n_seg = self.n_links - 1;
+        let switches = gait.switch_times(n_seg, duration)?;
+        let mut dynamics = Dynamics::new(self);
+        let mut ode = Dopri5::new(dynamics.dim(), self.tol, MAX_STEPS)?;
+        let mut y = vec![0.0; dynamics.dim()];
+        let mut run = SnakeRun {
+            t: Vec::with_capacity(samples.len() + 1),
+            x: Vec::with_capacity(samples.len() + 1),
+            y: Vec::with_capacity(samples.len() + 1),
+            heading: Vec::with_capacity(samples.len() + 1),
+            links: Vec::with_capacity(samples.len() + 1),
+            mean_speed: 0.0,
+            rhs_evals: 0,
+        };
+        dynamics.record(0.0, &y, &mut run);
+
+        // Sample and switch times that coincide up to round-off must not make a sliver interval.
+        let tiny = 1e-12 * duration.max(1.0);
+        let mut t = 0.0;
+        let mut next_sample = samples.iter().copied().peekable();
+        let bounds = switches.iter().copied().chain(std::iter::once(duration));
+        let mut a = 0.0;
+        for b in bounds {
+            dynamics.set_command(gait, 0.5 * (a + b));
+            ode.reset();
+            while let Some(ts) = next_sample.next_if(|&ts| ts <= b) {
+                if ts > t + tiny {
+                    ode.integrate(&mut dynamics, t, ts, &mut y)?;
+                    t = ts;
+                }
+                dynamics.record(ts, &y, &mut run);
+            }
+            if b > t + tiny {
+                ode.integrate(&mut dynamics, t, b, &mut y)?;
+                t = b;
+            }
+            a = b;
+        }
+        let last = run.x.len() - 1;
+        let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
+        run.mean_speed = dx.hypot(dy) / duration;
+        run.rhs_evals = ode.stats().rhs_evals;
+        Ok(run)
+    }
+
+    /// The mean CoM speed (m/s) over `duration` seconds from rest: CoM displacement / duration,
+    /// the paper's protocol (12-s runs).
+    ///
+    /// # Errors
+    /// As [`Snake::simulate`].
+    pub fn mean_speed(&self, gait: &Gait, duration: f64) -> Result<f64> {
+        self.simulate(gait, duration, duration)
+            .map(|r| r.mean_speed)
+    }
+}
+
+/// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0.
+fn sinc3(w: f64) -> (f64, f64, f64) {
+    if w.abs() < 0.1 {
+        // Taylor series to the first neglected term ≈ 1e-18 at |w| = 0.1.
+        let w2 = w * w;
+        let s = 1.0 - w2 / 6.0 * (1.0 - w2 / 20.0 * (1.0 - w2 / 42.0 * (1.0 - w2 / 72.0)));
+        let s1 = -w / 3.0
+            * (1.0 - w2 / 10.0 * (1.0 - w2 / 28.0 * (1.0 - w2 / 54.0 * (1.0 - w2 / 88.0))));
+        let s2 = -(1.0
+            - 0.3
+                * w2
+                * (1.0 - 5.0 / 84.0 * w2 * (1.0 - 7.0 / 270.0 * w2 * (1.0 - 9.0 / 616.0 * w2))))
+            / 3.0;
+        (s, s1, s2)
+    } else {
+        let (sn, cs) = w.sin_cos();
+        let s = sn / w;
+        let s1 = (w * cs - sn) / (w * w);
+        let s2 = ((2.0 - w * w) * sn - 2.0 * w * cs) / (w * w * w);
+        (s, s1, s2)
+    }
+}
+
+type V2 = [f64; 2];
+
+/// Positions, velocities and Jacobians of the link centres at one (q, q̇).
+#[derive(Debug, Clone)]
+struct Kinematics {
+    n: usize,
+    cth: Vec<f64>,
+    sth: Vec<f64>,
+    /// ∂d_j/∂θ_j and ∂d_j/∂θ_{j+1} of segment j's displacement d_j = r_{j+1} − r_j.
+    a: Vec<V2>,
+    b: Vec<V2>,
+    pos: Vec<V2>,
+    vel: Vec<V2>,
+    /// J̇_k·q̇: the acceleration of link k's centre when q̈ = 0.
+    acc0: Vec<V2>,
+}
+
+impl Kinematics {
+    fn new(n: usize) -> Self {
+        let s = n.saturating_sub(1);
+        Kinematics {
+            n,
+            cth: vec![0.0; n],
+            sth: vec![0.0; n],
+            a: vec![[0.0; 2]; s],
+            b: vec![[0.0; 2]; s],
+            pos: vec![[0.0; 2]; n],
+            vel: vec![[0.0; 2]; n],
+            acc0: vec![[0.0; 2]; n],
+        }
+    }
+
+    /// Fills everything from q = (x₀, y₀, θ…) and q̇ (both of length n + 2).
+    fn update(&mut self, l1: f64, l2: f64, q: &[f64], qd: &[f64]) {
+        let n = self.n;
+        let th = &q[2..2 + n];
+        let thd = &qd[2..2 + n];
+        for k in 0..n {
+            let (s, c) = th[k].sin_cos();
+            self.sth[k] = s;
+            self.cth[k] = c;
+        }
+        self.pos[0] = [q[0], q[1]];
+        self.vel[0] = [qd[0], qd[1]];
+        self.acc0[0] = [0.0, 0.0];
+        for j in 0..n - 1 {
+            let w = 0.5 * (th[j + 1] - th[j]);
+            let (su, cu) = (0.5 * (th[j] + th[j + 1])).sin_cos();
+            let (s, s1, s2) = sinc3(w);
+            let (wd, ud) = (0.5 * (thd[j + 1] - thd[j]), 0.5 * (thd[j] + thd[j + 1]));
+            let (ci, si, cn, sn) = (self.cth[j], self.sth[j], self.cth[j + 1], self.sth[j + 1]);
+            // d = l1 e(θ_j) + l2 sinc(w) e(ū) + l1 e(θ_{j+1}); e' = e⊥ = (−sin, cos).
+            let d = [l1 * (ci + cn) + l2 * s * cu, l1 * (si + sn) + l2 * s * su];
+            let half = 0.5 * l2;
+            let a = [
+                -l1 * si + half * (-s1 * cu - s * su),
+                l1 * ci + half * (-s1 * su + s * cu),
+            ];
+            let b = [
+                -l1 * sn + half * (s1 * cu - s * su),
+                l1 * cn + half * (s1 * su + s * cu),
+            ];
+            let (ti2, tn2) = (thd[j] * thd[j], thd[j + 1] * thd[j + 1]);
+            let radial = l2 * (s2 * wd * wd - s * ud * ud);
+            let tangential = l2 * 2.0 * s1 * wd * ud;
+            let g = [
+                -l1 * (ti2 * ci + tn2 * cn) + radial * cu - tangential * su,
+                -l1 * (ti2 * si + tn2 * sn) + radial * su + tangential * cu,
+            ];
+            let dd = [
+                a[0] * thd[j] + b[0] * thd[j + 1],
+                a[1] * thd[j] + b[1] * thd[j + 1],
+            ];
+            let (p, v, acc) = (self.pos[j], self.vel[j], self.acc0[j]);
+            self.pos[j + 1] = [p[0] + d[0], p[1] + d[1]];
+            self.vel[j + 1] = [v[0] + dd[0], v[1] + dd[1]];
+            self.acc0[j + 1] = [acc[0] + g[0], acc[1] + g[1]];
+            self.a[j] = a;
+            self.b[j] = b;
+        }
+    }
+
+    /// ∂r_k/∂θ_i: r_k = r_0 + Σ_{j<k} d_j, so θ_i enters through d_i (if i < k) and d_{i−1}.
+    fn dr_dtheta(&self, k: usize, i: usize) -> V2 {
+        let mut c = [0.0, 0.0];
+        if i < k {
+            c = self.a[i];
+        }
+        if i >= 1 && i <= k {
+            let b = self.b[i - 1];
+            c = [c[0] + b[0], c[1] + b[1]];
+        }
+        c
+    }
+}
+
+/// The snake's first-order system y = (q, q̇, u⁺, u⁻) with the current valve command.
+struct Dynamics<'a> {
+    snake: &'a Snake,
+    n: usize,
+    kin: Kinematics,
+    /// Commanded chamber torques ΔS·l2·P (N·m) for the + and − chambers of each segment.
+    cmd_pos: Vec<f64>,
+    cmd_neg: Vec<f64>,
+    /// Link k's non-zero Jacobian columns (x, y, θ_0 … θ_k) and their indices in q.
+    cols: Vec<V2>,
+    mass: DMatrix<f64>,
+    force: DVector<f64>,
+}
+
+impl<'a> Dynamics<'a> {
+    fn new(snake: &'a Snake) -> Self {
+        let n = snake.n_links;
+        let dof = n + 2;
+        Dynamics {
+            snake,
+            n,
+            kin: Kinematics::new(n),
+            cmd_pos: vec![0.0; n - 1],
+            cmd_neg: vec![0.0; n - 1],
+            cols: vec![[0.0; 2]; dof],
+            mass: DMatrix::zeros(dof, dof),
+            force: DVector::zeros(dof),
+        }
+    }
+
+    fn set_command(&mut self, gait: &Gait, t: f64) {
+        let scale = self.snake.ds * self.snake.l2;
+        for k in 0..self.n - 1 {
+            let p = gait.command(k, t);
+            self.cmd_pos[k] = scale * p.max(0.0);
+            self.cmd_neg[k] = scale * (-p).max(0.0);
+        }
+    }
+
+    /// Appends the sample at time `t` of state `y` to `run`.
+    fn record(&mut self, t: f64, y: &[f64], run: &mut SnakeRun) {
+        let (n, dof) = (self.n, self.n + 2);
+        self.kin
+            .update(self.snake.l1, self.snake.l2, &y[..dof], &y[dof..2 * dof]);
+        let th = &y[2..2 + n];
+        let links: Vec<[f64; 3]> = (0..n)
+            .map(|k| [self.kin.pos[k][0], self.kin.pos[k][1], th[k]])
+            .collect();
+        let inv = 1.0 / n as f64;
+        run.t.push(t);
+        run.x.push(links.iter().map(|l| l[0]).sum::<f64>() * inv);
+        run.y.push(links.iter().map(|l| l[1]).sum::<f64>() * inv);
+        run.heading.push(th.iter().sum::<f64>() * inv);
+        run.links.push(links);
+    }
+}
+
+impl OdeSystem for Dynamics<'_> {
+    fn dim(&self) -> usize {
+        2 * (self.n + 2) + 2 * (self.n - 1)
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+        let s = self.snake;
+        let (n, dof, nseg) = (self.n, self.n + 2, self.n - 1);
+        let (q, rest) = y.split_at(dof);
+        let (qd, act) = rest.split_at(dof);
+        let (up, un) = act.split_at(nseg);
+        self.kin.update(s.l1, s.l2, q, qd);
+        self.mass.fill(0.0);
+        self.force.fill(0.0);
+        let mg = s.m * G;
+        for k in 0..n {
+            // Non-zero Jacobian columns of link k: x, y, θ_0 … θ_k.
+            let nc = k + 3;
+            self.cols[0] = [1.0, 0.0];
+            self.cols[1] = [0.0, 1.0];
+            for i in 0..=k {
+                self.cols[2 + i] = self.kin.dr_dtheta(k, i);
+            }
+            let (c, sn) = (self.kin.cth[k], self.kin.sth[k]);
+            let v = self.kin.vel[k];
+            let vt = v[0] * c + v[1] * sn;
+            let vn = -v[0] * sn + v[1] * c;
+            let ft = -mg * s.ut * (vt / s.v_eps).tanh();
+            let fnn = -mg * s.un * (vn / s.v_eps).tanh();
+            let acc = self.kin.acc0[k];
+            let f = [
+                ft * c - fnn * sn - s.m * acc[0],
+                ft * sn + fnn * c - s.m * acc[1],
+            ];
+            for ia in 0..nc {
+                let ca = self.cols[ia];
+                self.force[ia] += ca[0] * f[0] + ca[1] * f[1];
+                for ib in ia..nc {
+                    let cb = self.cols[ib];
+                    self.mass[(ia, ib)] += s.m * (ca[0] * cb[0] + ca[1] * cb[1]);
+                }
+            }
+        }
+        for i in 0..dof {
+            for jj in 0..i {
+                self.mass[(i, jj)] = self.mass[(jj, i)];
+            }
+        }
+        for k in 0..n {
+            self.mass[(2 + k, 2 + k)] += s.j;
+        }
+        for k in 0..nseg {
+            let kappa = (q[2 + k] - q[3 + k]) / s.l2;
+            let kappa_d = (qd[2 + k] - qd[3 + k]) / s.l2;
+            let tau = up[k] - un[k] - s.ei * kappa - s.eta * kappa_d;
+            self.force[2 + k] += tau;
+            self.force[3 + k] -= tau;
+            let tp = if self.cmd_pos[k] > 0.0 {
+                s.tau_a
+            } else {
+                s.tau_vent
+            };
+            let tn = if self.cmd_neg[k] > 0.0 {
+                s.tau_a
+            } else {
+                s.tau_vent
+            };
+            dy[2 * dof + k] = (self.cmd_pos[k] - up[k]) / tp;
+            dy[2 * dof + nseg + k] = (self.cmd_neg[k] - un[k]) / tn;
+        }
+        let mass = std::mem::replace(&mut self.mass, DMatrix::zeros(0, 0));
+        let chol = Cholesky::new(mass).ok_or_else(|| Error::Integration {
+            t,
+            reason: "mass matrix is not positive definite".to_string(),
+        })?;
+        chol.solve_mut(&mut self.force);
+        self.mass = chol.unpack_dirty();
+        dy[..dof].copy_from_slice(qd);
+        dy[dof..2 * dof].copy_from_slice(self.force.as_slice());
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn default_snake() -> Snake {
+        let p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        Snake::from_params(&p).unwrap()
+    }
+
+    #[test]
+    fn quick_speed() {
+        let s = default_snake();
+        for f in [1.0 / 6.0, 0.25, 1.0 / 3.0] {
+            let g = s.gait(4.5 * PSI, f).unwrap();
+            let run = s.simulate(&g, 12.0, 0.1).unwrap();
+            let last = run.x.len() - 1;
+            eprintln!(
+                "f {f:.3}: speed {:.2} mm/s dx {:.2} mm dy {:.2} mm evals {}",
+                run.mean_speed * 1e3,
+                (run.x[last] - run.x[0]) * 1e3,
+                (run.y[last] - run.y[0]) * 1e3,
+                run.rhs_evals
+            );
+        }
+    }
+}
