@@ -29,9 +29,12 @@
 //!   t_k = e(θ_k), n_k = e(θ_k + π/2), v_t, v_n the link centre's velocity along them. It acts at
 //!   the link centre, so it exerts no couple about the link itself (the paper's assumption too).
 //!   tanh replaces sign: a true Coulomb law needs stick/slip switching with no unique solution for
-//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps. The headline speeds
-//!   change by less than 0.5 % over v_eps = 0.5–2 mm/s (tested), so the default 2 mm/s stands for
-//!   the Coulomb limit. The regularisation is what makes the system stiff (see below).
+//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps. The speed converges
+//!   to the Coulomb limit linearly in v_eps (tested): at 4.5 psi, 1/4 Hz it is 22.04, 22.50,
+//!   22.70, 22.80, 22.85 mm/s at v_eps = 2, 1, 0.5, 0.25, 0.125 mm/s, so the default 2 mm/s
+//!   (MODELS.md's, and its prototype's) reads ≈ 3.7 % below the limit and the change over
+//!   0.5–2 mm/s is 3.0 %, not the < 0.5 % MODELS.md states. The cost grows as 1/v_eps (the
+//!   friction's stiffness, see below), so the default stays; lower `v_eps` where it matters.
 //! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
 //!   and the complete model tends to the simplified one as l1 → 0 (tested).
 //!
@@ -264,7 +267,7 @@ impl Gait {
         let pi = std::f64::consts::PI;
         let omega = 2.0 * pi * self.frequency;
         let per_seg = (2.0 * self.frequency * duration).ceil() + 2.0;
-        if !(per_seg * n_seg as f64 <= MAX_SAMPLES as f64) {
+        if per_seg * n_seg as f64 > MAX_SAMPLES as f64 {
             return Err(Error::Invalid(format!(
                 "gait: {} Hz over {duration} s switches more than {MAX_SAMPLES} times",
                 self.frequency
@@ -437,7 +440,7 @@ impl Snake {
             )));
         }
         let n_samples = (duration / sample_dt).ceil();
-        if !(n_samples < MAX_SAMPLES as f64) {
+        if n_samples >= MAX_SAMPLES as f64 {
             return Err(Error::Invalid(format!(
                 "snake: {duration} s every {sample_dt} s is more than {MAX_SAMPLES} samples"
             )));
@@ -564,10 +567,8 @@ impl Kinematics {
         let n = self.n;
         let th = &q[2..2 + n];
         let thd = &qd[2..2 + n];
-        for k in 0..n {
-            let (s, c) = th[k].sin_cos();
-            self.sth[k] = s;
-            self.cth[k] = c;
+        for ((t, s), c) in th.iter().zip(&mut self.sth).zip(&mut self.cth) {
+            (*s, *c) = t.sin_cos();
         }
         self.pos[0] = [q[0], q[1]];
         self.vel[0] = [qd[0], qd[1]];
@@ -766,26 +767,366 @@ impl OdeSystem for Dynamics<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn default_snake() -> Snake {
         let p = ParamSet::from_schema("snake", SCHEMA).unwrap();
         Snake::from_params(&p).unwrap()
     }
 
+    fn speed(s: &Snake, psi: f64, f: f64) -> f64 {
+        s.mean_speed(&s.gait(psi * PSI, f).unwrap(), 12.0).unwrap()
+    }
+
+    /// Integrates the free system (command off) from y for `duration` s at tight tolerances.
+    fn integrate_free(s: &Snake, y: &mut [f64], duration: f64) {
+        let mut d = Dynamics::new(s);
+        let tol = Tolerances {
+            rtol: 1e-11,
+            atol: 1e-13,
+        };
+        let mut ode = Dopri5::new(d.dim(), tol, MAX_STEPS).unwrap();
+        ode.integrate(&mut d, 0.0, duration, y).unwrap();
+    }
+
+    /// Kinetic + elastic energy, linear momentum and angular momentum about the origin, from the
+    /// link velocities (not from the mass matrix the dynamics assemble).
+    fn invariants(s: &Snake, y: &[f64]) -> (f64, [f64; 2], f64) {
+        let dof = s.n_links + 2;
+        let mut k = Kinematics::new(s.n_links);
+        k.update(s.l1, s.l2, &y[..dof], &y[dof..2 * dof]);
+        let (mut e, mut p, mut l) = (0.0, [0.0, 0.0], 0.0);
+        for i in 0..s.n_links {
+            let (r, v, w) = (k.pos[i], k.vel[i], y[dof + 2 + i]);
+            e += 0.5 * s.m * (v[0] * v[0] + v[1] * v[1]) + 0.5 * s.j * w * w;
+            p[0] += s.m * v[0];
+            p[1] += s.m * v[1];
+            l += s.m * (r[0] * v[1] - r[1] * v[0]) + s.j * w;
+        }
+        for i in 0..s.n_links - 1 {
+            let dth = y[2 + i] - y[3 + i];
+            e += 0.5 * s.ei * dth * dth / s.l2;
+        }
+        (e, p, l)
+    }
+
+    /// A bent, moving initial state: q = (x₀, y₀, θ…), q̇ given, actuators empty.
+    fn moving_state(s: &Snake) -> Vec<f64> {
+        let (n, dof) = (s.n_links, s.n_links + 2);
+        let mut y = vec![0.0; Dynamics::new(s).dim()];
+        y[0] = 0.01;
+        y[1] = -0.02;
+        y[dof] = 0.03;
+        y[dof + 1] = -0.01;
+        for k in 0..n {
+            y[2 + k] = 0.4 * (k as f64 * 1.3).sin();
+            y[dof + 2 + k] = 2.0 * (k as f64 * 0.7 + 0.3).cos();
+        }
+        y
+    }
+
     #[test]
-    fn quick_speed() {
-        let s = default_snake();
-        for f in [1.0 / 6.0, 0.25, 1.0 / 3.0] {
-            let g = s.gait(4.5 * PSI, f).unwrap();
-            let run = s.simulate(&g, 12.0, 0.1).unwrap();
-            let last = run.x.len() - 1;
-            eprintln!(
-                "f {f:.3}: speed {:.2} mm/s dx {:.2} mm dy {:.2} mm evals {}",
-                run.mean_speed * 1e3,
-                (run.x[last] - run.x[0]) * 1e3,
-                (run.y[last] - run.y[0]) * 1e3,
-                run.rhs_evals
+    fn sinc_series_meets_closed_form_and_derivatives() {
+        // Independent: the closed forms at the switch-over point, and finite differences.
+        for w in [0.0999999, 0.1, -0.1000001, 0.05, 1e-9, 0.7] {
+            let (s, s1, s2) = sinc3(w);
+            let sc = if w == 0.0 { 1.0 } else { w.sin() / w };
+            assert!((s - sc).abs() < 1e-15, "sinc({w})");
+            let h = 1e-4;
+            let f = |x: f64| sinc3(x).0;
+            let d1 = (f(w + h) - f(w - h)) / (2.0 * h);
+            let d2 = (f(w + h) - 2.0 * f(w) + f(w - h)) / (h * h);
+            assert!((s1 - d1).abs() < 1e-8, "sinc'({w}) {s1} vs {d1}");
+            assert!((s2 - d2).abs() < 1e-6, "sinc''({w}) {s2} vs {d2}");
+        }
+        assert_eq!(sinc3(0.0), (1.0, 0.0, -1.0 / 3.0));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// ∂r_k/∂q and J̇_k·q̇ against central differences of the positions.
+        #[test]
+        fn jacobians_match_finite_differences(
+            th in prop::collection::vec(-2.0f64..2.0, 4),
+            straight in any::<bool>(),
+            thd in prop::collection::vec(-3.0f64..3.0, 6),
+            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.05],
+        ) {
+            let n = 4;
+            let s = Snake { n_links: n, l1, ..default_snake() };
+            let mut q = vec![0.1, -0.2];
+            // Near-straight bodies exercise the series branch of sinc.
+            q.extend(th.iter().map(|t| if straight { 1e-3 * t } else { *t }));
+            let mut qd = vec![0.0; n + 2];
+            qd.copy_from_slice(&thd);
+            let mut k0 = Kinematics::new(n);
+            k0.update(l1, s.l2, &q, &qd);
+            let pos_at = |q: &[f64]| {
+                let mut k = Kinematics::new(n);
+                k.update(l1, s.l2, q, &vec![0.0; n + 2]);
+                k.pos
+            };
+            let h = 1e-6;
+            for i in 0..n {
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[2 + i] += h;
+                qm[2 + i] -= h;
+                let (pp, pm) = (pos_at(&qp), pos_at(&qm));
+                for k in 0..n {
+                    let c = k0.dr_dtheta(k, i);
+                    for a in 0..2 {
+                        let fd = (pp[k][a] - pm[k][a]) / (2.0 * h);
+                        prop_assert!((c[a] - fd).abs() < 1e-7, "k {k} i {i}: {} vs {fd}", c[a]);
+                    }
+                }
+            }
+            // J̇q̇ = d²/dε² r(q + ε q̇) at ε = 0; the velocities are J q̇.
+            let e = 1e-4;
+            let shifted = |sign: f64| -> Vec<f64> {
+                q.iter().zip(&qd).map(|(a, b)| a + sign * e * b).collect()
+            };
+            let (pp, p0, pm) = (pos_at(&shifted(1.0)), pos_at(&q), pos_at(&shifted(-1.0)));
+            for k in 0..n {
+                for a in 0..2 {
+                    let acc = (pp[k][a] - 2.0 * p0[k][a] + pm[k][a]) / (e * e);
+                    let vel = (pp[k][a] - pm[k][a]) / (2.0 * e);
+                    prop_assert!((k0.acc0[k][a] - acc).abs() < 1e-4 * (1.0 + acc.abs()),
+                        "acc k {k}: {} vs {acc}", k0.acc0[k][a]);
+                    prop_assert!((k0.vel[k][a] - vel).abs() < 1e-6, "vel k {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn energy_and_momentum_conserved_without_friction_or_actuation() {
+        for l1 in [0.0, 0.01] {
+            let s = Snake {
+                ut: 0.0,
+                un: 0.0,
+                eta: 0.0,
+                l1,
+                ..default_snake()
+            };
+            let mut y = moving_state(&s);
+            let (e0, p0, l0) = invariants(&s, &y);
+            integrate_free(&s, &mut y, 3.0);
+            let (e1, p1, l1v) = invariants(&s, &y);
+            // The body really moved and deformed: the check is not vacuous.
+            let turned = (y[2] - moving_state(&s)[2]).abs();
+            assert!(
+                y[0].abs() > 0.01 && turned > 0.1,
+                "x0 = {}, θ0 turned {turned}",
+                y[0]
+            );
+            assert!((e1 - e0).abs() < 1e-8 * e0, "l1 {l1}: energy {e0} -> {e1}");
+            let pn = p0[0].hypot(p0[1]);
+            assert!(
+                (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 1e-9 * pn,
+                "momentum {p0:?} -> {p1:?}"
+            );
+            assert!(
+                (l1v - l0).abs() < 1e-9 * l0.abs().max(pn * 0.1),
+                "ang. momentum {l0} -> {l1v}"
             );
         }
+    }
+
+    #[test]
+    fn damping_dissipates_energy() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let mut y = moving_state(&s);
+        let (e0, p0, _) = invariants(&s, &y);
+        integrate_free(&s, &mut y, 1.0);
+        let (e1, p1, _) = invariants(&s, &y);
+        // Internal damping leaves momentum alone but drains the deformation energy.
+        assert!(e1 < 0.9 * e0, "{e0} -> {e1}");
+        assert!((p1[0] - p0[0]).abs() < 1e-12 && (p1[1] - p0[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_friction_the_centre_of_mass_stays_put() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let run = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 0.5)
+            .unwrap();
+        let last = run.x.len() - 1;
+        let drift = (run.x[last] - run.x[0]).hypot(run.y[last] - run.y[0]);
+        // The body does move: its tail link travels by centimetres while the CoM stays.
+        let tail = run.links[last][0][0].hypot(run.links[last][0][1]);
+        assert!(tail > 0.01, "tail moved {tail} m");
+        assert!(drift < 1e-6, "CoM drifted {drift} m");
+    }
+
+    #[test]
+    fn isotropic_friction_collapses_the_speed() {
+        let s = default_snake();
+        let aniso = speed(&s, 4.5, 0.25);
+        for u in [s.ut, s.un] {
+            let iso = Snake {
+                ut: u,
+                un: u,
+                ..s.clone()
+            };
+            let v = speed(&iso, 4.5, 0.25);
+            assert!(v < 0.15 * aniso, "U = {u}: {v} vs anisotropic {aniso}");
+        }
+    }
+
+    #[test]
+    fn complete_model_tends_to_the_simplified_one() {
+        let s = default_snake();
+        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let base = s.simulate(&g, 12.0, 12.0).unwrap();
+        let gap = |l1: f64| {
+            let r = Snake { l1, ..s.clone() }.simulate(&g, 12.0, 12.0).unwrap();
+            let a = &r.links[1];
+            let b = &base.links[1];
+            // Largest distance between corresponding link centres at the end.
+            a.iter()
+                .zip(b)
+                .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+                .fold(0.0, f64::max)
+        };
+        let (g3, g4, g5) = (gap(1e-3), gap(1e-4), gap(1e-5));
+        // l1 = 1 mm changes the end pose visibly, and the difference shrinks like l1.
+        assert!(g3 > 1e-3, "{g3}");
+        assert!(g4 < g3 / 5.0 && g5 < g4 / 5.0, "gaps {g3}, {g4}, {g5} m");
+        assert!(g5 < 3e-4, "{g5} m at l1 = 0.01 mm");
+    }
+
+    #[test]
+    fn friction_regularisation_converges_linearly_to_coulomb() {
+        // v(v_eps) = v₀ + c·v_eps + O(v_eps²): halving v_eps halves the change, and the
+        // Richardson estimate v₀ ≈ 2·v(0.5) − v(1) bounds the default's regularisation error.
+        let s = default_snake();
+        let v = |ve: f64| {
+            speed(
+                &Snake {
+                    v_eps: ve,
+                    ..s.clone()
+                },
+                4.5,
+                0.25,
+            )
+        };
+        let (v2, v1, v05) = (v(2e-3), v(1e-3), v(0.5e-3));
+        let ratio = (v05 - v1) / (v1 - v2);
+        assert!(
+            (0.35..0.65).contains(&ratio),
+            "{v2} {v1} {v05}: ratio {ratio}"
+        );
+        let coulomb = 2.0 * v05 - v1;
+        let change = (v05 - v2).abs() / v2;
+        let bias = (coulomb - v2).abs() / coulomb;
+        // Measured: 3.0 % change over 0.5–2 mm/s, default 3.7 % below the Coulomb limit.
+        assert!(
+            change < 0.04 && bias < 0.05,
+            "change {change:.3e}, bias {bias:.3e}"
+        );
+    }
+
+    #[test]
+    fn default_tolerance_is_accurate() {
+        let s = default_snake();
+        let tight = s.clone().with_tolerances(1e-9, 1e-12).unwrap();
+        let (v, vt) = (speed(&s, 4.5, 0.25), speed(&tight, 4.5, 0.25));
+        assert!((v - vt).abs() < 1e-3 * vt, "{v} vs {vt}");
+    }
+
+    /// Prototype speeds (MODELS.md §2, mm/s): must be met within 25 %.
+    fn near(v: f64, reference_mm_s: f64) -> bool {
+        (v * 1e3 - reference_mm_s).abs() < 0.25 * reference_mm_s
+    }
+
+    #[test]
+    fn headline_frequency_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [1.0 / 6.0, 0.25, 1.0 / 3.0]
+            .iter()
+            .map(|f| speed(&s, 4.5, *f))
+            .collect();
+        assert!(v[1] > v[0] && v[1] > v[2], "fastest is not 1/4 Hz: {v:?}");
+        for (vi, r) in v.iter().zip([17.9, 22.0, 20.1]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+    }
+
+    #[test]
+    fn headline_pressure_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [3.5, 4.5, 5.0]
+            .iter()
+            .map(|p| speed(&s, *p, 1.0 / 3.0))
+            .collect();
+        assert!(
+            v[0] < v[1] && v[1] < v[2],
+            "speed does not grow with pressure: {v:?}"
+        );
+        for (vi, r) in v.iter().zip([8.9, 20.1, 24.9]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+    }
+
+    #[test]
+    fn run_is_sampled_and_moves_headward() {
+        let s = default_snake();
+        let run = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
+            .unwrap();
+        assert_eq!(run.t.len(), 21);
+        assert!((run.t[20] - 2.0).abs() < 1e-15 && (run.t[7] - 0.7).abs() < 1e-12);
+        assert!(run.links.iter().all(|l| l.len() == 5));
+        // Straight along +x with the tail at the origin: links at k·l2.
+        for (k, l) in run.links[0].iter().enumerate() {
+            assert!((l[0] - k as f64 * 0.055).abs() < 1e-12 && l[1] == 0.0 && l[2] == 0.0);
+        }
+        assert!((run.x[0] - 0.11).abs() < 1e-12);
+        let long = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
+            .unwrap();
+        assert!(
+            long.x[1] - long.x[0] > 0.2,
+            "headward: {}",
+            long.x[1] - long.x[0]
+        );
+        assert!(long.rhs_evals > 0);
+    }
+
+    #[test]
+    fn switch_times_by_hand() {
+        // f = 1/4 Hz, Δφ = π/2: segment 0 switches at 2 s, segment 1 at 1 s and 3 s.
+        let g = Gait::new(1.0, 0.25, std::f64::consts::FRAC_PI_2).unwrap();
+        let t = g.switch_times(2, 4.0).unwrap();
+        assert_eq!(t.len(), 3, "{t:?}");
+        for (a, b) in t.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((a - b).abs() < 1e-12, "{t:?}");
+        }
+        assert_eq!(g.command(0, 1.0), 1.0);
+        assert_eq!(g.command(1, 1.5), -1.0);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(Gait::new(-1.0, 0.25, 1.0).is_err());
+        assert!(Gait::new(1.0, 0.0, 1.0).is_err());
+        assert!(Gait::new(1.0, 0.25, 4.0).is_err());
+        assert!(Gait::new(1.0, f64::NAN, 1.0).is_err());
+        let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        p.set("n_links", 4.5).unwrap();
+        assert!(Snake::from_params(&p).is_err());
+        let s = default_snake();
+        let g = s.gait(PSI, 0.25).unwrap();
+        assert!(s.simulate(&g, 0.0, 0.1).is_err());
+        assert!(s.simulate(&g, 1.0, -0.1).is_err());
+        assert!(s.clone().with_tolerances(0.0, 1e-9).is_err());
     }
 }

@@ -285,14 +285,14 @@ impl Dopri5 {
             0.01 * d0 / d1
         }
         .min(span);
-        for i in 0..self.dim {
-            self.y_stage[i] = y[i] + h0 * self.k[0][i];
+        for ((ys, yi), fi) in self.y_stage.iter_mut().zip(y).zip(&self.k[0]) {
+            *ys = yi + h0 * fi;
         }
         sys.rhs(t0 + h0, &self.y_stage, &mut self.k[1])?;
         self.stats.rhs_evals += 1;
         let mut d2 = 0.0;
-        for i in 0..self.dim {
-            d2 += ((self.k[1][i] - self.k[0][i]) / sk(y[i])).powi(2);
+        for ((f1, f0), yi) in self.k[1].iter().zip(&self.k[0]).zip(y) {
+            d2 += ((f1 - f0) / sk(*yi)).powi(2);
         }
         let d2 = (d2 / n).sqrt() / h0;
         let dm = d1.max(d2);
