@@ -42,7 +42,16 @@
 //! [`crate::sim::Dopri5`] on y = (q, q̇, u⁺, u⁻), restarted at every valve switch (the command is
 //! piecewise constant and each interval's command is evaluated at its midpoint, so round-off at a
 //! switch time cannot pick the wrong side). The friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s)
-//! limits the explicit steps to about 1 ms while links stick; that is what the run costs.
+//! limits the explicit steps to about 1 ms while links stick, and that is what a run costs.
+//! Measured on a default 12-s run (4.5 psi, 1/4 Hz): 59k, 66k, 130k right-hand-side evaluations
+//! at rtol 1e-4, 1e-6, 1e-8 (speed 22.0419 mm/s at all three), and the count scales as 1/v_eps
+//! (42k, 66k, 120k, 232k at v_eps = 4, 2, 1, 0.5 mm/s): up to rtol ≈ 1e-6 the steps are set by
+//! stability, not accuracy, so an implicit or Rosenbrock–W method with the friction's analytic
+//! velocity Jacobian (−Σ J_kᵀ·∂f_k/∂v·J_k) should need far fewer evaluations. Such a run takes
+//! ≈ 85 ms here (`cargo bench --bench snake`), above the 20-ms target.
+//! The mass matrix and generalised forces are assembled in O(N²) and O(N) from the shared
+//! Jacobian columns (see `rhs`), and the default rtol is 1e-6 (a test holds its speed within
+//! 0.1 % of rtol 1e-9's).
 //!
 //! # Parameters
 //! | name | unit | default | range | meaning |

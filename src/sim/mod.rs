@@ -16,9 +16,11 @@
 //!   g·U/v_eps ≈ 3.3e3 1/s, so an explicit method is limited to steps of about 3.3/3.3e3 ≈ 1 ms
 //!   while a link sticks. That is only *moderately* stiff: 12 s need ≈ 1.2e4 steps, ≈ 7e4
 //!   right-hand-side evaluations of a few hundred flops each. An implicit or Rosenbrock method
-//!   could take ≈ 10 ms steps but needs an (N+2+2(N−1))² Jacobian and an LU per step — about 20
-//!   evaluations' worth for N = 5 — so it would gain at most a factor of a few, and only where
-//!   the friction is stiff. Measured: see the snake module doc.
+//!   could take ≈ 10 ms steps but needs a (4N+2)² Jacobian and an LU per step (about 22
+//!   evaluations' worth for N = 5 if done by differences), so it gains only where the friction
+//!   is stiff, and needs an analytic Jacobian to gain much. Measured (snake module doc): the explicit steps are stability-limited
+//!   up to rtol ≈ 1e-6 and the work scales as 1/v_eps, so an implicit or Rosenbrock–W method
+//!   with an analytic friction Jacobian is the next step if runs must get faster.
 //!
 //! Outputs are taken at the ends of integration intervals (the caller clips to sample times);
 //! clipping a step does not shrink the controller's proposal for the next one.
