@@ -48,7 +48,7 @@
 //! (42k, 66k, 120k, 232k at v_eps = 4, 2, 1, 0.5 mm/s): up to rtol ≈ 1e-6 the steps are set by
 //! stability, not accuracy, so an implicit or Rosenbrock–W method with the friction's analytic
 //! velocity Jacobian (−Σ J_kᵀ·∂f_k/∂v·J_k) should need far fewer evaluations. Such a run takes
-//! ≈ 85 ms here (`cargo bench --bench snake`), above the 20-ms target.
+//! 68–86 ms here (`cargo bench --bench snake`, shared 2-core machine), above the 20-ms target.
 //! The mass matrix and generalised forces are assembled in O(N²) and O(N) from the shared
 //! Jacobian columns (see `rhs`), and the default rtol is 1e-6 (a test holds its speed within
 //! 0.1 % of rtol 1e-9's).
