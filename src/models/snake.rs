@@ -1,0 +1,1189 @@
+//! Pressure-operated soft snake (MODELS.md §2; Luo, Agheli & Onal, IDETC 2014).
+//!
+//! N rigid links (mass m, inertia J, half-length l1) joined by N−1 constant-curvature soft
+//! segments of arc length l2. Link 0 is the tail, link N−1 the head. Generalised coordinates
+//! q = (x₀, y₀, θ₀ … θ_{N−1}): the centre of the tail link and every link's angle.
+//!
+//! # Equations
+//! - Kinematics, exact and non-singular when straight: with ū_k = (θ_k+θ_{k+1})/2,
+//!   w_k = (θ_{k+1}−θ_k)/2, e(φ) = (cos φ, sin φ), sinc w = sin w / w,
+//!   r_{k+1} = r_k + l1·e(θ_k) + l2·sinc(w_k)·e(ū_k) + l1·e(θ_{k+1})
+//!   (the chord of an arc of length l2 turning from θ_k to θ_{k+1}). The paper's eqs. 3/17 divide
+//!   by κ and are dimensionally wrong; sinc and its two derivatives use their Taylor series for
+//!   |w| < 0.1 so nothing cancels catastrophically at κ = 0.
+//! - Lagrange: M(q)·q̈ = Σ_k J_kᵀ(f_k − m·J̇_k·q̇) + [0, 0, Dᵀτ], M = m·Σ J_kᵀJ_k +
+//!   diag(0, 0, J·I_N), J_k = ∂r_k/∂q, written analytically (checked against finite differences by
+//!   proptest); J̇_k·q̇ is the quadratic velocity term, also analytic. M is solved by Cholesky.
+//! - Segment moment τ_k = u_k − EI·κ_k − η·κ̇_k, κ_k = (θ_k − θ_{k+1})/l2, u_k = ΔS·l2·P̃_k. The
+//!   paper has only the pressure term; without the stiffness a constant pressure bends a segment
+//!   without bound and friction never shapes the body.
+//! - Actuators: two chambers per segment, one bending each way, u_k = u⁺_k − u⁻_k, each with a
+//!   first-order lag τ·u̇ = ΔS·l2·P_cmd − u, τ = `tau_a` while a chamber is commanded to
+//!   inflate and `tau_vent` while it vents. With `tau_vent` = `tau_a` this is exactly MODELS.md's
+//!   single lag τ_a·dP̃/dt = P(t) − P̃ on the net pressure (the equations are linear). Torques are
+//!   kept as state (N·m) rather than pascals so one absolute tolerance fits every component.
+//! - Gait (serpentine square wave): P_k(t) = P0·sign(sin(2π·f·t + k·Δφ)); the wave travels from
+//!   head to tail, so the snake crawls headward (+x from the initial straight pose).
+//! - Friction on every link, anisotropic Coulomb regularised (paper eq. 5 with the sign of its
+//!   second row fixed): f_k = −m·g·[Ut·tanh(v_t/v_eps)·t_k + Un·tanh(v_n/v_eps)·n_k], with
+//!   t_k = e(θ_k), n_k = e(θ_k + π/2), v_t, v_n the link centre's velocity along them. It acts at
+//!   the link centre, so it exerts no couple about the link itself (the paper's assumption too).
+//!   tanh replaces sign: a true Coulomb law needs stick/slip switching with no unique solution for
+//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps. The speed converges
+//!   to the Coulomb limit linearly in v_eps (tested): at 4.5 psi, 1/4 Hz it is 22.04, 22.50,
+//!   22.70, 22.80, 22.85 mm/s at v_eps = 2, 1, 0.5, 0.25, 0.125 mm/s, so the default 2 mm/s
+//!   (MODELS.md's, and its prototype's) reads ≈ 3.7 % below the limit and the change over
+//!   0.5–2 mm/s is 3.0 %, not the < 0.5 % MODELS.md states. The cost grows as 1/v_eps (the
+//!   friction's stiffness, see below), so the default stays; lower `v_eps` where it matters.
+//! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
+//!   and the complete model tends to the simplified one as l1 → 0 (tested).
+//!
+//! # Integration
+//! [`crate::sim::Dopri5`] on y = (q, q̇, u⁺, u⁻), restarted at every valve switch (the command is
+//! piecewise constant and each interval's command is evaluated at its midpoint, so round-off at a
+//! switch time cannot pick the wrong side). The friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s)
+//! limits the explicit steps to about 1 ms while links stick, and that is what a run costs.
+//! Measured on a default 12-s run (4.5 psi, 1/4 Hz): 59k, 66k, 130k right-hand-side evaluations
+//! at rtol 1e-4, 1e-6, 1e-8 (speed 22.0419 mm/s at all three), and the count scales as 1/v_eps
+//! (42k, 66k, 120k, 232k at v_eps = 4, 2, 1, 0.5 mm/s): up to rtol ≈ 1e-6 the steps are set by
+//! stability, not accuracy, so an implicit or Rosenbrock–W method with the friction's analytic
+//! velocity Jacobian (−Σ J_kᵀ·∂f_k/∂v·J_k) should need far fewer evaluations. Such a run takes
+//! 68–86 ms here (`cargo bench --bench snake`, shared 2-core machine), above the 20-ms target.
+//! The mass matrix and generalised forces are assembled in O(N²) and O(N) from the shared
+//! Jacobian columns (see `rhs`), and the default rtol is 1e-6 (a test holds its speed within
+//! 0.1 % of rtol 1e-9's).
+//!
+//! # Parameters
+//! | name | unit | default | range | meaning |
+//! |---|---|---|---|---|
+//! | n_links | – | 5 | 2–20 | number of links N (fixed, not fitted) |
+//! | l1 | mm | 0 | 0–50 | half-length of a rigid link (0 = simplified model) |
+//! | l2 | mm | 55 | 10–200 | soft segment length |
+//! | m | kg | 0.1 | 0.01–1 | mass of a link |
+//! | J | kg·m² | 2e-5 | 1e-7–1e-3 | link inertia |
+//! | Ut | – | 0.0966 | 0.001–1 | tangential friction coefficient |
+//! | Un | – | 0.68 | 0.001–2 | normal friction coefficient |
+//! | dS | cm² | 1 | 0.01–10 | actuator cross-section ΔS |
+//! | EI | N·m² | 0.01 | 1e-4–1 | segment bending stiffness |
+//! | eta | N·m²·s | 5e-4 | 0–1e-1 | segment bending damping |
+//! | tau_a | s | 0.9 | 0.01–10 | actuator time constant (inflating) |
+//! | phase_lag | rad | π/2 | 0–π | Δφ between segments (a gait parameter) |
+//! | v_eps | mm/s | 2 | 0.1–10 | friction regularisation speed |
+//! | tau_vent | s | 0.9 | 0.01–10 | actuator time constant (venting) |
+//!
+//! `tau_vent` is a parameter of its own: its default equals `tau_a`'s, but setting `tau_a` does
+//! not move it. Set both for a symmetric actuator.
+//!
+//! Paper errata followed from MODELS.md: eqs. 11 and 12 are identical, eq. 21 treats κ as an
+//! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
+
+use nalgebra::{Cholesky, DMatrix, DVector};
+
+use crate::error::{Error, Result};
+use crate::params::{ParamSet, ParamSpec};
+use crate::sim::{Dopri5, OdeSystem, Tolerances};
+
+/// One pound-force per square inch, in pascals.
+pub const PSI: f64 = 6894.757;
+/// Gravitational acceleration (m/s²).
+pub const G: f64 = 9.81;
+/// The integration gives up after this many steps in one run (≈ 100× a default 12-s run).
+pub const MAX_STEPS: usize = 2_000_000;
+/// At most this many output samples (or valve switches) in one run.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+const fn spec(
+    name: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    default: f64,
+    min: f64,
+    max: f64,
+    meaning: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        unit,
+        to_si,
+        default,
+        min,
+        max,
+        meaning,
+    }
+}
+
+/// Parameters of the snake (MODELS.md §2 table, plus `v_eps` and `tau_vent`).
+pub const SCHEMA: &[ParamSpec] = &[
+    spec(
+        "n_links",
+        "–",
+        1.0,
+        5.0,
+        2.0,
+        20.0,
+        "number of links N (fixed, not fitted)",
+    ),
+    spec(
+        "l1",
+        "mm",
+        1e-3,
+        0.0,
+        0.0,
+        50.0,
+        "half-length of a rigid link (0 = simplified model)",
+    ),
+    spec("l2", "mm", 1e-3, 55.0, 10.0, 200.0, "soft segment length"),
+    spec("m", "kg", 1.0, 0.1, 0.01, 1.0, "mass of a link"),
+    spec("J", "kg·m²", 1.0, 2e-5, 1e-7, 1e-3, "link inertia"),
+    spec(
+        "Ut",
+        "–",
+        1.0,
+        0.0966,
+        0.001,
+        1.0,
+        "tangential friction coefficient",
+    ),
+    spec(
+        "Un",
+        "–",
+        1.0,
+        0.68,
+        0.001,
+        2.0,
+        "normal friction coefficient",
+    ),
+    spec(
+        "dS",
+        "cm²",
+        1e-4,
+        1.0,
+        0.01,
+        10.0,
+        "actuator cross-section ΔS",
+    ),
+    spec(
+        "EI",
+        "N·m²",
+        1.0,
+        0.01,
+        1e-4,
+        1.0,
+        "segment bending stiffness",
+    ),
+    spec(
+        "eta",
+        "N·m²·s",
+        1.0,
+        5e-4,
+        0.0,
+        1e-1,
+        "segment bending damping",
+    ),
+    spec(
+        "tau_a",
+        "s",
+        1.0,
+        0.9,
+        0.01,
+        10.0,
+        "actuator time constant (inflating)",
+    ),
+    spec(
+        "phase_lag",
+        "rad",
+        1.0,
+        std::f64::consts::FRAC_PI_2,
+        0.0,
+        std::f64::consts::PI,
+        "phase lag Δφ between segments (a gait parameter)",
+    ),
+    spec(
+        "v_eps",
+        "mm/s",
+        1e-3,
+        2.0,
+        0.1,
+        10.0,
+        "friction regularisation speed",
+    ),
+    spec(
+        "tau_vent",
+        "s",
+        1.0,
+        0.9,
+        0.01,
+        10.0,
+        "actuator time constant (venting)",
+    ),
+];
+
+/// A serpentine square-wave gait: P_k(t) = pressure·sign(sin(2π·frequency·t + k·phase_lag)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gait {
+    /// Valve pressure P0 (Pa).
+    pub pressure: f64,
+    /// Undulation frequency f (Hz).
+    pub frequency: f64,
+    /// Phase lag Δφ between neighbouring segments (rad).
+    pub phase_lag: f64,
+}
+
+impl Gait {
+    /// A checked gait.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] unless 0 ≤ pressure, 0 < frequency and 0 ≤ phase_lag ≤ π, all finite.
+    pub fn new(pressure: f64, frequency: f64, phase_lag: f64) -> Result<Self> {
+        let pi = std::f64::consts::PI;
+        if !(pressure.is_finite() && pressure >= 0.0) {
+            return Err(Error::Invalid(format!(
+                "gait: pressure must be ≥ 0 Pa (got {pressure})"
+            )));
+        }
+        if !(frequency.is_finite() && frequency > 0.0) {
+            return Err(Error::Invalid(format!(
+                "gait: frequency must be > 0 Hz (got {frequency})"
+            )));
+        }
+        if !(0.0..=pi).contains(&phase_lag) {
+            return Err(Error::Invalid(format!(
+                "gait: phase lag must lie in [0, π] rad (got {phase_lag})"
+            )));
+        }
+        Ok(Gait {
+            pressure,
+            frequency,
+            phase_lag,
+        })
+    }
+
+    /// The commanded pressure of segment `k` at time `t` (Pa, signed: + bends one way).
+    pub fn command(&self, k: usize, t: f64) -> f64 {
+        let phase = 2.0 * std::f64::consts::PI * self.frequency * t + k as f64 * self.phase_lag;
+        let s = phase.sin();
+        if s > 0.0 {
+            self.pressure
+        } else if s < 0.0 {
+            -self.pressure
+        } else {
+            0.0
+        }
+    }
+
+    /// The valve switch times in (0, duration) of `n_seg` segments, sorted, without duplicates.
+    fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
+        let pi = std::f64::consts::PI;
+        let omega = 2.0 * pi * self.frequency;
+        let per_seg = (2.0 * self.frequency * duration).ceil() + 2.0;
+        if per_seg * n_seg as f64 > MAX_SAMPLES as f64 {
+            return Err(Error::Invalid(format!(
+                "gait: {} Hz over {duration} s switches more than {MAX_SAMPLES} times",
+                self.frequency
+            )));
+        }
+        let mut out = Vec::new();
+        for k in 0..n_seg {
+            let shift = k as f64 * self.phase_lag;
+            // Zeros of sin(ω t + shift): t = (jπ − shift)/ω.
+            let j0 = (shift / pi).floor() as i64;
+            let j1 = ((omega * duration + shift) / pi).ceil() as i64;
+            for j in j0..=j1 {
+                let t = (j as f64 * pi - shift) / omega;
+                if t > 0.0 && t < duration {
+                    out.push(t);
+                }
+            }
+        }
+        out.sort_by(f64::total_cmp);
+        out.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
+        Ok(out)
+    }
+}
+
+/// The soft snake's parameters, SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snake {
+    n_links: usize,
+    l1: f64,
+    l2: f64,
+    m: f64,
+    j: f64,
+    ut: f64,
+    un: f64,
+    ds: f64,
+    ei: f64,
+    eta: f64,
+    tau_a: f64,
+    tau_vent: f64,
+    v_eps: f64,
+    phase_lag: f64,
+    tol: Tolerances,
+}
+
+/// A simulated run: samples of the body from rest, straight along +x, tail link at the origin.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SnakeRun {
+    /// Sample times (s), from 0 to the duration inclusive.
+    pub t: Vec<f64>,
+    /// Centre of mass x (m).
+    pub x: Vec<f64>,
+    /// Centre of mass y (m).
+    pub y: Vec<f64>,
+    /// Heading: the mean link angle (rad, continuous, 0 at the start).
+    pub heading: Vec<f64>,
+    /// Per sample, per link (tail first): centre (x, y) in m and angle θ in rad.
+    pub links: Vec<Vec<[f64; 3]>>,
+    /// Mean CoM speed: |CoM(end) − CoM(0)| / duration (m/s).
+    pub mean_speed: f64,
+    /// Right-hand-side evaluations the integration took.
+    pub rhs_evals: usize,
+}
+
+impl Snake {
+    /// The snake described by `p` (a `snake` parameter set).
+    ///
+    /// # Errors
+    /// [`Error::UnknownParam`] for a missing parameter; [`Error::Invalid`] when `n_links` is not
+    /// an integer in 2–20 or a length, mass, inertia, time constant or `v_eps` is not positive.
+    pub fn from_params(p: &ParamSet) -> Result<Self> {
+        let n = p.get("n_links")?;
+        if !(2.0..=20.0).contains(&n) || n.fract() != 0.0 {
+            return Err(Error::Invalid(format!(
+                "snake: n_links must be an integer in 2–20 (got {n})"
+            )));
+        }
+        let s = Snake {
+            n_links: n as usize,
+            l1: p.get("l1")?,
+            l2: p.get("l2")?,
+            m: p.get("m")?,
+            j: p.get("J")?,
+            ut: p.get("Ut")?,
+            un: p.get("Un")?,
+            ds: p.get("dS")?,
+            ei: p.get("EI")?,
+            eta: p.get("eta")?,
+            tau_a: p.get("tau_a")?,
+            tau_vent: p.get("tau_vent")?,
+            v_eps: p.get("v_eps")?,
+            phase_lag: p.get("phase_lag")?,
+            tol: Tolerances {
+                rtol: 1e-6,
+                atol: 1e-9,
+            },
+        };
+        let positive = [
+            ("l2", s.l2),
+            ("m", s.m),
+            ("J", s.j),
+            ("tau_a", s.tau_a),
+            ("tau_vent", s.tau_vent),
+            ("v_eps", s.v_eps),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::Invalid(format!(
+                    "snake: {name} must be > 0 (got {v})"
+                )));
+            }
+        }
+        let nonneg = [
+            ("l1", s.l1),
+            ("Ut", s.ut),
+            ("Un", s.un),
+            ("dS", s.ds),
+            ("EI", s.ei),
+            ("eta", s.eta),
+        ];
+        for (name, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::Invalid(format!(
+                    "snake: {name} must be ≥ 0 (got {v})"
+                )));
+            }
+        }
+        Ok(s)
+    }
+
+    /// The same snake integrated to other tolerances (default rtol 1e-6, atol 1e-9 on states in
+    /// m, rad, m/s, rad/s and N·m).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a tolerance that is not positive and finite.
+    pub fn with_tolerances(mut self, rtol: f64, atol: f64) -> Result<Self> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !ok(rtol) || !ok(atol) {
+            return Err(Error::Invalid(format!(
+                "snake: tolerances must be > 0 (got rtol {rtol}, atol {atol})"
+            )));
+        }
+        self.tol = Tolerances { rtol, atol };
+        Ok(self)
+    }
+
+    /// The number of links N.
+    pub fn n_links(&self) -> usize {
+        self.n_links
+    }
+
+    /// The gait at `pressure` (Pa) and `frequency` (Hz) with this snake's `phase_lag`.
+    ///
+    /// # Errors
+    /// As [`Gait::new`].
+    pub fn gait(&self, pressure: f64, frequency: f64) -> Result<Gait> {
+        Gait::new(pressure, frequency, self.phase_lag)
+    }
+
+    /// Simulates `duration` seconds from rest, sampling every `sample_dt` seconds (and at the
+    /// end).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a non-positive duration or sample interval or more than
+    /// [`MAX_SAMPLES`] samples; [`Error::Integration`] when the integration fails (step size
+    /// underflow, a non-finite state, more than [`MAX_STEPS`] steps, a singular mass matrix).
+    pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
+        if !(duration.is_finite() && duration > 0.0 && sample_dt.is_finite() && sample_dt > 0.0) {
+            return Err(Error::Invalid(format!(
+                "snake: duration and sample interval must be > 0 s (got {duration}, {sample_dt})"
+            )));
+        }
+        let n_samples = (duration / sample_dt).ceil();
+        if n_samples >= MAX_SAMPLES as f64 {
+            return Err(Error::Invalid(format!(
+                "snake: {duration} s every {sample_dt} s is more than {MAX_SAMPLES} samples"
+            )));
+        }
+        let n_samples = n_samples as usize;
+        let mut samples: Vec<f64> = (1..n_samples).map(|i| i as f64 * sample_dt).collect();
+        // Drop a sample that would sit a hair before the end.
+        samples.retain(|&t| t < duration - 1e-9 * sample_dt);
+        samples.push(duration);
+
+        let n_seg = self.n_links - 1;
+        let switches = gait.switch_times(n_seg, duration)?;
+        let mut dynamics = Dynamics::new(self);
+        let mut ode = Dopri5::new(dynamics.dim(), self.tol, MAX_STEPS)?;
+        let mut y = vec![0.0; dynamics.dim()];
+        let mut run = SnakeRun {
+            t: Vec::with_capacity(samples.len() + 1),
+            x: Vec::with_capacity(samples.len() + 1),
+            y: Vec::with_capacity(samples.len() + 1),
+            heading: Vec::with_capacity(samples.len() + 1),
+            links: Vec::with_capacity(samples.len() + 1),
+            mean_speed: 0.0,
+            rhs_evals: 0,
+        };
+        dynamics.record(0.0, &y, &mut run);
+
+        // Sample and switch times that coincide up to round-off must not make a sliver interval.
+        let tiny = 1e-12 * duration.max(1.0);
+        let mut t = 0.0;
+        let mut next_sample = samples.iter().copied().peekable();
+        let bounds = switches.iter().copied().chain(std::iter::once(duration));
+        let mut a = 0.0;
+        for b in bounds {
+            dynamics.set_command(gait, 0.5 * (a + b));
+            ode.reset();
+            while let Some(ts) = next_sample.next_if(|&ts| ts <= b) {
+                if ts > t + tiny {
+                    ode.integrate(&mut dynamics, t, ts, &mut y)?;
+                    t = ts;
+                }
+                dynamics.record(ts, &y, &mut run);
+            }
+            if b > t + tiny {
+                ode.integrate(&mut dynamics, t, b, &mut y)?;
+                t = b;
+            }
+            a = b;
+        }
+        let last = run.x.len() - 1;
+        let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
+        run.mean_speed = dx.hypot(dy) / duration;
+        run.rhs_evals = ode.stats().rhs_evals;
+        Ok(run)
+    }
+
+    /// The mean CoM speed (m/s) over `duration` seconds from rest: CoM displacement / duration,
+    /// the paper's protocol (12-s runs).
+    ///
+    /// # Errors
+    /// As [`Snake::simulate`].
+    pub fn mean_speed(&self, gait: &Gait, duration: f64) -> Result<f64> {
+        self.simulate(gait, duration, duration)
+            .map(|r| r.mean_speed)
+    }
+}
+
+/// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0.
+fn sinc3(w: f64) -> (f64, f64, f64) {
+    if w.abs() < 0.1 {
+        // Taylor series to the first neglected term ≈ 1e-18 at |w| = 0.1.
+        let w2 = w * w;
+        let s = 1.0 - w2 / 6.0 * (1.0 - w2 / 20.0 * (1.0 - w2 / 42.0 * (1.0 - w2 / 72.0)));
+        let s1 = -w / 3.0
+            * (1.0 - w2 / 10.0 * (1.0 - w2 / 28.0 * (1.0 - w2 / 54.0 * (1.0 - w2 / 88.0))));
+        let s2 = -(1.0
+            - 0.3
+                * w2
+                * (1.0 - 5.0 / 84.0 * w2 * (1.0 - 7.0 / 270.0 * w2 * (1.0 - 9.0 / 616.0 * w2))))
+            / 3.0;
+        (s, s1, s2)
+    } else {
+        let (sn, cs) = w.sin_cos();
+        let s = sn / w;
+        let s1 = (w * cs - sn) / (w * w);
+        let s2 = ((2.0 - w * w) * sn - 2.0 * w * cs) / (w * w * w);
+        (s, s1, s2)
+    }
+}
+
+/// tanh x = 1 − 2/(e^{2x} + 1): one `exp` instead of libm's `tanh` (a fifth of the run time);
+/// the absolute error stays below 1e-16, all the friction law needs.
+fn fast_tanh(x: f64) -> f64 {
+    // e^{2x} overflows past x ≈ 355; tanh is ±1 in f64 long before.
+    if x.abs() > 20.0 {
+        return x.signum();
+    }
+    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+}
+
+type V2 = [f64; 2];
+
+/// Positions, velocities and Jacobians of the link centres at one (q, q̇).
+#[derive(Debug, Clone)]
+struct Kinematics {
+    n: usize,
+    cth: Vec<f64>,
+    sth: Vec<f64>,
+    /// ∂d_j/∂θ_j and ∂d_j/∂θ_{j+1} of segment j's displacement d_j = r_{j+1} − r_j.
+    a: Vec<V2>,
+    b: Vec<V2>,
+    pos: Vec<V2>,
+    vel: Vec<V2>,
+    /// J̇_k·q̇: the acceleration of link k's centre when q̈ = 0.
+    acc0: Vec<V2>,
+}
+
+impl Kinematics {
+    fn new(n: usize) -> Self {
+        let s = n.saturating_sub(1);
+        Kinematics {
+            n,
+            cth: vec![0.0; n],
+            sth: vec![0.0; n],
+            a: vec![[0.0; 2]; s],
+            b: vec![[0.0; 2]; s],
+            pos: vec![[0.0; 2]; n],
+            vel: vec![[0.0; 2]; n],
+            acc0: vec![[0.0; 2]; n],
+        }
+    }
+
+    /// Fills everything from q = (x₀, y₀, θ…) and q̇ (both of length n + 2).
+    fn update(&mut self, l1: f64, l2: f64, q: &[f64], qd: &[f64]) {
+        let n = self.n;
+        let th = &q[2..2 + n];
+        let thd = &qd[2..2 + n];
+        for ((t, s), c) in th.iter().zip(&mut self.sth).zip(&mut self.cth) {
+            (*s, *c) = t.sin_cos();
+        }
+        self.pos[0] = [q[0], q[1]];
+        self.vel[0] = [qd[0], qd[1]];
+        self.acc0[0] = [0.0, 0.0];
+        for j in 0..n - 1 {
+            let w = 0.5 * (th[j + 1] - th[j]);
+            let (su, cu) = (0.5 * (th[j] + th[j + 1])).sin_cos();
+            let (s, s1, s2) = sinc3(w);
+            let (wd, ud) = (0.5 * (thd[j + 1] - thd[j]), 0.5 * (thd[j] + thd[j + 1]));
+            let (ci, si, cn, sn) = (self.cth[j], self.sth[j], self.cth[j + 1], self.sth[j + 1]);
+            // d = l1 e(θ_j) + l2 sinc(w) e(ū) + l1 e(θ_{j+1}); e' = e⊥ = (−sin, cos).
+            let d = [l1 * (ci + cn) + l2 * s * cu, l1 * (si + sn) + l2 * s * su];
+            let half = 0.5 * l2;
+            let a = [
+                -l1 * si + half * (-s1 * cu - s * su),
+                l1 * ci + half * (-s1 * su + s * cu),
+            ];
+            let b = [
+                -l1 * sn + half * (s1 * cu - s * su),
+                l1 * cn + half * (s1 * su + s * cu),
+            ];
+            let (ti2, tn2) = (thd[j] * thd[j], thd[j + 1] * thd[j + 1]);
+            let radial = l2 * (s2 * wd * wd - s * ud * ud);
+            let tangential = l2 * 2.0 * s1 * wd * ud;
+            let g = [
+                -l1 * (ti2 * ci + tn2 * cn) + radial * cu - tangential * su,
+                -l1 * (ti2 * si + tn2 * sn) + radial * su + tangential * cu,
+            ];
+            let dd = [
+                a[0] * thd[j] + b[0] * thd[j + 1],
+                a[1] * thd[j] + b[1] * thd[j + 1],
+            ];
+            let (p, v, acc) = (self.pos[j], self.vel[j], self.acc0[j]);
+            self.pos[j + 1] = [p[0] + d[0], p[1] + d[1]];
+            self.vel[j + 1] = [v[0] + dd[0], v[1] + dd[1]];
+            self.acc0[j + 1] = [acc[0] + g[0], acc[1] + g[1]];
+            self.a[j] = a;
+            self.b[j] = b;
+        }
+    }
+
+    /// ∂r_k/∂θ_i: r_k = r_0 + Σ_{j<k} d_j, so θ_i enters through d_i (if i < k) and d_{i−1}.
+    /// The dynamics use the same a, b in collapsed sums; this per-link form is what the finite-
+    /// difference test checks them through.
+    #[cfg(test)]
+    fn dr_dtheta(&self, k: usize, i: usize) -> V2 {
+        let mut c = [0.0, 0.0];
+        if i < k {
+            c = self.a[i];
+        }
+        if i >= 1 && i <= k {
+            let b = self.b[i - 1];
+            c = [c[0] + b[0], c[1] + b[1]];
+        }
+        c
+    }
+}
+
+/// The snake's first-order system y = (q, q̇, u⁺, u⁻) with the current valve command.
+struct Dynamics<'a> {
+    snake: &'a Snake,
+    n: usize,
+    kin: Kinematics,
+    /// Commanded chamber torques ΔS·l2·P (N·m) for the + and − chambers of each segment.
+    cmd_pos: Vec<f64>,
+    cmd_neg: Vec<f64>,
+    /// Per link: external force less m·J̇_k·q̇; its suffix sums; ĉ_i = ∂r_k/∂θ_i for k > i.
+    fk: Vec<V2>,
+    suffix: Vec<V2>,
+    chat: Vec<V2>,
+    mass: DMatrix<f64>,
+    force: DVector<f64>,
+}
+
+impl<'a> Dynamics<'a> {
+    fn new(snake: &'a Snake) -> Self {
+        let n = snake.n_links;
+        let dof = n + 2;
+        Dynamics {
+            snake,
+            n,
+            kin: Kinematics::new(n),
+            cmd_pos: vec![0.0; n - 1],
+            cmd_neg: vec![0.0; n - 1],
+            fk: vec![[0.0; 2]; n],
+            suffix: vec![[0.0; 2]; n + 1],
+            chat: vec![[0.0; 2]; n],
+            mass: DMatrix::zeros(dof, dof),
+            force: DVector::zeros(dof),
+        }
+    }
+
+    fn set_command(&mut self, gait: &Gait, t: f64) {
+        let scale = self.snake.ds * self.snake.l2;
+        for k in 0..self.n - 1 {
+            let p = gait.command(k, t);
+            self.cmd_pos[k] = scale * p.max(0.0);
+            self.cmd_neg[k] = scale * (-p).max(0.0);
+        }
+    }
+
+    /// Appends the sample at time `t` of state `y` to `run`.
+    fn record(&mut self, t: f64, y: &[f64], run: &mut SnakeRun) {
+        let (n, dof) = (self.n, self.n + 2);
+        self.kin
+            .update(self.snake.l1, self.snake.l2, &y[..dof], &y[dof..2 * dof]);
+        let th = &y[2..2 + n];
+        let links: Vec<[f64; 3]> = (0..n)
+            .map(|k| [self.kin.pos[k][0], self.kin.pos[k][1], th[k]])
+            .collect();
+        let inv = 1.0 / n as f64;
+        run.t.push(t);
+        run.x.push(links.iter().map(|l| l[0]).sum::<f64>() * inv);
+        run.y.push(links.iter().map(|l| l[1]).sum::<f64>() * inv);
+        run.heading.push(th.iter().sum::<f64>() * inv);
+        run.links.push(links);
+    }
+}
+
+impl OdeSystem for Dynamics<'_> {
+    fn dim(&self) -> usize {
+        2 * (self.n + 2) + 2 * (self.n - 1)
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+        let s = self.snake;
+        let (n, dof, nseg) = (self.n, self.n + 2, self.n - 1);
+        let (q, rest) = y.split_at(dof);
+        let (qd, act) = rest.split_at(dof);
+        let (up, un) = act.split_at(nseg);
+        self.kin.update(s.l1, s.l2, q, qd);
+        let mg = s.m * G;
+        // Net external force on each link centre, less m·J̇_k·q̇; then suffix sums Σ_{k≥i}.
+        let kin = &self.kin;
+        self.suffix[n] = [0.0, 0.0];
+        for k in (0..n).rev() {
+            let (c, sn) = (kin.cth[k], kin.sth[k]);
+            let v = kin.vel[k];
+            let vt = v[0] * c + v[1] * sn;
+            let vn = -v[0] * sn + v[1] * c;
+            let ft = -mg * s.ut * fast_tanh(vt / s.v_eps);
+            let fnn = -mg * s.un * fast_tanh(vn / s.v_eps);
+            let acc = kin.acc0[k];
+            let f = [
+                ft * c - fnn * sn - s.m * acc[0],
+                ft * sn + fnn * c - s.m * acc[1],
+            ];
+            self.fk[k] = f;
+            let t = self.suffix[k + 1];
+            self.suffix[k] = [t[0] + f[0], t[1] + f[1]];
+        }
+        // ∂r_k/∂θ_i is ĉ_i = a_i + b_{i−1} for every k > i, b_{i−1} for k = i, 0 for k < i
+        // (Kinematics::dr_dtheta), so M = m·Σ_k J_kᵀJ_k and Σ_k J_kᵀf_k collapse to O(N²) and
+        // O(N) sums: M_θiθl = m·[(N−1−l)·ĉ_i·ĉ_l + (i < l ? ĉ_i : b_{l−1})·b_{l−1}] for i ≤ l,
+        // M_rθi = m·[(N−1−i)·ĉ_i + b_{i−1}], M_rr = m·N·I.
+        let zero = [0.0, 0.0];
+        let bm = |i: usize| if i >= 1 { kin.b[i - 1] } else { zero };
+        for i in 0..n {
+            let a = if i + 1 < n { kin.a[i] } else { zero };
+            let b = bm(i);
+            self.chat[i] = [a[0] + b[0], a[1] + b[1]];
+        }
+        let dot = |u: V2, v: V2| u[0] * v[0] + u[1] * v[1];
+        let m = s.m;
+        let mass = self.mass.as_mut_slice();
+        let at = |r: usize, c: usize| c * dof + r;
+        mass[at(0, 0)] = m * n as f64;
+        mass[at(1, 1)] = m * n as f64;
+        mass[at(0, 1)] = 0.0;
+        mass[at(1, 0)] = 0.0;
+        for l in 0..n {
+            let (cl, bl) = (self.chat[l], bm(l));
+            let w = (n - 1 - l) as f64;
+            let col = [w * cl[0] + bl[0], w * cl[1] + bl[1]];
+            for (r, v) in col.iter().enumerate() {
+                mass[at(r, 2 + l)] = m * v;
+                mass[at(2 + l, r)] = m * v;
+            }
+            for i in 0..=l {
+                let ci = self.chat[i];
+                let near = if i < l { dot(ci, bl) } else { dot(bl, bl) };
+                let v = m * (w * dot(ci, cl) + near);
+                mass[at(2 + i, 2 + l)] = v;
+                mass[at(2 + l, 2 + i)] = v;
+            }
+            mass[at(2 + l, 2 + l)] += s.j;
+        }
+        let force = self.force.as_mut_slice();
+        force[0] = self.suffix[0][0];
+        force[1] = self.suffix[0][1];
+        for i in 0..n {
+            force[2 + i] = dot(self.chat[i], self.suffix[i + 1]) + dot(bm(i), self.fk[i]);
+        }
+        for k in 0..nseg {
+            let kappa = (q[2 + k] - q[3 + k]) / s.l2;
+            let kappa_d = (qd[2 + k] - qd[3 + k]) / s.l2;
+            let tau = up[k] - un[k] - s.ei * kappa - s.eta * kappa_d;
+            self.force[2 + k] += tau;
+            self.force[3 + k] -= tau;
+            let tp = if self.cmd_pos[k] > 0.0 {
+                s.tau_a
+            } else {
+                s.tau_vent
+            };
+            let tn = if self.cmd_neg[k] > 0.0 {
+                s.tau_a
+            } else {
+                s.tau_vent
+            };
+            dy[2 * dof + k] = (self.cmd_pos[k] - up[k]) / tp;
+            dy[2 * dof + nseg + k] = (self.cmd_neg[k] - un[k]) / tn;
+        }
+        let mass = std::mem::replace(&mut self.mass, DMatrix::zeros(0, 0));
+        let chol = Cholesky::new(mass).ok_or_else(|| Error::Integration {
+            t,
+            reason: "mass matrix is not positive definite".to_string(),
+        })?;
+        chol.solve_mut(&mut self.force);
+        self.mass = chol.unpack_dirty();
+        dy[..dof].copy_from_slice(qd);
+        dy[dof..2 * dof].copy_from_slice(self.force.as_slice());
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn default_snake() -> Snake {
+        let p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        Snake::from_params(&p).unwrap()
+    }
+
+    fn speed(s: &Snake, psi: f64, f: f64) -> f64 {
+        s.mean_speed(&s.gait(psi * PSI, f).unwrap(), 12.0).unwrap()
+    }
+
+    /// Integrates the free system (command off) from y for `duration` s at tight tolerances.
+    fn integrate_free(s: &Snake, y: &mut [f64], duration: f64) {
+        let mut d = Dynamics::new(s);
+        let tol = Tolerances {
+            rtol: 1e-11,
+            atol: 1e-13,
+        };
+        let mut ode = Dopri5::new(d.dim(), tol, MAX_STEPS).unwrap();
+        ode.integrate(&mut d, 0.0, duration, y).unwrap();
+    }
+
+    /// Kinetic + elastic energy, linear momentum and angular momentum about the origin, from the
+    /// link velocities (not from the mass matrix the dynamics assemble).
+    fn invariants(s: &Snake, y: &[f64]) -> (f64, [f64; 2], f64) {
+        let dof = s.n_links + 2;
+        let mut k = Kinematics::new(s.n_links);
+        k.update(s.l1, s.l2, &y[..dof], &y[dof..2 * dof]);
+        let (mut e, mut p, mut l) = (0.0, [0.0, 0.0], 0.0);
+        for i in 0..s.n_links {
+            let (r, v, w) = (k.pos[i], k.vel[i], y[dof + 2 + i]);
+            e += 0.5 * s.m * (v[0] * v[0] + v[1] * v[1]) + 0.5 * s.j * w * w;
+            p[0] += s.m * v[0];
+            p[1] += s.m * v[1];
+            l += s.m * (r[0] * v[1] - r[1] * v[0]) + s.j * w;
+        }
+        for i in 0..s.n_links - 1 {
+            let dth = y[2 + i] - y[3 + i];
+            e += 0.5 * s.ei * dth * dth / s.l2;
+        }
+        (e, p, l)
+    }
+
+    /// A bent, moving initial state: q = (x₀, y₀, θ…), q̇ given, actuators empty.
+    fn moving_state(s: &Snake) -> Vec<f64> {
+        let (n, dof) = (s.n_links, s.n_links + 2);
+        let mut y = vec![0.0; Dynamics::new(s).dim()];
+        y[0] = 0.01;
+        y[1] = -0.02;
+        y[dof] = 0.03;
+        y[dof + 1] = -0.01;
+        for k in 0..n {
+            y[2 + k] = 0.4 * (k as f64 * 1.3).sin();
+            y[dof + 2 + k] = 2.0 * (k as f64 * 0.7 + 0.3).cos();
+        }
+        y
+    }
+
+    #[test]
+    fn fast_tanh_matches_libm() {
+        for i in -4000..=4000 {
+            let x = i as f64 * 0.01;
+            assert!((fast_tanh(x) - x.tanh()).abs() < 4e-16, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn sinc_series_meets_closed_form_and_derivatives() {
+        // Independent: the closed forms at the switch-over point, and finite differences.
+        for w in [0.0999999, 0.1, -0.1000001, 0.05, 1e-9, 0.7] {
+            let (s, s1, s2) = sinc3(w);
+            let sc = if w == 0.0 { 1.0 } else { w.sin() / w };
+            assert!((s - sc).abs() < 1e-15, "sinc({w})");
+            let h = 1e-4;
+            let f = |x: f64| sinc3(x).0;
+            let d1 = (f(w + h) - f(w - h)) / (2.0 * h);
+            let d2 = (f(w + h) - 2.0 * f(w) + f(w - h)) / (h * h);
+            assert!((s1 - d1).abs() < 1e-8, "sinc'({w}) {s1} vs {d1}");
+            assert!((s2 - d2).abs() < 1e-6, "sinc''({w}) {s2} vs {d2}");
+        }
+        assert_eq!(sinc3(0.0), (1.0, 0.0, -1.0 / 3.0));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// ∂r_k/∂q and J̇_k·q̇ against central differences of the positions.
+        #[test]
+        fn jacobians_match_finite_differences(
+            th in prop::collection::vec(-2.0f64..2.0, 4),
+            straight in any::<bool>(),
+            thd in prop::collection::vec(-3.0f64..3.0, 6),
+            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.05],
+        ) {
+            let n = 4;
+            let s = Snake { n_links: n, l1, ..default_snake() };
+            let mut q = vec![0.1, -0.2];
+            // Near-straight bodies exercise the series branch of sinc.
+            q.extend(th.iter().map(|t| if straight { 1e-3 * t } else { *t }));
+            let mut qd = vec![0.0; n + 2];
+            qd.copy_from_slice(&thd);
+            let mut k0 = Kinematics::new(n);
+            k0.update(l1, s.l2, &q, &qd);
+            let pos_at = |q: &[f64]| {
+                let mut k = Kinematics::new(n);
+                k.update(l1, s.l2, q, &vec![0.0; n + 2]);
+                k.pos
+            };
+            let h = 1e-6;
+            for i in 0..n {
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[2 + i] += h;
+                qm[2 + i] -= h;
+                let (pp, pm) = (pos_at(&qp), pos_at(&qm));
+                for k in 0..n {
+                    let c = k0.dr_dtheta(k, i);
+                    for a in 0..2 {
+                        let fd = (pp[k][a] - pm[k][a]) / (2.0 * h);
+                        prop_assert!((c[a] - fd).abs() < 1e-7, "k {k} i {i}: {} vs {fd}", c[a]);
+                    }
+                }
+            }
+            // J̇q̇ = d²/dε² r(q + ε q̇) at ε = 0; the velocities are J q̇.
+            let e = 1e-4;
+            let shifted = |sign: f64| -> Vec<f64> {
+                q.iter().zip(&qd).map(|(a, b)| a + sign * e * b).collect()
+            };
+            let (pp, p0, pm) = (pos_at(&shifted(1.0)), pos_at(&q), pos_at(&shifted(-1.0)));
+            for k in 0..n {
+                for a in 0..2 {
+                    let acc = (pp[k][a] - 2.0 * p0[k][a] + pm[k][a]) / (e * e);
+                    let vel = (pp[k][a] - pm[k][a]) / (2.0 * e);
+                    prop_assert!((k0.acc0[k][a] - acc).abs() < 1e-4 * (1.0 + acc.abs()),
+                        "acc k {k}: {} vs {acc}", k0.acc0[k][a]);
+                    prop_assert!((k0.vel[k][a] - vel).abs() < 1e-6, "vel k {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn energy_and_momentum_conserved_without_friction_or_actuation() {
+        for l1 in [0.0, 0.01] {
+            let s = Snake {
+                ut: 0.0,
+                un: 0.0,
+                eta: 0.0,
+                l1,
+                ..default_snake()
+            };
+            let mut y = moving_state(&s);
+            let (e0, p0, l0) = invariants(&s, &y);
+            integrate_free(&s, &mut y, 3.0);
+            let (e1, p1, l1v) = invariants(&s, &y);
+            // The body really moved and deformed: the check is not vacuous.
+            let turned = (y[2] - moving_state(&s)[2]).abs();
+            assert!(
+                y[0].abs() > 0.01 && turned > 0.1,
+                "x0 = {}, θ0 turned {turned}",
+                y[0]
+            );
+            assert!((e1 - e0).abs() < 1e-8 * e0, "l1 {l1}: energy {e0} -> {e1}");
+            let pn = p0[0].hypot(p0[1]);
+            assert!(
+                (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 1e-9 * pn,
+                "momentum {p0:?} -> {p1:?}"
+            );
+            assert!(
+                (l1v - l0).abs() < 1e-9 * l0.abs().max(pn * 0.1),
+                "ang. momentum {l0} -> {l1v}"
+            );
+        }
+    }
+
+    #[test]
+    fn damping_dissipates_energy() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let mut y = moving_state(&s);
+        let (e0, p0, _) = invariants(&s, &y);
+        integrate_free(&s, &mut y, 1.0);
+        let (e1, p1, _) = invariants(&s, &y);
+        // Internal damping leaves momentum alone but drains the deformation energy.
+        assert!(e1 < 0.9 * e0, "{e0} -> {e1}");
+        assert!((p1[0] - p0[0]).abs() < 1e-12 && (p1[1] - p0[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_friction_the_centre_of_mass_stays_put() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let run = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 0.5)
+            .unwrap();
+        let last = run.x.len() - 1;
+        let drift = (run.x[last] - run.x[0]).hypot(run.y[last] - run.y[0]);
+        // The body does move: its tail link travels by centimetres while the CoM stays.
+        let tail = run.links[last][0][0].hypot(run.links[last][0][1]);
+        assert!(tail > 0.01, "tail moved {tail} m");
+        assert!(drift < 1e-6, "CoM drifted {drift} m");
+    }
+
+    #[test]
+    fn isotropic_friction_collapses_the_speed() {
+        let s = default_snake();
+        let aniso = speed(&s, 4.5, 0.25);
+        for u in [s.ut, s.un] {
+            let iso = Snake {
+                ut: u,
+                un: u,
+                ..s.clone()
+            };
+            let v = speed(&iso, 4.5, 0.25);
+            assert!(v < 0.15 * aniso, "U = {u}: {v} vs anisotropic {aniso}");
+        }
+    }
+
+    #[test]
+    fn complete_model_tends_to_the_simplified_one() {
+        let s = default_snake();
+        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let base = s.simulate(&g, 12.0, 12.0).unwrap();
+        let gap = |l1: f64| {
+            let r = Snake { l1, ..s.clone() }.simulate(&g, 12.0, 12.0).unwrap();
+            let a = &r.links[1];
+            let b = &base.links[1];
+            // Largest distance between corresponding link centres at the end.
+            a.iter()
+                .zip(b)
+                .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+                .fold(0.0, f64::max)
+        };
+        let (g3, g4, g5) = (gap(1e-3), gap(1e-4), gap(1e-5));
+        // l1 = 1 mm changes the end pose visibly, and the difference shrinks like l1.
+        assert!(g3 > 1e-3, "{g3}");
+        assert!(g4 < g3 / 5.0 && g5 < g4 / 5.0, "gaps {g3}, {g4}, {g5} m");
+        assert!(g5 < 3e-4, "{g5} m at l1 = 0.01 mm");
+    }
+
+    #[test]
+    fn friction_regularisation_converges_linearly_to_coulomb() {
+        // v(v_eps) = v₀ + c·v_eps + O(v_eps²): halving v_eps halves the change, and the
+        // Richardson estimate v₀ ≈ 2·v(0.5) − v(1) bounds the default's regularisation error.
+        let s = default_snake();
+        let v = |ve: f64| {
+            speed(
+                &Snake {
+                    v_eps: ve,
+                    ..s.clone()
+                },
+                4.5,
+                0.25,
+            )
+        };
+        let (v2, v1, v05) = (v(2e-3), v(1e-3), v(0.5e-3));
+        let ratio = (v05 - v1) / (v1 - v2);
+        assert!(
+            (0.35..0.65).contains(&ratio),
+            "{v2} {v1} {v05}: ratio {ratio}"
+        );
+        let coulomb = 2.0 * v05 - v1;
+        let change = (v05 - v2).abs() / v2;
+        let bias = (coulomb - v2).abs() / coulomb;
+        // Measured: 3.0 % change over 0.5–2 mm/s, default 3.7 % below the Coulomb limit.
+        assert!(
+            change < 0.04 && bias < 0.05,
+            "change {change:.3e}, bias {bias:.3e}"
+        );
+    }
+
+    #[test]
+    fn default_tolerance_is_accurate() {
+        let s = default_snake();
+        let tight = s.clone().with_tolerances(1e-9, 1e-12).unwrap();
+        let (v, vt) = (speed(&s, 4.5, 0.25), speed(&tight, 4.5, 0.25));
+        assert!((v - vt).abs() < 1e-3 * vt, "{v} vs {vt}");
+    }
+
+    /// Prototype speeds (MODELS.md §2, mm/s): must be met within 25 %.
+    fn near(v: f64, reference_mm_s: f64) -> bool {
+        (v * 1e3 - reference_mm_s).abs() < 0.25 * reference_mm_s
+    }
+
+    #[test]
+    fn headline_frequency_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [1.0 / 6.0, 0.25, 1.0 / 3.0]
+            .iter()
+            .map(|f| speed(&s, 4.5, *f))
+            .collect();
+        assert!(v[1] > v[0] && v[1] > v[2], "fastest is not 1/4 Hz: {v:?}");
+        for (vi, r) in v.iter().zip([17.9, 22.0, 20.1]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+    }
+
+    #[test]
+    fn headline_pressure_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [3.5, 4.5, 5.0]
+            .iter()
+            .map(|p| speed(&s, *p, 1.0 / 3.0))
+            .collect();
+        assert!(
+            v[0] < v[1] && v[1] < v[2],
+            "speed does not grow with pressure: {v:?}"
+        );
+        for (vi, r) in v.iter().zip([8.9, 20.1, 24.9]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+    }
+
+    #[test]
+    fn run_is_sampled_and_moves_headward() {
+        let s = default_snake();
+        let run = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
+            .unwrap();
+        assert_eq!(run.t.len(), 21);
+        assert!((run.t[20] - 2.0).abs() < 1e-15 && (run.t[7] - 0.7).abs() < 1e-12);
+        assert!(run.links.iter().all(|l| l.len() == 5));
+        // Straight along +x with the tail at the origin: links at k·l2.
+        for (k, l) in run.links[0].iter().enumerate() {
+            assert!((l[0] - k as f64 * 0.055).abs() < 1e-12 && l[1] == 0.0 && l[2] == 0.0);
+        }
+        assert!((run.x[0] - 0.11).abs() < 1e-12);
+        let long = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
+            .unwrap();
+        assert!(
+            long.x[1] - long.x[0] > 0.2,
+            "headward: {}",
+            long.x[1] - long.x[0]
+        );
+        assert!(long.rhs_evals > 0);
+    }
+
+    #[test]
+    fn switch_times_by_hand() {
+        // f = 1/4 Hz, Δφ = π/2: segment 0 switches at 2 s, segment 1 at 1 s and 3 s.
+        let g = Gait::new(1.0, 0.25, std::f64::consts::FRAC_PI_2).unwrap();
+        let t = g.switch_times(2, 4.0).unwrap();
+        assert_eq!(t.len(), 3, "{t:?}");
+        for (a, b) in t.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((a - b).abs() < 1e-12, "{t:?}");
+        }
+        assert_eq!(g.command(0, 1.0), 1.0);
+        assert_eq!(g.command(1, 1.5), -1.0);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(Gait::new(-1.0, 0.25, 1.0).is_err());
+        assert!(Gait::new(1.0, 0.0, 1.0).is_err());
+        assert!(Gait::new(1.0, 0.25, 4.0).is_err());
+        assert!(Gait::new(1.0, f64::NAN, 1.0).is_err());
+        let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        p.set("n_links", 4.5).unwrap();
+        assert!(Snake::from_params(&p).is_err());
+        let s = default_snake();
+        let g = s.gait(PSI, 0.25).unwrap();
+        assert!(s.simulate(&g, 0.0, 0.1).is_err());
+        assert!(s.simulate(&g, 1.0, -0.1).is_err());
+        assert!(s.clone().with_tolerances(0.0, 1e-9).is_err());
+    }
+}
