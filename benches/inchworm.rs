@@ -1,5 +1,8 @@
-//! Inchworm benchmarks: one 10-s run at the paper's operating point (9 kV, 16 Hz, defaults).
+//! Inchworm benchmarks: one 10-s run at the paper's operating point (9 kV, 16 Hz, defaults), and
+//! the full fit of the shipped experiment `fits/inchworm.toml` (pull test + 45-point speed sweep).
 use criterion::{criterion_group, criterion_main, Criterion};
+use sorofit::experiment::Experiment;
+use sorofit::fit::{self, inchworm::InchwormObjective};
 use sorofit::models::inchworm::{Drive, Inchworm, SCHEMA};
 use sorofit::params::ParamSet;
 use std::hint::black_box;
@@ -23,5 +26,17 @@ fn inchworm(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, inchworm);
+fn inchworm_fit(c: &mut Criterion) {
+    let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/inchworm.toml");
+    let exp = Experiment::read(&toml).expect("experiment");
+    let obj = InchwormObjective::new(&exp).expect("datasets");
+    let mut g = c.benchmark_group("inchworm/fit");
+    g.sample_size(10);
+    g.bench_function("shipped_experiment_87_points_5_free", |b| {
+        b.iter(|| fit::run(black_box(&exp), &obj, &|_| {}).expect("fit"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, inchworm, inchworm_fit);
 criterion_main!(benches);

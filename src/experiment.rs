@@ -55,6 +55,11 @@ pub struct DataSpec {
 pub struct FitSettings {
     /// Maximum residual evaluations of one least-squares run.
     pub max_evals: usize,
+    /// Starting points of the search: the given values plus `starts − 1` seeded random points
+    /// within a factor of 3 of them (gating parameters anywhere in their bounds); each is
+    /// refined by least squares and the best goes on to the profile search. `None` = the
+    /// model's choice (8 when it has gating parameters, else 1).
+    pub starts: Option<usize>,
     /// Scan points of the profile that searches and bounds a parameter the residuals are locally
     /// flat in (a zero Jacobian column, as the inchworm's static friction ratio is).
     pub profile_points: usize,
@@ -65,6 +70,7 @@ impl Default for FitSettings {
         FitSettings {
             max_evals: 2000,
             profile_points: 21,
+            starts: None,
         }
     }
 }
@@ -261,7 +267,7 @@ impl Experiment {
             let f = f
                 .as_table()
                 .ok_or_else(|| cfg(path, "fit", "expected a table"))?;
-            only_keys(path, "fit.", f, &["max_evals", "profile_points"])?;
+            only_keys(path, "fit.", f, &["max_evals", "profile_points", "starts"])?;
             let count = |k: &str, max: i64| -> Result<Option<usize>> {
                 f.get(k)
                     .map(|v| {
@@ -280,6 +286,9 @@ impl Experiment {
             };
             if let Some(n) = count("max_evals", 1_000_000)? {
                 fit.max_evals = n;
+            }
+            if let Some(n) = count("starts", 1_000)? {
+                fit.starts = Some(n);
             }
             if let Some(n) = count("profile_points", 1_000)? {
                 fit.profile_points = n.max(2);

@@ -17,6 +17,15 @@ use sorofit::models::{self, inchworm};
 use sorofit::params::ParamSet;
 use sorofit::{io, pipeline, report, synth};
 
+/// `println!` that ignores a closed stdout (`sorofit … | head`): a reader that stops listening is
+/// not an error worth a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 /// Calibrated models and better gaits for soft robots.
 #[derive(Debug, Parser)]
 #[command(name = "sorofit", version, about)]
@@ -179,7 +188,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             decimal_comma,
         } => {
             let ds = data::load(&file, kind, &LoadOptions { decimal_comma })?;
-            println!("{}", ds.summary());
+            say!("{}", ds.summary());
             Ok(ExitCode::SUCCESS)
         }
         Command::Fit {
@@ -198,7 +207,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 report::write_index(parent)?;
             }
             print_fit(&run.result);
-            println!("wrote {} and {}/", run.json.display(), dir.display());
+            say!("wrote {} and {}/", run.json.display(), dir.display());
             Ok(if run.result.converged {
                 ExitCode::SUCCESS
             } else {
@@ -221,15 +230,16 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Some(parent) = dir.parent() {
                 report::write_index(parent)?;
             }
-            println!("{name}: {}", run.summary);
-            println!("wrote {} and {}/", run.json.display(), dir.display());
+            say!("{name}: {}", run.summary);
+            say!("wrote {} and {}/", run.json.display(), dir.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Models { json } => {
             if json {
-                println!("{}", models_json()?);
+                say!("{}", models_json()?);
             } else {
-                print!("{}", models_text()?);
+                let text = models_text()?;
+                let _ = std::io::Write::write_all(&mut std::io::stdout(), text.as_bytes());
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -248,7 +258,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let files =
                 synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?;
             for f in files {
-                println!("wrote {}", f.display());
+                say!("wrote {}", f.display());
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -256,9 +266,12 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn print_fit(r: &FitResult) {
-    println!(
+    say!(
         "{} ({}): {}, {} evaluations",
-        r.name, r.model, r.termination, r.evaluations
+        r.name,
+        r.model,
+        r.termination,
+        r.evaluations
     );
     for (name, _) in r.params.iter() {
         if let Some(p) = r.param(name).filter(|p| p.vary) {
@@ -268,14 +281,15 @@ fn print_fit(r: &FitResult) {
             let ci = p
                 .ci95
                 .map_or("n/a".to_string(), |[a, b]| format!("[{a:.5e}, {b:.5e}]"));
-            println!(
+            say!(
                 "  {name:<14} {:>12.5e} ± {se} {:<7} 95% {ci}",
-                p.value, p.unit
+                p.value,
+                p.unit
             );
         }
     }
     for w in &r.warnings {
-        println!("  warning: {w}");
+        say!("  warning: {w}");
     }
 }
 
@@ -307,7 +321,7 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
                 ));
             }
             io::write_atomic(&a.out, csv.as_bytes())?;
-            println!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
+            say!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
         }
         other => bail!("simulate: model `{other}` is not implemented yet"),
@@ -405,10 +419,10 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
     }
     report::write_index(reports)?;
     pb.finish_and_clear();
-    println!("{:<24} {:<9} {:<9} result", "name", "model", "job");
+    say!("{:<24} {:<9} {:<9} result", "name", "model", "job");
     for r in rows {
-        println!("{r}");
+        say!("{r}");
     }
-    println!("reports: {}", reports.join("index.html").display());
+    say!("reports: {}", reports.join("index.html").display());
     Ok(code)
 }

@@ -47,14 +47,17 @@ impl InchwormObjective {
                 Data::ForceSpan(fs) => {
                     ds.require_rows(2, "a force–span fit (slope and intercept)")?;
                     let n = fs.force.len();
+                    let (sigma, source) = match given {
+                        Some(g) => (g, SigmaSource::Given),
+                        None => match line_noise(&fs.span, &fs.force) {
+                            Some(s) => (s, SigmaSource::Regression),
+                            None => (1.0, SigmaSource::Estimated),
+                        },
+                    };
                     (
                         fs.force.clone(),
-                        vec![given.unwrap_or(1.0); n],
-                        if given.is_some() {
-                            SigmaSource::Given
-                        } else {
-                            SigmaSource::Estimated
-                        },
+                        vec![sigma; n],
+                        source,
                         Target::Pull {
                             span: fs.span.clone(),
                         },
@@ -116,6 +119,37 @@ impl InchwormObjective {
     }
 }
 
+/// The noise of a pull test from its own straight-line fit: √(SSR/(n − 2)).
+///
+/// The pull test's model is exactly linear, so its noise is known before the joint fit. Taking
+/// it from the joint fit's residuals instead would let the speed sweep bend `k`, then read the
+/// bend as pull-test noise and down-weight the pull test further. `None` when there are fewer than
+/// three points, no spread in span, or a perfect fit.
+fn line_noise(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len() as f64;
+    if x.len() < 3 {
+        return None;
+    }
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxx: f64 = x.iter().map(|v| (v - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let b = x
+        .iter()
+        .zip(y)
+        .map(|(u, v)| (u - mx) * (v - my))
+        .sum::<f64>()
+        / sxx;
+    let ssr: f64 = x
+        .iter()
+        .zip(y)
+        .map(|(u, v)| (v - my - b * (u - mx)).powi(2))
+        .sum();
+    let s = (ssr / (n - 2.0)).sqrt();
+    (s > 0.0 && s.is_finite()).then_some(s)
+}
+
 /// Standard errors of the sweep's means from its spreads, through a variance function.
 ///
 /// A spread from three repeats is itself uncertain by ±50 %, and weighting each point by its own
@@ -168,6 +202,12 @@ impl Objective for InchwormObjective {
         &self.blocks
     }
 
+    /// Static friction only decides whether a foot breaks loose at a voltage switch (the muscle
+    /// force jumps there), so the steady speed is piecewise constant in `mu_static`.
+    fn gating(&self) -> &'static [&'static str] {
+        &["mu_static"]
+    }
+
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
         let model = Inchworm::from_params(p).map_err(|e| EvalError(e.to_string()))?;
         let mut i = 0;
@@ -214,6 +254,23 @@ mod tests {
         noisy[1] = 1e-5;
         let se = standard_errors(&v, &noisy, &[4.0; 4]);
         assert!(se[1] > 1e-3, "{}", se[1]);
+    }
+
+    #[test]
+    fn pull_noise_from_its_own_line() {
+        // Residuals ±1 around y = 2x + 1: SSR = 4, n − 2 = 2, so σ = √2.
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y = [2.0, 2.0, 6.0, 6.0];
+        let s = line_noise(&x, &y).unwrap();
+        let (mx, my) = (1.5, 4.0);
+        let b = 1.6; // Σ(x−x̄)(y−ȳ)/Σ(x−x̄)² = 8/5
+        let ssr: f64 = x
+            .iter()
+            .zip(&y)
+            .map(|(u, v)| (v - my - b * (u - mx)).powi(2))
+            .sum();
+        assert!((s - (ssr / 2.0).sqrt()).abs() < 1e-12);
+        assert!(line_noise(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_none());
     }
 
     #[test]

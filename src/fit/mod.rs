@@ -38,6 +38,8 @@ pub enum SigmaSource {
     Data,
     /// Given in the experiment file (`sigma`).
     Given,
+    /// From the block's own closed-form fit (a pull test's straight line), before the joint fit.
+    Regression,
     /// Estimated from the block's own RMS residual (two-pass fit).
     Estimated,
 }
@@ -68,6 +70,11 @@ pub trait Objective: Sync {
     /// # Errors
     /// [`EvalError`] when the model cannot be evaluated at `p` (the fitter rejects the step).
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError>;
+    /// Parameters the residuals are only piecewise constant in (they gate discrete events): the
+    /// fitter searches them by profiles instead of finite differences.
+    fn gating(&self) -> &'static [&'static str] {
+        &[]
+    }
     /// The model's predictions (SI) at the data points, per block (for reports).
     ///
     /// # Errors
@@ -397,7 +404,7 @@ pub fn run(
     let mut scales: Vec<f64> = blocks
         .iter()
         .map(|b| match b.source {
-            SigmaSource::Data | SigmaSource::Given => 1.0,
+            SigmaSource::Data | SigmaSource::Given | SigmaSource::Regression => 1.0,
             SigmaSource::Estimated => {
                 let n = b.observed.len().max(1) as f64;
                 let mean = b.observed.iter().sum::<f64>() / n;
@@ -421,6 +428,11 @@ pub fn run(
         count: std::sync::atomic::AtomicUsize::new(0),
         progress,
     };
+    let gating: Vec<usize> = objective
+        .gating()
+        .iter()
+        .filter_map(|g| free.iter().position(|n| n == g))
+        .collect();
     let mut total_evals = 0;
     let mut failed = 0;
     let passes = if blocks.iter().any(|b| b.source == SigmaSource::Estimated) {
@@ -430,33 +442,47 @@ pub fn run(
     };
     let mut counted = counted;
     let mut report = None;
-    let mut profiles = Vec::new();
     let mut x0 = base.free_values();
     for pass in 0..passes {
-        // Pass 1 searches globally (when asked); later passes only reweight, from its answer.
-        let r = if pass == 0 {
-            let r = lsq::minimise(&counted, &x0, &lower, &upper, &opts).map_err(|e| {
-                Error::Invalid(format!(
-                    "{}: the model cannot be evaluated at the initial values: {e}",
-                    exp.path.display()
-                ))
-            })?;
-            total_evals += r.evaluations;
-            r
+        // Every pass but the last profiles the gating parameters on a coarse grid: it only has
+        // to get the weights right, the last one gives the answer and the intervals.
+        let points = if pass + 1 < passes {
+            exp.fit.profile_points / 2 + 1
         } else {
-            let r = lsq::minimise(&counted, &x0, &lower, &upper, &opts).map_err(|e| {
+            exp.fit.profile_points
+        };
+        // Only the first pass searches from several starts; a reweighting pass starts at its answer.
+        let starts = if pass == 0 {
+            exp.fit
+                .starts
+                .unwrap_or(if gating.is_empty() { 1 } else { 8 })
+        } else {
+            1
+        };
+        let x_start = if starts > 1 {
+            let (x, e) = best_start(
+                &counted,
+                &x0,
+                (&lower, &upper),
+                &gating,
+                &opts,
+                starts,
+                exp.seed,
+            );
+            total_evals += e;
+            x
+        } else {
+            x0.clone()
+        };
+        let r =
+            solve(&counted, &x_start, (&lower, &upper), &gating, &opts, points).map_err(|e| {
                 Error::Invalid(format!(
-                    "{}: the model cannot be evaluated at the first-pass values: {e}",
-                    exp.path.display()
+                    "{}: the model cannot be evaluated at the {} values: {e}",
+                    exp.path.display(),
+                    if pass == 0 { "initial" } else { "first-pass" }
                 ))
             })?;
-            total_evals += r.evaluations;
-            r
-        };
-        let (r, prof, e) =
-            refine_flat(&counted, r, (&lower, &upper), &opts, exp.fit.profile_points);
-        total_evals += e;
-        profiles = prof;
+        total_evals += r.evaluations;
         failed += r.failed_evaluations;
         x0 = r.x.clone();
         if pass + 1 < passes {
@@ -486,16 +512,44 @@ pub fn run(
         .with_free(&report.x)
         .map_err(|e| Error::Invalid(e.to_string()))?;
 
-    // A parameter whose Jacobian column is exactly zero does not move the residuals at all near
-    // the optimum (the inchworm's static friction only gates whether a foot breaks loose at a
-    // voltage switch, so the cost is piecewise constant in it). Leaving it in makes JᵀJ singular
-    // and would deny every other parameter its interval; it is decoupled, so the covariance of
-    // the rest is exact without it, and its own interval comes from its profile.
-    let flat = flat_columns(&report.jacobian);
-    let keep: Vec<usize> = (0..free.len()).filter(|j| !flat.contains(j)).collect();
+    // The covariance is built on a secant Jacobian over 0.1 % of each value rather than the
+    // solver's (√ε steps): the models are only piecewise smooth, and an infinitesimal step that
+    // straddles a switch (a foot that now breaks loose at one sweep point) reports a jump as an
+    // enormous slope, hence an absurdly small standard error. Where the two disagree the reader
+    // is told.
+    let (jac, rough) = secant_jacobian(
+        &counted,
+        &report.x,
+        &report.smooth,
+        (&lower, &upper),
+        &report.residuals,
+        &report.jacobian,
+    );
+    total_evals += 2 * report.smooth.len();
+    let report = Solved {
+        jacobian: jac,
+        ..report
+    };
+    // A smooth parameter whose Jacobian column is exactly zero does not move the residuals at
+    // all near the optimum. Leaving it in would make JᵀJ singular and deny every other parameter
+    // its interval; it is decoupled, so the covariance of the rest is exact without it.
+    let flat: Vec<usize> = flat_columns(&report.jacobian)
+        .into_iter()
+        .map(|c| report.smooth[c])
+        .collect();
+    let keep: Vec<usize> = report
+        .smooth
+        .iter()
+        .copied()
+        .filter(|j| !flat.contains(j))
+        .collect();
     let pick = |v: &[f64]| keep.iter().map(|&j| v[j]).collect::<Vec<f64>>();
-    let kept_names: Vec<&str> = keep.iter().map(|&j| free[j]).collect();
-    let sub = report.jacobian.select_columns(keep.iter());
+    let kept_names: Vec<&'static str> = keep.iter().map(|&j| free[j]).collect();
+    let cols: Vec<usize> = keep
+        .iter()
+        .filter_map(|j| report.smooth.iter().position(|s| s == j))
+        .collect();
+    let sub = report.jacobian.select_columns(cols.iter());
     let unc = uncertainty::estimate(
         &kept_names,
         &pick(&report.x),
@@ -505,6 +559,14 @@ pub fn run(
         &report.residuals,
     );
     let mut warnings = unc.warnings.clone();
+    for &c in &rough {
+        warnings.push(format!(
+            "the residuals are not smooth in `{}` at the optimum (derivatives over √ε and over 0.1 % \
+             of its value disagree by more than a factor 2, e.g. a sweep point at a stick–slip \
+             switch): its interval uses the 0.1 % secant and is only as good as that average slope",
+            free[report.smooth[c]]
+        ));
+    }
     if !report.termination.converged() {
         warnings.push(format!(
             "the solver did not converge: {}; the values are the best found",
@@ -517,32 +579,40 @@ pub fn run(
         stderr_si[j] = unc.stderr[k];
         ci_si[j] = unc.ci95[k];
     }
-    let dof = n_data.saturating_sub(keep.len()).max(1);
+    let dof = n_data
+        .saturating_sub(keep.len() + report.profiles.len())
+        .max(1);
     let t = statrs::distribution::StudentsT::new(0.0, 1.0, dof as f64)
         .map(|d| statrs::distribution::ContinuousCDF::inverse_cdf(&d, 0.975))
         .unwrap_or(1.96);
     let threshold = report.cost * (1.0 + t * t / dof as f64);
-    for (j, prof) in &profiles {
+    for &j in &flat {
+        warnings.push(format!(
+            "`{}` does not change the residuals near the optimum (zero Jacobian column): the data \
+             do not constrain it; it has no interval",
+            free[j]
+        ));
+    }
+    for (j, prof) in &report.profiles {
         let j = *j;
+        let p = fitted.param(free[j])?;
         match profile_interval(prof, threshold) {
             Some((lo, hi)) => {
                 ci_si[j] = Some((lo, hi));
-                let p = fitted.param(free[j])?;
                 warnings.push(format!(
-                    "`{}` does not change the residuals near the optimum (zero Jacobian column): \
-                     no standard error; its 95 % interval [{:.4}, {:.4}] {} is where its profile \
-                     (the other parameters re-fitted) stays within the F-test threshold, at the \
-                     resolution of a {}-point scan",
+                    "`{}` gates the model (the residuals are piecewise constant in it): its value \
+                     is the best of a {}-point profile and its 95 % interval [{}, {}] {} is where \
+                     the profile (the other parameters re-fitted) stays within the F-test \
+                     threshold, at the scan's resolution; it has no standard error",
                     free[j],
+                    prof.len(),
                     p.to_display(lo),
                     p.to_display(hi),
-                    p.unit,
-                    prof.len()
+                    p.unit
                 ));
             }
             None => warnings.push(format!(
-                "`{}` does not change the residuals near the optimum (zero Jacobian column) and \
-                 its profile could not be scanned",
+                "`{}` gates the model but its profile could not be evaluated",
                 free[j]
             )),
         }
@@ -655,21 +725,36 @@ pub fn run(
     })
 }
 
-/// The residuals with free parameter `j` held at `value`: the reduced problem a profile
-/// re-optimises at each scan point.
+/// The residuals with some free parameters pinned: the reduced problem least squares sees while
+/// the gating parameters are searched by their profiles.
 struct Pinned<'a> {
     f: &'a dyn Residuals,
-    j: usize,
-    value: f64,
+    /// (index in the full vector, value), ascending by index.
+    fixed: Vec<(usize, f64)>,
+    dim: usize,
 }
 
 impl Pinned<'_> {
-    fn full(&self, x: &[f64]) -> Vec<f64> {
-        let mut y = Vec::with_capacity(x.len() + 1);
-        y.extend_from_slice(&x[..self.j]);
-        y.push(self.value);
-        y.extend_from_slice(&x[self.j..]);
-        y
+    fn full(&self, reduced: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.dim);
+        let mut it = reduced.iter();
+        let mut fixed = self.fixed.iter().peekable();
+        for i in 0..self.dim {
+            match fixed.peek() {
+                Some((j, v)) if *j == i => {
+                    out.push(*v);
+                    fixed.next();
+                }
+                _ => out.push(it.next().copied().unwrap_or(f64::NAN)),
+            }
+        }
+        out
+    }
+    fn reduce(&self, full: &[f64]) -> Vec<f64> {
+        (0..self.dim)
+            .filter(|i| !self.fixed.iter().any(|(j, _)| j == i))
+            .map(|i| full[i])
+            .collect()
     }
 }
 
@@ -691,73 +776,204 @@ struct ProfilePoint {
     x: Vec<f64>,
 }
 
-/// The profile of the cost along free parameter `j`: `points` values across its bounds
-/// (log-spaced when they are positive and span more than a decade), each with the other
-/// parameters re-optimised by least squares from `x` (in parallel). Returns the points and the
-/// evaluations used.
-///
-/// This is how a parameter with a zero Jacobian column is searched and bounded: the cost is
-/// piecewise constant in it, so a local method can neither move it nor give it an interval,
-/// while the profile sees across the steps (profile intervals: Venzon & Moolgavkar 1988).
-fn profile(
+/// A solved fit in the full free-parameter space.
+struct Solved {
+    /// All free parameters (SI).
+    x: Vec<f64>,
+    /// Weighted residuals at `x`.
+    residuals: Vec<f64>,
+    /// Jacobian columns of the smooth parameters, in the order of `smooth`.
+    jacobian: nalgebra::DMatrix<f64>,
+    /// Indices (into the free parameters) that least squares varied.
+    smooth: Vec<usize>,
+    cost: f64,
+    termination: lsq::Termination,
+    evaluations: usize,
+    failed_evaluations: usize,
+    /// Profiles of the gating parameters, by index.
+    profiles: Vec<(usize, Vec<ProfilePoint>)>,
+}
+
+/// Least squares over the smooth parameters with the `fixed` ones pinned, from `x` (full).
+fn pinned_fit(
     f: &dyn Residuals,
     x: &[f64],
-    j: usize,
+    fixed: Vec<(usize, f64)>,
     (lower, upper): (&[f64], &[f64]),
-    points: usize,
     opts: &LmOptions,
-) -> (Vec<ProfilePoint>, usize) {
-    use rayon::prelude::*;
-    let (lo, hi) = (lower[j], upper[j]);
-    if !(lo.is_finite() && hi.is_finite() && hi > lo) || points < 2 {
-        return (Vec::new(), 0);
-    }
-    let log = lo > 0.0 && hi / lo > 10.0;
-    let drop = |v: &[f64]| {
-        let mut w = v.to_vec();
-        w.remove(j);
-        w
+) -> std::result::Result<(Vec<f64>, lsq::LsqReport), EvalError> {
+    let pinned = Pinned {
+        f,
+        fixed,
+        dim: x.len(),
     };
-    let (l, h, start) = (drop(lower), drop(upper), drop(x));
-    let runs: Vec<(Option<ProfilePoint>, usize)> = (0..points)
-        .into_par_iter()
-        .map(|i| {
-            let u = i as f64 / (points - 1) as f64;
-            let value = if log {
-                (lo.ln() + u * (hi.ln() - lo.ln())).exp()
-            } else {
-                lo + u * (hi - lo)
-            };
-            let pinned = Pinned { f, j, value };
-            if start.is_empty() {
-                let mut r = vec![0.0; f.len()];
-                return match f.eval(&pinned.full(&[]), &mut r) {
-                    Ok(()) => (
-                        Some(ProfilePoint {
-                            value,
-                            cost: r.iter().map(|v| v * v).sum(),
-                            x: pinned.full(&[]),
-                        }),
-                        1,
-                    ),
-                    Err(_) => (None, 1),
-                };
+    let r = lsq::minimise(
+        &pinned,
+        &pinned.reduce(x),
+        &pinned.reduce(lower),
+        &pinned.reduce(upper),
+        opts,
+    )?;
+    Ok((pinned.full(&r.x), r))
+}
+
+/// Fits the free parameters: bounded least squares over the smooth ones, and a profile search
+/// over each *gating* one — a parameter the residuals are piecewise constant in, such as the
+/// inchworm's static friction ratio, which only decides whether a foot breaks loose at a voltage
+/// switch. A local method can neither move such a parameter (its finite differences are zero, or
+/// spurious where a step straddles a switch) nor bound it; its profile — the least cost with it
+/// pinned at each of `points` values across its bounds and the smooth parameters re-fitted — sees
+/// across the steps, gives the best value at the scan's resolution, and gives its interval
+/// (profile intervals: Venzon & Moolgavkar 1988). Several gating parameters are profiled in turn,
+/// twice round.
+fn solve(
+    f: &dyn Residuals,
+    x0: &[f64],
+    bounds: (&[f64], &[f64]),
+    gating: &[usize],
+    opts: &LmOptions,
+    points: usize,
+) -> std::result::Result<Solved, EvalError> {
+    use rayon::prelude::*;
+    let (lower, upper) = bounds;
+    let mut x = x0.to_vec();
+    let mut evals = 0;
+    let mut failed = 0;
+    let mut profiles: Vec<(usize, Vec<ProfilePoint>)> = Vec::new();
+    let rounds = if gating.len() > 1 { 2 } else { 1 };
+    for _ in 0..rounds {
+        for &g in gating {
+            let (lo, hi) = (lower[g], upper[g]);
+            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                continue;
             }
-            match lsq::minimise(&pinned, &start, &l, &h, opts) {
-                Ok(r) => (
-                    Some(ProfilePoint {
-                        value,
-                        cost: r.cost,
-                        x: pinned.full(&r.x),
-                    }),
-                    r.evaluations,
-                ),
-                Err(_) => (None, 0),
+            let log = lo > 0.0 && hi / lo > 10.0;
+            let n = points.max(2);
+            let runs: Vec<(Option<ProfilePoint>, usize, usize)> = (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    let u = i as f64 / (n - 1) as f64;
+                    let value = if log {
+                        (lo.ln() + u * (hi.ln() - lo.ln())).exp()
+                    } else {
+                        lo + u * (hi - lo)
+                    };
+                    let fixed: Vec<(usize, f64)> = gating
+                        .iter()
+                        .map(|&k| (k, if k == g { value } else { x[k] }))
+                        .collect();
+                    match pinned_fit(f, &x, fixed, bounds, opts) {
+                        Ok((full, r)) => (
+                            Some(ProfilePoint {
+                                value,
+                                cost: r.cost,
+                                x: full,
+                            }),
+                            r.evaluations,
+                            r.failed_evaluations,
+                        ),
+                        Err(_) => (None, 1, 1),
+                    }
+                })
+                .collect();
+            evals += runs.iter().map(|r| r.1).sum::<usize>();
+            failed += runs.iter().map(|r| r.2).sum::<usize>();
+            let prof: Vec<ProfilePoint> = runs.into_iter().filter_map(|r| r.0).collect();
+            // Ties keep the lower value, so the answer does not depend on thread timing.
+            if let Some(best) = prof.iter().min_by(|a, b| a.cost.total_cmp(&b.cost)) {
+                x = best.x.clone();
             }
+            profiles.retain(|(k, _)| *k != g);
+            profiles.push((g, prof));
+        }
+    }
+    let fixed: Vec<(usize, f64)> = gating.iter().map(|&k| (k, x[k])).collect();
+    let smooth: Vec<usize> = (0..x.len()).filter(|i| !gating.contains(i)).collect();
+    if smooth.is_empty() {
+        let mut r = vec![0.0; f.len()];
+        f.eval(&x, &mut r)?;
+        let cost = r.iter().map(|v| v * v).sum();
+        return Ok(Solved {
+            x,
+            residuals: r,
+            jacobian: nalgebra::DMatrix::zeros(f.len(), 0),
+            smooth,
+            cost,
+            termination: lsq::Termination::Xtol,
+            evaluations: evals + 1,
+            failed_evaluations: failed,
+            profiles,
+        });
+    }
+    let (x, r) = pinned_fit(f, &x, fixed, bounds, opts)?;
+    Ok(Solved {
+        x,
+        residuals: r.residuals,
+        jacobian: r.jacobian,
+        smooth,
+        cost: r.cost,
+        termination: r.termination,
+        evaluations: evals + r.evaluations,
+        failed_evaluations: failed + r.failed_evaluations,
+        profiles,
+    })
+}
+
+/// The best of `n` starting points after least squares with the gating parameters pinned: `x0`
+/// and `n − 1` points from `StdRng(seed)`, each smooth parameter log-uniform within a factor of 3
+/// of its given value (uniform within ±50 % of the bound range when the value is 0 or negative)
+/// and each gating parameter uniform in its bounds, all clamped to the bounds. The starts are
+/// refined in parallel; ties keep the earlier start, so thread timing cannot change the answer.
+/// Returns the best refined point (or `x0` when nothing could be evaluated) and the evaluations.
+fn best_start(
+    f: &dyn Residuals,
+    x0: &[f64],
+    bounds: (&[f64], &[f64]),
+    gating: &[usize],
+    opts: &LmOptions,
+    n: usize,
+    seed: u64,
+) -> (Vec<f64>, usize) {
+    use rand::{Rng, SeedableRng};
+    use rayon::prelude::*;
+    let (lower, upper) = bounds;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut starts = vec![x0.to_vec()];
+    for _ in 1..n {
+        starts.push(
+            (0..x0.len())
+                .map(|j| {
+                    let u: f64 = rng.random();
+                    let (lo, hi) = (lower[j], upper[j]);
+                    let v = if gating.contains(&j) && lo.is_finite() && hi.is_finite() {
+                        lo + u * (hi - lo)
+                    } else if x0[j] > 0.0 {
+                        x0[j] * 3f64.powf(2.0 * u - 1.0)
+                    } else if (hi - lo).is_finite() {
+                        x0[j] + (u - 0.5) * (hi - lo)
+                    } else {
+                        x0[j] + (u - 0.5)
+                    };
+                    v.clamp(lo, hi)
+                })
+                .collect(),
+        );
+    }
+    let runs: Vec<Option<(Vec<f64>, f64, usize)>> = starts
+        .par_iter()
+        .map(|x| {
+            let fixed = gating.iter().map(|&k| (k, x[k])).collect();
+            pinned_fit(f, x, fixed, bounds, opts)
+                .ok()
+                .map(|(full, r)| (full, r.cost, r.evaluations))
         })
         .collect();
-    let evals = runs.iter().map(|r| r.1).sum();
-    (runs.into_iter().filter_map(|r| r.0).collect(), evals)
+    let evals = runs.iter().flatten().map(|r| r.2).sum();
+    let best = runs
+        .into_iter()
+        .flatten()
+        .reduce(|a, b| if b.1 < a.1 { b } else { a });
+    (best.map_or_else(|| x0.to_vec(), |b| b.0), evals)
 }
 
 /// The range of a profile whose cost stays at or below `threshold`, widened to the neighbouring
@@ -771,57 +987,68 @@ fn profile_interval(s: &[ProfilePoint], threshold: f64) -> Option<(f64, f64)> {
     ))
 }
 
+/// Central secant derivatives of `f` over 0.1 % of each smooth parameter's value (or of its
+/// bound range when the value is 0), one-sided inside the bounds, evaluated in parallel. Returns
+/// the Jacobian and the columns (indices into `smooth`) where it differs from `fine` by more than
+/// a factor of 2 in norm.
+fn secant_jacobian(
+    f: &dyn Residuals,
+    x: &[f64],
+    smooth: &[usize],
+    (lower, upper): (&[f64], &[f64]),
+    r0: &[f64],
+    fine: &nalgebra::DMatrix<f64>,
+) -> (nalgebra::DMatrix<f64>, Vec<usize>) {
+    use rayon::prelude::*;
+    let n = f.len();
+    let cols: Vec<Option<Vec<f64>>> = smooth
+        .par_iter()
+        .map(|&j| {
+            let range = upper[j] - lower[j];
+            let h = if x[j] != 0.0 {
+                1e-3 * x[j].abs()
+            } else if range.is_finite() {
+                1e-3 * range
+            } else {
+                1e-6
+            };
+            let (a, b) = ((x[j] - h).max(lower[j]), (x[j] + h).min(upper[j]));
+            if b <= a {
+                return None;
+            }
+            let at = |v: f64| -> Option<Vec<f64>> {
+                if v == x[j] {
+                    return Some(r0.to_vec());
+                }
+                let mut y = x.to_vec();
+                y[j] = v;
+                let mut r = vec![0.0; n];
+                f.eval(&y, &mut r).ok().map(|()| r)
+            };
+            let (ra, rb) = (at(a)?, at(b)?);
+            Some(ra.iter().zip(&rb).map(|(p, q)| (q - p) / (b - a)).collect())
+        })
+        .collect();
+    let mut jac = fine.clone();
+    let mut rough = Vec::new();
+    for (c, col) in cols.into_iter().enumerate() {
+        if let Some(col) = col {
+            let secant = nalgebra::DVector::from_vec(col);
+            let (ns, nf) = (secant.norm(), fine.column(c).norm());
+            if ns > 2.0 * nf || nf > 2.0 * ns {
+                rough.push(c);
+            }
+            jac.set_column(c, &secant);
+        }
+    }
+    (jac, rough)
+}
+
 /// Indices of the Jacobian's all-zero columns: parameters the residuals do not move with at all.
 fn flat_columns(jac: &nalgebra::DMatrix<f64>) -> Vec<usize> {
     (0..jac.ncols())
         .filter(|&j| jac.column(j).iter().all(|v| *v == 0.0))
         .collect()
-}
-
-/// After a local fit, searches every flat parameter by its profile and restarts least squares
-/// from a profile point that beats the fit; repeats (at most three rounds) until no profile
-/// improves. Returns the final fit, the profiles of its flat parameters, and the evaluations.
-fn refine_flat(
-    f: &dyn Residuals,
-    mut r: lsq::LsqReport,
-    bounds: (&[f64], &[f64]),
-    opts: &LmOptions,
-    points: usize,
-) -> (lsq::LsqReport, Vec<(usize, Vec<ProfilePoint>)>, usize) {
-    let mut evals = 0;
-    for _round in 0..3 {
-        let profiles: Vec<(usize, Vec<ProfilePoint>)> = flat_columns(&r.jacobian)
-            .into_iter()
-            .map(|j| {
-                let (p, e) = profile(f, &r.x, j, bounds, points, opts);
-                evals += e;
-                (j, p)
-            })
-            .collect();
-        let best = profiles
-            .iter()
-            .flat_map(|(_, p)| p.iter())
-            .min_by(|a, b| a.cost.total_cmp(&b.cost));
-        let better = best
-            .filter(|b| b.cost < r.cost * (1.0 - 1e-9))
-            .and_then(|b| lsq::minimise(f, &b.x, bounds.0, bounds.1, opts).ok());
-        match better {
-            Some(n) if n.cost < r.cost => {
-                evals += n.evaluations;
-                r = n;
-            }
-            _ => return (r, profiles, evals),
-        }
-    }
-    let profiles = flat_columns(&r.jacobian)
-        .into_iter()
-        .map(|j| {
-            let (p, e) = profile(f, &r.x, j, bounds, points, opts);
-            evals += e;
-            (j, p)
-        })
-        .collect();
-    (r, profiles, evals)
 }
 
 /// Counts evaluations for the progress callback.
