@@ -268,3 +268,56 @@ body_damping = { value = 0.08 }
     assert!((2.0..=30.0).contains(&f), "frequency {f}");
     assert!(opt["predicted"]["speed"]["stderr"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn simulate_snake_and_frechet_between_tracks() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (f, out) in [("0.25", "a.csv"), ("0.2", "b.csv")] {
+        let o = sorofit(
+            &[
+                "simulate",
+                "snake",
+                "--pressure",
+                "4.5",
+                "--frequency",
+                f,
+                "--duration",
+                "6",
+                "--out",
+                out,
+            ],
+            d,
+        );
+        let (stdout, err) = text(&o);
+        assert_eq!(o.status.code(), Some(0), "{err}");
+        assert!(stdout.contains("mm/s"), "{stdout}");
+    }
+    let csv = std::fs::read_to_string(d.join("a.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with("t [s],x [mm],y [mm],heading [rad],link0_x [mm]"),
+        "{header}"
+    );
+    assert_eq!(header.split(',').count(), 4 + 3 * 5, "five links' poses");
+    let last_number = |o: &Output| -> f64 {
+        text(o)
+            .0
+            .split_whitespace()
+            .last()
+            .and_then(|w| w.parse().ok())
+            .unwrap()
+    };
+    // A track against itself is at distance 0; two different gaits are not, and the raw
+    // distance is in mm while the normalised one is in percent of the measured track's diagonal.
+    let same = sorofit(&["frechet", "a.csv", "a.csv"], d);
+    assert_eq!(last_number(&same), 0.0);
+    let raw = sorofit(&["frechet", "b.csv", "a.csv", "--normalise", "none"], d);
+    let pct = sorofit(&["frechet", "b.csv", "a.csv"], d);
+    let (raw, pct) = (last_number(&raw), last_number(&pct));
+    assert!(raw > 0.0 && pct > 0.0, "{raw} {pct}");
+    let ds = sorofit(&["check", "a.csv", "--kind", "com-track"], d);
+    assert_eq!(ds.status.code(), Some(0));
+    let bad = sorofit(&["frechet", "a.csv", "missing.csv"], d);
+    assert_eq!(bad.status.code(), Some(2));
+}

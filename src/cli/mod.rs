@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use sorofit::data::{self, Kind, LoadOptions};
 use sorofit::fit::FitResult;
-use sorofit::models::{self, inchworm};
+use sorofit::models::{self, inchworm, snake};
 use sorofit::params::ParamSet;
 use sorofit::{io, pipeline, report, synth};
 
@@ -90,6 +90,23 @@ pub enum Command {
         #[arg(long, default_value = "reports")]
         reports: PathBuf,
     },
+    /// Discrete Fréchet distance between two com-track files (first trial of each); the last
+    /// number printed is the distance (mm, or percent when normalised).
+    Frechet {
+        /// The first (e.g. simulated) track.
+        a: PathBuf,
+        /// The second (measured) track: normalisations use its extent.
+        b: PathBuf,
+        /// diag (bounding-box diagonal of B), width (x extent of B) or none.
+        #[arg(long, default_value = "diag")]
+        normalise: sorofit::metrics::Normalise,
+        /// Resample both tracks to N points equally spaced in arc length first.
+        #[arg(long)]
+        resample: Option<usize>,
+        /// Numbers use a decimal comma.
+        #[arg(long)]
+        decimal_comma: bool,
+    },
     /// Generate a labelled synthetic dataset from stated true parameters.
     Synth {
         /// The model (inchworm).
@@ -123,15 +140,21 @@ pub struct SimulateArgs {
     /// Drive frequency [Hz].
     #[arg(long)]
     pub frequency: Option<f64>,
+    /// Snake: valve pressure amplitude [psi].
+    #[arg(long)]
+    pub pressure: Option<f64>,
+    /// Snake: phase lag between segments [rad] (default: the model's `phase_lag`).
+    #[arg(long)]
+    pub phase_lag: Option<f64>,
     /// Inchworm: fraction of each period the voltage is on.
     #[arg(long, default_value_t = 0.5)]
     pub duty: f64,
     /// Simulated time [s].
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Output sample interval [s].
-    #[arg(long, default_value_t = 1e-3)]
-    pub dt: f64,
+    /// Output sample interval [s] (default 1 ms; snake 1/30 s, a video frame).
+    #[arg(long)]
+    pub dt: Option<f64>,
     /// Output CSV.
     #[arg(long)]
     pub out: PathBuf,
@@ -244,6 +267,52 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::All { fits, reports } => all(&fits, &reports, quiet),
+        Command::Frechet {
+            a,
+            b,
+            normalise,
+            resample,
+            decimal_comma,
+        } => {
+            let opts = LoadOptions { decimal_comma };
+            let track = |p: &Path| -> anyhow::Result<Vec<[f64; 2]>> {
+                let ds = data::load(p, Kind::ComTrack, &opts)?;
+                let data::Data::ComTrack(ct) = ds.data else {
+                    bail!("{}: not a com-track", p.display());
+                };
+                let tr = ct
+                    .trials
+                    .first()
+                    .with_context(|| format!("{}: no trial", p.display()))?;
+                if ct.trials.len() > 1 {
+                    eprintln!(
+                        "note: {} has {} trials; using the first (`{}`)",
+                        p.display(),
+                        ct.trials.len(),
+                        tr.label
+                    );
+                }
+                Ok(tr
+                    .x
+                    .iter()
+                    .zip(&tr.y)
+                    .map(|(x, y)| [x * 1e3, y * 1e3])
+                    .collect())
+            };
+            let (ta, tb) = (track(&a)?, track(&b)?);
+            let d = sorofit::metrics::normalised_frechet(&ta, &tb, normalise, resample)?;
+            match normalise {
+                sorofit::metrics::Normalise::None => {
+                    say!("discrete Fréchet distance [mm]: {d:.4}")
+                }
+                n => say!(
+                    "discrete Fréchet distance, normalised by {n} of {} [%]: {:.4}",
+                    b.display(),
+                    d * 100.0
+                ),
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Synth {
             model,
             seed,
@@ -304,12 +373,11 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
             let (Some(v), Some(f), Some(d)) = (a.voltage, a.frequency, a.duration) else {
                 bail!("simulate inchworm needs --voltage KV --frequency HZ --duration S");
             };
-            if !(d > 0.0 && d <= 3600.0 && a.dt > 0.0 && d / a.dt <= 1e7) {
-                bail!("--duration {d} s with --dt {} s: expected 0 < duration ≤ 3600 s and at most 1e7 samples", a.dt);
-            }
+            let dt = a.dt.unwrap_or(1e-3);
+            check_duration(d, dt)?;
             let model = inchworm::Inchworm::from_params(&params)?;
             let drive = inchworm::Drive::new(v * 1e3, f, a.duty)?;
-            let run = model.simulate(&drive, d, a.dt)?;
+            let run = model.simulate(&drive, d, dt)?;
             let mut csv = String::from("t [s],x_front [mm],x_hind [mm],voltage [kV]\n");
             for i in 0..run.t.len() {
                 csv.push_str(&format!(
@@ -324,8 +392,51 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
             say!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
         }
+        "snake" => {
+            let (Some(p), Some(f), Some(d)) = (a.pressure, a.frequency, a.duration) else {
+                bail!("simulate snake needs --pressure PSI --frequency HZ --duration S");
+            };
+            let dt = a.dt.unwrap_or(1.0 / 30.0);
+            check_duration(d, dt)?;
+            if let Some(lag) = a.phase_lag {
+                params.set_display("phase_lag", lag)?;
+            }
+            let model = snake::Snake::from_params(&params)?;
+            let gait = model.gait(p * snake::PSI, f)?;
+            let run = model.simulate(&gait, d, dt)?;
+            let mut csv = String::from("t [s],x [mm],y [mm],heading [rad]");
+            for k in 0..model.n_links() {
+                csv.push_str(&format!(
+                    ",link{k}_x [mm],link{k}_y [mm],link{k}_theta [rad]"
+                ));
+            }
+            csv.push('\n');
+            for i in 0..run.t.len() {
+                csv.push_str(&format!(
+                    "{:.6},{:.4},{:.4},{:.6}",
+                    run.t[i],
+                    run.x[i] * 1e3,
+                    run.y[i] * 1e3,
+                    run.heading[i]
+                ));
+                for l in &run.links[i] {
+                    csv.push_str(&format!(",{:.4},{:.4},{:.6}", l[0] * 1e3, l[1] * 1e3, l[2]));
+                }
+                csv.push('\n');
+            }
+            io::write_atomic(&a.out, csv.as_bytes())?;
+            say!("mean CoM speed {:.2} mm/s", run.mean_speed * 1e3);
+            Ok(ExitCode::SUCCESS)
+        }
         other => bail!("simulate: model `{other}` is not implemented yet"),
     }
+}
+
+fn check_duration(d: f64, dt: f64) -> anyhow::Result<()> {
+    if !(d > 0.0 && d <= 3600.0 && dt > 0.0 && d / dt <= 1e7) {
+        bail!("--duration {d} s with --dt {dt} s: expected 0 < duration ≤ 3600 s and at most 1e7 samples");
+    }
+    Ok(())
 }
 
 fn fmt_bound(v: f64) -> String {
