@@ -26,8 +26,10 @@
 //! clipping a step does not shrink the controller's proposal for the next one.
 
 mod dopri5;
+mod rosw;
 
 pub use dopri5::{Dopri5, Stats, Tolerances};
+pub use rosw::{Ros34pw2, WSystem};
 
 use crate::error::Result;
 
