@@ -77,11 +77,11 @@
 //! Paper errata followed from MODELS.md: eqs. 11 and 12 are identical, eq. 21 treats κ as an
 //! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
 
-use nalgebra::{Cholesky, DMatrix, DVector};
-
 use crate::error::{Error, Result};
 use crate::params::{ParamSet, ParamSpec};
-use crate::sim::{Dopri5, OdeSystem, Tolerances};
+use crate::sim::{OdeSystem, Ros34pw2, Stats, Tolerances, WSystem};
+#[cfg(test)]
+use crate::sim::Dopri5;
 
 /// One pound-force per square inch, in pascals.
 pub const PSI: f64 = 6894.757;
@@ -369,8 +369,8 @@ impl Snake {
             v_eps: p.get("v_eps")?,
             phase_lag: p.get("phase_lag")?,
             tol: Tolerances {
-                rtol: 1e-6,
-                atol: 1e-9,
+                rtol: 1e-3,
+                atol: 1e-6,
             },
         };
         let positive = [
@@ -443,6 +443,19 @@ impl Snake {
     /// [`MAX_SAMPLES`] samples; [`Error::Integration`] when the integration fails (step size
     /// underflow, a non-finite state, more than [`MAX_STEPS`] steps, a singular mass matrix).
     pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
+        let dim = Dynamics::new(self).dim();
+        let ode = Ros34pw2::new(dim, self.tol, MAX_STEPS)?;
+        self.simulate_with(ode, gait, duration, sample_dt)
+    }
+
+    /// [`Snake::simulate`] with a given integrator (the tests compare two).
+    fn simulate_with<I: Stepper>(
+        &self,
+        mut ode: I,
+        gait: &Gait,
+        duration: f64,
+        sample_dt: f64,
+    ) -> Result<SnakeRun> {
         if !(duration.is_finite() && duration > 0.0 && sample_dt.is_finite() && sample_dt > 0.0) {
             return Err(Error::Invalid(format!(
                 "snake: duration and sample interval must be > 0 s (got {duration}, {sample_dt})"
@@ -463,7 +476,6 @@ impl Snake {
         let n_seg = self.n_links - 1;
         let switches = gait.switch_times(n_seg, duration)?;
         let mut dynamics = Dynamics::new(self);
-        let mut ode = Dopri5::new(dynamics.dim(), self.tol, MAX_STEPS)?;
         let mut y = vec![0.0; dynamics.dim()];
         let mut run = SnakeRun {
             t: Vec::with_capacity(samples.len() + 1),
@@ -484,16 +496,16 @@ impl Snake {
         let mut a = 0.0;
         for b in bounds {
             dynamics.set_command(gait, 0.5 * (a + b));
-            ode.reset();
+            ode.restart();
             while let Some(ts) = next_sample.next_if(|&ts| ts <= b) {
                 if ts > t + tiny {
-                    ode.integrate(&mut dynamics, t, ts, &mut y)?;
+                    ode.advance(&mut dynamics, t, ts, &mut y)?;
                     t = ts;
                 }
                 dynamics.record(ts, &y, &mut run);
             }
             if b > t + tiny {
-                ode.integrate(&mut dynamics, t, b, &mut y)?;
+                ode.advance(&mut dynamics, t, b, &mut y)?;
                 t = b;
             }
             a = b;
@@ -501,7 +513,7 @@ impl Snake {
         let last = run.x.len() - 1;
         let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
         run.mean_speed = dx.hypot(dy) / duration;
-        run.rhs_evals = ode.stats().rhs_evals;
+        run.rhs_evals = ode.work().rhs_evals;
         Ok(run)
     }
 
@@ -516,8 +528,85 @@ impl Snake {
     }
 }
 
-/// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0.
-fn sinc3(w: f64) -> (f64, f64, f64) {
+/// Cholesky factorisation A = L·Lᵀ in place of the symmetric n × n `a` (flat, n² long): L in
+/// the lower triangle by rows, the reciprocals of its diagonal on the diagonal. False unless A
+/// is positive definite. Hand-written: nalgebra's dynamic-size Cholesky and triangular solves
+/// cost about four times as much at n = 7, and the snake does one per evaluation.
+fn cholesky(a: &mut [f64], n: usize) -> bool {
+    for i in 0..n {
+        for j in 0..=i {
+            let (head, row_i) = a.split_at_mut(i * n);
+            let row_j: &[f64] = if j == i { row_i } else { &head[j * n..] };
+            let mut sum = row_i[j];
+            for k in 0..j {
+                sum -= row_i[k] * row_j[k];
+            }
+            if j == i {
+                if !(sum > 0.0 && sum.is_finite()) {
+                    return false;
+                }
+                row_i[i] = 1.0 / sum.sqrt();
+            } else {
+                row_i[j] = sum * row_j[j];
+            }
+        }
+    }
+    true
+}
+
+/// Solves A·x = b in place with the factor from [`cholesky`].
+fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let row = &l[i * n..i * n + i];
+        let s: f64 = row.iter().zip(&b[..i]).map(|(a, x)| a * x).sum();
+        b[i] = (b[i] - s) * l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s * l[i * n + i];
+    }
+}
+
+/// What [`Snake::simulate`] needs of an integrator, so one loop serves both of `sim`'s.
+trait Stepper {
+    /// Advances y from t0 to t1 with the dynamics' current command.
+    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()>;
+    /// Called after the command switches.
+    fn restart(&mut self);
+    /// Work done so far.
+    fn work(&self) -> Stats;
+}
+
+impl Stepper for Ros34pw2 {
+    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
+        self.integrate(d, t0, t1, y)
+    }
+    // A one-step method carries nothing but its step size across a switch.
+    fn restart(&mut self) {}
+    fn work(&self) -> Stats {
+        self.stats()
+    }
+}
+
+#[cfg(test)]
+impl Stepper for Dopri5 {
+    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
+        self.integrate(d, t0, t1, y)
+    }
+    fn restart(&mut self) {
+        self.reset();
+    }
+    fn work(&self) -> Stats {
+        self.stats()
+    }
+}
+
+/// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0, given
+/// (sn, cs) = (sin w, cos w) (only used away from 0).
+fn sinc3(w: f64, sn: f64, cs: f64) -> (f64, f64, f64) {
     if w.abs() < 0.1 {
         // Taylor series to the first neglected term ≈ 1e-18 at |w| = 0.1.
         let w2 = w * w;
@@ -531,7 +620,6 @@ fn sinc3(w: f64) -> (f64, f64, f64) {
             / 3.0;
         (s, s1, s2)
     } else {
-        let (sn, cs) = w.sin_cos();
         let s = sn / w;
         let s1 = (w * cs - sn) / (w * w);
         let s2 = ((2.0 - w * w) * sn - 2.0 * w * cs) / (w * w * w);
@@ -594,10 +682,21 @@ impl Kinematics {
         self.acc0[0] = [0.0, 0.0];
         for j in 0..n - 1 {
             let w = 0.5 * (th[j + 1] - th[j]);
-            let (su, cu) = (0.5 * (th[j] + th[j + 1])).sin_cos();
-            let (s, s1, s2) = sinc3(w);
-            let (wd, ud) = (0.5 * (thd[j + 1] - thd[j]), 0.5 * (thd[j] + thd[j + 1]));
             let (ci, si, cn, sn) = (self.cth[j], self.sth[j], self.cth[j + 1], self.sth[j + 1]);
+            // sin w, cos w and e(ū) = e(θ_j + w) from the links' e(θ) by the half-angle
+            // formulas: the libm sincos calls were most of the kinematics' cost. cos w > 0.54
+            // for |w| < 1 keeps them exact to rounding; past that (bends beyond 2 rad, which
+            // the gaits never reach) call libm.
+            let (sw, cw) = if w.abs() < 1.0 {
+                let (c2, s2) = (ci * cn + si * sn, ci * sn - si * cn);
+                let cw = (0.5 * (1.0 + c2)).sqrt();
+                (0.5 * s2 / cw, cw)
+            } else {
+                w.sin_cos()
+            };
+            let (cu, su) = (ci * cw - si * sw, si * cw + ci * sw);
+            let (s, s1, s2) = sinc3(w, sw, cw);
+            let (wd, ud) = (0.5 * (thd[j + 1] - thd[j]), 0.5 * (thd[j] + thd[j + 1]));
             // d = l1 e(θ_j) + l2 sinc(w) e(ū) + l1 e(θ_{j+1}); e' = e⊥ = (−sin, cos).
             let d = [l1 * (ci + cn) + l2 * s * cu, l1 * (si + sn) + l2 * s * su];
             let half = 0.5 * l2;
@@ -651,15 +750,102 @@ struct Dynamics<'a> {
     snake: &'a Snake,
     n: usize,
     kin: Kinematics,
-    /// Commanded chamber torques ΔS·l2·P (N·m) for the + and − chambers of each segment.
+    /// Commanded chamber torques ΔS·l2·P (N·m) for the + and − chambers of each segment, and
+    /// their lag rates 1/τ (inflating or venting).
     cmd_pos: Vec<f64>,
     cmd_neg: Vec<f64>,
+    rate_pos: Vec<f64>,
+    rate_neg: Vec<f64>,
     /// Per link: external force less m·J̇_k·q̇; its suffix sums; ĉ_i = ∂r_k/∂θ_i for k > i.
     fk: Vec<V2>,
     suffix: Vec<V2>,
     chat: Vec<V2>,
-    mass: DMatrix<f64>,
-    force: DVector<f64>,
+    /// M (dof × dof; symmetric, so either storage order) and F, then the solution M⁻¹F.
+    mass: Vec<f64>,
+    force: Vec<f64>,
+    /// The W-method's J̃ (see `set_jacobian`): M and C = ∂F/∂q̇ at its point, the friction
+    /// slopes S_k (xx, xy, yy) and their suffix sums.
+    jac_mass: Vec<f64>,
+    jac_damp: Vec<f64>,
+    slope: Vec<[f64; 3]>,
+    slope_suffix: Vec<[f64; 3]>,
+    /// Cholesky factor of M − g·C − g²·K for the last g, and that g (NaN: none).
+    shifted: Vec<f64>,
+    shifted_g: f64,
+    work: Vec<f64>,
+}
+
+/// Fills ĉ_i = a_i + b_{i−1} (a_{N−1} = b_{−1} = 0), the column of ∂r_k/∂θ_i for every k > i.
+fn fill_columns(kin: &Kinematics, chat: &mut [V2]) {
+    let n = kin.n;
+    for (i, c) in chat.iter_mut().enumerate() {
+        let a = if i + 1 < n { kin.a[i] } else { [0.0, 0.0] };
+        let b = b_before(kin, i);
+        *c = [a[0] + b[0], a[1] + b[1]];
+    }
+}
+
+/// b_{i−1} = ∂r_i/∂θ_i (0 for the tail link).
+fn b_before(kin: &Kinematics, i: usize) -> V2 {
+    if i >= 1 {
+        kin.b[i - 1]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
+fn dot(u: V2, v: V2) -> f64 {
+    u[0] * v[0] + u[1] * v[1]
+}
+
+/// u·S·v for a symmetric 2×2 S stored as (xx, xy, yy).
+fn quad(u: V2, s: [f64; 3], v: V2) -> f64 {
+    u[0] * (s[0] * v[0] + s[1] * v[1]) + u[1] * (s[1] * v[0] + s[2] * v[1])
+}
+
+/// Σ_k J_kᵀ·W_k·J_k (column-major, dof × dof) for per-link symmetric 2×2 weights W_k whose
+/// suffix sums P_j = Σ_{k≥j} W_k are given, plus `diag` on the θ diagonal.
+///
+/// ∂r_k/∂θ_i is ĉ_i for k > i, b_{i−1} for k = i and 0 for k < i (Kinematics::dr_dtheta), so
+/// the sum over links collapses to O(N²): entry (θ_i, θ_l), i ≤ l, is
+/// ĉ_i·P_{l+1}·ĉ_l + (i < l ? ĉ_i : b_{l−1})·W_l·b_{l−1}; (r, θ_i) is P_{i+1}·ĉ_i + W_i·b_{i−1};
+/// (r, r) is P_0. The mass matrix is the case W_k = m·I.
+fn assemble_chain(
+    kin: &Kinematics,
+    chat: &[V2],
+    weight: &dyn Fn(usize) -> [f64; 3],
+    suffix: &dyn Fn(usize) -> [f64; 3],
+    diag: f64,
+    out: &mut [f64],
+) {
+    let n = kin.n;
+    let dof = n + 2;
+    let at = |r: usize, c: usize| c * dof + r;
+    let p0 = suffix(0);
+    out[at(0, 0)] = p0[0];
+    out[at(0, 1)] = p0[1];
+    out[at(1, 0)] = p0[1];
+    out[at(1, 1)] = p0[2];
+    for l in 0..n {
+        let (cl, bl) = (chat[l], b_before(kin, l));
+        let (pl, wl) = (suffix(l + 1), weight(l));
+        let col = [
+            pl[0] * cl[0] + pl[1] * cl[1] + wl[0] * bl[0] + wl[1] * bl[1],
+            pl[1] * cl[0] + pl[2] * cl[1] + wl[1] * bl[0] + wl[2] * bl[1],
+        ];
+        for (r, v) in col.iter().enumerate() {
+            out[at(r, 2 + l)] = *v;
+            out[at(2 + l, r)] = *v;
+        }
+        for i in 0..=l {
+            let ci = chat[i];
+            let near = if i < l { ci } else { bl };
+            let v = quad(ci, pl, cl) + quad(near, wl, bl);
+            out[at(2 + i, 2 + l)] = v;
+            out[at(2 + l, 2 + i)] = v;
+        }
+        out[at(2 + l, 2 + l)] += diag;
+    }
 }
 
 impl<'a> Dynamics<'a> {
@@ -672,20 +858,33 @@ impl<'a> Dynamics<'a> {
             kin: Kinematics::new(n),
             cmd_pos: vec![0.0; n - 1],
             cmd_neg: vec![0.0; n - 1],
+            rate_pos: vec![1.0 / snake.tau_vent; n - 1],
+            rate_neg: vec![1.0 / snake.tau_vent; n - 1],
             fk: vec![[0.0; 2]; n],
             suffix: vec![[0.0; 2]; n + 1],
             chat: vec![[0.0; 2]; n],
-            mass: DMatrix::zeros(dof, dof),
-            force: DVector::zeros(dof),
+            mass: vec![0.0; dof * dof],
+            force: vec![0.0; dof],
+            jac_mass: vec![0.0; dof * dof],
+            jac_damp: vec![0.0; dof * dof],
+            slope: vec![[0.0; 3]; n],
+            slope_suffix: vec![[0.0; 3]; n + 1],
+            shifted: vec![0.0; dof * dof],
+            shifted_g: f64::NAN,
+            work: vec![0.0; dof],
         }
     }
 
     fn set_command(&mut self, gait: &Gait, t: f64) {
-        let scale = self.snake.ds * self.snake.l2;
+        let s = self.snake;
+        let scale = s.ds * s.l2;
+        let rate = |cmd: f64| 1.0 / if cmd > 0.0 { s.tau_a } else { s.tau_vent };
         for k in 0..self.n - 1 {
             let p = gait.command(k, t);
             self.cmd_pos[k] = scale * p.max(0.0);
             self.cmd_neg[k] = scale * (-p).max(0.0);
+            self.rate_pos[k] = rate(self.cmd_pos[k]);
+            self.rate_neg[k] = rate(self.cmd_neg[k]);
         }
     }
 
@@ -705,6 +904,34 @@ impl<'a> Dynamics<'a> {
         run.heading.push(th.iter().sum::<f64>() * inv);
         run.links.push(links);
     }
+
+    /// Friction on link k at its current velocity (before any m·J̇·q̇ term).
+    fn friction(&self, k: usize) -> V2 {
+        let s = self.snake;
+        let (c, sn) = (self.kin.cth[k], self.kin.sth[k]);
+        let v = self.kin.vel[k];
+        let mg = s.m * G;
+        let ft = -mg * s.ut * fast_tanh((v[0] * c + v[1] * sn) / s.v_eps);
+        let fnn = -mg * s.un * fast_tanh((-v[0] * sn + v[1] * c) / s.v_eps);
+        [ft * c - fnn * sn, ft * sn + fnn * c]
+    }
+
+    /// −∂f_k/∂v_k = (m·g/v_eps)·[Ut·sech²(v_t/v_eps)·t·tᵀ + Un·sech²(v_n/v_eps)·n·nᵀ] as
+    /// (xx, xy, yy): the friction's stiffness, positive semi-definite.
+    fn friction_slope(&self, k: usize) -> [f64; 3] {
+        let s = self.snake;
+        let (c, sn) = (self.kin.cth[k], self.kin.sth[k]);
+        let v = self.kin.vel[k];
+        let tt = fast_tanh((v[0] * c + v[1] * sn) / s.v_eps);
+        let tn = fast_tanh((-v[0] * sn + v[1] * c) / s.v_eps);
+        let k0 = s.m * G / s.v_eps;
+        let (at, an) = (k0 * s.ut * (1.0 - tt * tt), k0 * s.un * (1.0 - tn * tn));
+        [
+            at * c * c + an * sn * sn,
+            (at - an) * c * sn,
+            at * sn * sn + an * c * c,
+        ]
+    }
 }
 
 impl OdeSystem for Dynamics<'_> {
@@ -719,96 +946,179 @@ impl OdeSystem for Dynamics<'_> {
         let (qd, act) = rest.split_at(dof);
         let (up, un) = act.split_at(nseg);
         self.kin.update(s.l1, s.l2, q, qd);
-        let mg = s.m * G;
         // Net external force on each link centre, less m·J̇_k·q̇; then suffix sums Σ_{k≥i}.
-        let kin = &self.kin;
         self.suffix[n] = [0.0, 0.0];
         for k in (0..n).rev() {
-            let (c, sn) = (kin.cth[k], kin.sth[k]);
-            let v = kin.vel[k];
-            let vt = v[0] * c + v[1] * sn;
-            let vn = -v[0] * sn + v[1] * c;
-            let ft = -mg * s.ut * fast_tanh(vt / s.v_eps);
-            let fnn = -mg * s.un * fast_tanh(vn / s.v_eps);
-            let acc = kin.acc0[k];
-            let f = [
-                ft * c - fnn * sn - s.m * acc[0],
-                ft * sn + fnn * c - s.m * acc[1],
-            ];
+            let fr = self.friction(k);
+            let acc = self.kin.acc0[k];
+            let f = [fr[0] - s.m * acc[0], fr[1] - s.m * acc[1]];
             self.fk[k] = f;
             let t = self.suffix[k + 1];
             self.suffix[k] = [t[0] + f[0], t[1] + f[1]];
         }
-        // ∂r_k/∂θ_i is ĉ_i = a_i + b_{i−1} for every k > i, b_{i−1} for k = i, 0 for k < i
-        // (Kinematics::dr_dtheta), so M = m·Σ_k J_kᵀJ_k and Σ_k J_kᵀf_k collapse to O(N²) and
-        // O(N) sums: M_θiθl = m·[(N−1−l)·ĉ_i·ĉ_l + (i < l ? ĉ_i : b_{l−1})·b_{l−1}] for i ≤ l,
-        // M_rθi = m·[(N−1−i)·ĉ_i + b_{i−1}], M_rr = m·N·I.
-        let zero = [0.0, 0.0];
-        let bm = |i: usize| if i >= 1 { kin.b[i - 1] } else { zero };
-        for i in 0..n {
-            let a = if i + 1 < n { kin.a[i] } else { zero };
-            let b = bm(i);
-            self.chat[i] = [a[0] + b[0], a[1] + b[1]];
-        }
-        let dot = |u: V2, v: V2| u[0] * v[0] + u[1] * v[1];
-        let m = s.m;
-        let mass = self.mass.as_mut_slice();
-        let at = |r: usize, c: usize| c * dof + r;
-        mass[at(0, 0)] = m * n as f64;
-        mass[at(1, 1)] = m * n as f64;
-        mass[at(0, 1)] = 0.0;
-        mass[at(1, 0)] = 0.0;
-        for l in 0..n {
-            let (cl, bl) = (self.chat[l], bm(l));
-            let w = (n - 1 - l) as f64;
-            let col = [w * cl[0] + bl[0], w * cl[1] + bl[1]];
-            for (r, v) in col.iter().enumerate() {
-                mass[at(r, 2 + l)] = m * v;
-                mass[at(2 + l, r)] = m * v;
-            }
-            for i in 0..=l {
-                let ci = self.chat[i];
-                let near = if i < l { dot(ci, bl) } else { dot(bl, bl) };
-                let v = m * (w * dot(ci, cl) + near);
-                mass[at(2 + i, 2 + l)] = v;
-                mass[at(2 + l, 2 + i)] = v;
-            }
-            mass[at(2 + l, 2 + l)] += s.j;
-        }
-        let force = self.force.as_mut_slice();
+        fill_columns(&self.kin, &mut self.chat);
+        let (m, nf) = (s.m, n as f64);
+        assemble_chain(
+            &self.kin,
+            &self.chat,
+            &|_| [m, 0.0, m],
+            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
+            s.j,
+            &mut self.mass,
+        );
+        // Σ_k J_kᵀ f_k collapses the same way: ĉ_i·Σ_{k>i} f_k + b_{i−1}·f_i.
+        let force = &mut self.force;
         force[0] = self.suffix[0][0];
         force[1] = self.suffix[0][1];
         for i in 0..n {
-            force[2 + i] = dot(self.chat[i], self.suffix[i + 1]) + dot(bm(i), self.fk[i]);
+            force[2 + i] =
+                dot(self.chat[i], self.suffix[i + 1]) + dot(b_before(&self.kin, i), self.fk[i]);
         }
         for k in 0..nseg {
             let kappa = (q[2 + k] - q[3 + k]) / s.l2;
             let kappa_d = (qd[2 + k] - qd[3 + k]) / s.l2;
             let tau = up[k] - un[k] - s.ei * kappa - s.eta * kappa_d;
-            self.force[2 + k] += tau;
-            self.force[3 + k] -= tau;
-            let tp = if self.cmd_pos[k] > 0.0 {
-                s.tau_a
-            } else {
-                s.tau_vent
-            };
-            let tn = if self.cmd_neg[k] > 0.0 {
-                s.tau_a
-            } else {
-                s.tau_vent
-            };
-            dy[2 * dof + k] = (self.cmd_pos[k] - up[k]) / tp;
-            dy[2 * dof + nseg + k] = (self.cmd_neg[k] - un[k]) / tn;
+            force[2 + k] += tau;
+            force[3 + k] -= tau;
+            dy[2 * dof + k] = (self.cmd_pos[k] - up[k]) * self.rate_pos[k];
+            dy[2 * dof + nseg + k] = (self.cmd_neg[k] - un[k]) * self.rate_neg[k];
         }
-        let mass = std::mem::replace(&mut self.mass, DMatrix::zeros(0, 0));
-        let chol = Cholesky::new(mass).ok_or_else(|| Error::Integration {
-            t,
-            reason: "mass matrix is not positive definite".to_string(),
-        })?;
-        chol.solve_mut(&mut self.force);
-        self.mass = chol.unpack_dirty();
+        if !cholesky(&mut self.mass, dof) {
+            return Err(Error::Integration {
+                t,
+                reason: "mass matrix is not positive definite".to_string(),
+            });
+        }
+        cholesky_solve(&self.mass, dof, &mut self.force);
         dy[..dof].copy_from_slice(qd);
-        dy[dof..2 * dof].copy_from_slice(self.force.as_slice());
+        dy[dof..2 * dof].copy_from_slice(&self.force);
+        Ok(())
+    }
+}
+
+/// J̃ keeps what makes the snake stiff or is free to keep, and drops the rest:
+/// - q' = q̇: exact (the identity block);
+/// - q̈ = M⁻¹F: ∂F/∂q̇ = C = −Σ_k J_kᵀ·S_k·J_k − (η/l2)·L (friction slopes S_k, damping; L the
+///   chain's Laplacian, (Lθ)_i = Σ over neighbours of θ_i − θ_j), ∂F/∂q ≈ K = −(EI/l2)·L (the
+///   elastic part only), ∂F/∂u exact, and M⁻¹ taken as constant;
+/// - u' = (u_cmd − u)/τ: exact.
+///
+/// Left out: the friction's dependence on the link angles and on the Jacobians J_k(q), the
+/// velocity-quadratic term m·J̇_k·q̇, and ∂M/∂q — none is stiff (their rates are ≪ 1/step). Then
+/// (I − g·J̃)·x = b is block triangular: x_u = b_u/(1 + g/τ), (M − g·C − g²·K)·x_q̇ =
+/// M·b_q̇ + g·K·b_q + g·∂F/∂u·x_u, x_q = b_q + g·x_q̇, one (N+2)² Cholesky (M − g·C − g²·K is
+/// symmetric positive definite: C and K are negative semi-definite).
+impl WSystem for Dynamics<'_> {
+    fn set_jacobian(&mut self, t: f64, y: &[f64]) -> Result<()> {
+        let s = self.snake;
+        let (n, dof) = (self.n, self.n + 2);
+        if y.len() != self.dim() {
+            return Err(Error::Invalid(format!(
+                "snake: state of length {}, expected {}",
+                y.len(),
+                self.dim()
+            )));
+        }
+        self.kin.update(s.l1, s.l2, &y[..dof], &y[dof..2 * dof]);
+        fill_columns(&self.kin, &mut self.chat);
+        self.slope_suffix[n] = [0.0; 3];
+        for k in (0..n).rev() {
+            let w = self.friction_slope(k);
+            self.slope[k] = w;
+            let p = self.slope_suffix[k + 1];
+            self.slope_suffix[k] = [p[0] + w[0], p[1] + w[1], p[2] + w[2]];
+        }
+        let (m, nf) = (s.m, n as f64);
+        assemble_chain(
+            &self.kin,
+            &self.chat,
+            &|_| [m, 0.0, m],
+            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
+            s.j,
+            &mut self.jac_mass,
+        );
+        let (slope, suffix) = (&self.slope, &self.slope_suffix);
+        assemble_chain(
+            &self.kin,
+            &self.chat,
+            &|k| slope[k],
+            &|j| suffix[j],
+            0.0,
+            &mut self.jac_damp,
+        );
+        // jac_damp holds −C: the friction part, then the damping's (η/l2)·L.
+        let d = s.eta / s.l2;
+        for k in 0..n - 1 {
+            let (a, b) = (2 + k, 3 + k);
+            self.jac_damp[a * dof + a] += d;
+            self.jac_damp[b * dof + b] += d;
+            self.jac_damp[a * dof + b] -= d;
+            self.jac_damp[b * dof + a] -= d;
+        }
+        if !self.jac_mass.iter().chain(self.jac_damp.iter()).all(|v| v.is_finite()) {
+            return Err(Error::Integration {
+                t,
+                reason: "non-finite Jacobian".to_string(),
+            });
+        }
+        self.shifted_g = f64::NAN;
+        Ok(())
+    }
+
+    fn solve_shifted(&mut self, g: f64, b: &mut [f64]) -> Result<()> {
+        let s = self.snake;
+        let (n, dof, nseg) = (self.n, self.n + 2, self.n - 1);
+        if b.len() != self.dim() {
+            return Err(Error::Invalid(format!(
+                "snake: vector of length {}, expected {}",
+                b.len(),
+                self.dim()
+            )));
+        }
+        let stiff = s.ei / s.l2;
+        if self.shifted_g != g {
+            // M − g·C − g²·K = M + g·(−C) + g²·(EI/l2)·L.
+            let e = g * g * stiff;
+            let w = &mut self.shifted;
+            for ((wi, mi), ci) in w.iter_mut().zip(&self.jac_mass).zip(&self.jac_damp) {
+                *wi = mi + g * ci;
+            }
+            for k in 0..n - 1 {
+                let (a, c) = (2 + k, 3 + k);
+                w[a * dof + a] += e;
+                w[c * dof + c] += e;
+                w[a * dof + c] -= e;
+                w[c * dof + a] -= e;
+            }
+            if !cholesky(w, dof) {
+                self.shifted_g = f64::NAN;
+                return Err(Error::Invalid(format!(
+                    "snake: M − g·C − g²·K not positive definite (g = {g:e})"
+                )));
+            }
+            self.shifted_g = g;
+        }
+        let (bq, rest) = b.split_at_mut(dof);
+        let (bv, bu) = rest.split_at_mut(dof);
+        let (bup, bun) = bu.split_at_mut(nseg);
+        for k in 0..nseg {
+            bup[k] /= 1.0 + g * self.rate_pos[k];
+            bun[k] /= 1.0 + g * self.rate_neg[k];
+        }
+        let r = &mut self.work;
+        for (ri, row) in r.iter_mut().zip(self.jac_mass.chunks_exact(dof)) {
+            *ri = row.iter().zip(bv.iter()).map(|(m, b)| m * b).sum();
+        }
+        for k in 0..nseg {
+            let tau = bup[k] - bun[k] - stiff * (bq[2 + k] - bq[3 + k]);
+            r[2 + k] += g * tau;
+            r[3 + k] -= g * tau;
+        }
+        cholesky_solve(&self.shifted, dof, r);
+        for i in 0..dof {
+            bv[i] = r[i];
+            bq[i] += g * r[i];
+        }
         Ok(())
     }
 }
@@ -886,17 +1196,17 @@ mod tests {
     fn sinc_series_meets_closed_form_and_derivatives() {
         // Independent: the closed forms at the switch-over point, and finite differences.
         for w in [0.0999999, 0.1, -0.1000001, 0.05, 1e-9, 0.7] {
-            let (s, s1, s2) = sinc3(w);
+            let (s, s1, s2) = sinc3(w, w.sin(), w.cos());
             let sc = if w == 0.0 { 1.0 } else { w.sin() / w };
             assert!((s - sc).abs() < 1e-15, "sinc({w})");
             let h = 1e-4;
-            let f = |x: f64| sinc3(x).0;
+            let f = |x: f64| sinc3(x, x.sin(), x.cos()).0;
             let d1 = (f(w + h) - f(w - h)) / (2.0 * h);
             let d2 = (f(w + h) - 2.0 * f(w) + f(w - h)) / (h * h);
             assert!((s1 - d1).abs() < 1e-8, "sinc'({w}) {s1} vs {d1}");
             assert!((s2 - d2).abs() < 1e-6, "sinc''({w}) {s2} vs {d2}");
         }
-        assert_eq!(sinc3(0.0), (1.0, 0.0, -1.0 / 3.0));
+        assert_eq!(sinc3(0.0, 0.0, 1.0), (1.0, 0.0, -1.0 / 3.0));
     }
 
     proptest! {
@@ -1012,7 +1322,13 @@ mod tests {
             un: 0.0,
             ..default_snake()
         };
+        // Tight tolerances: the invariant is exact, the drift is integration error only. (At the
+        // default rtol 1e-3 it is 2.1 mm over 12 s; Dopri5 at rtol 1e-6 gave < 1e-6 m through
+        // its stability-limited steps.)
         let run = s
+            .clone()
+            .with_tolerances(1e-8, 1e-11)
+            .unwrap()
             .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 0.5)
             .unwrap();
         let last = run.x.len() - 1;
@@ -1156,6 +1472,158 @@ mod tests {
             long.x[1] - long.x[0]
         );
         assert!(long.rhs_evals > 0);
+    }
+
+    #[test]
+    fn rosenbrock_agrees_with_dopri5_on_the_headline_gaits() {
+        // Dopri5 at rtol 1e-6 (its steps are stability-limited, so it is accurate to ≈ 1e-6).
+        let s = default_snake();
+        let dim = Dynamics::new(&s).dim();
+        let tol = Tolerances {
+            rtol: 1e-6,
+            atol: 1e-9,
+        };
+        let gaits = [(4.5, 1.0 / 6.0), (4.5, 0.25), (4.5, 1.0 / 3.0), (3.5, 1.0 / 3.0)];
+        for (psi, f) in gaits {
+            let g = s.gait(psi * PSI, f).unwrap();
+            let ros = s.simulate(&g, 12.0, 0.5).unwrap();
+            let dp = Dopri5::new(dim, tol, MAX_STEPS).unwrap();
+            let reference = s.simulate_with(dp, &g, 12.0, 0.5).unwrap();
+            let rel = (ros.mean_speed - reference.mean_speed).abs() / reference.mean_speed;
+            assert!(rel < 5e-3, "{psi} psi, {f} Hz: {rel:.2e}");
+            // The path, too: the CoM at every sample within 0.5 % of the distance travelled.
+            let travel = reference.mean_speed * 12.0;
+            for (k, (x, y)) in ros.x.iter().zip(&ros.y).enumerate() {
+                let d = (x - reference.x[k]).hypot(y - reference.y[k]);
+                assert!(d < 5e-3 * travel, "{psi} psi, {f} Hz, t {}: {d} m", ros.t[k]);
+            }
+            // And it is the cheaper one by far.
+            assert!(ros.rhs_evals * 5 < reference.rhs_evals, "{} vs {}", ros.rhs_evals, reference.rhs_evals);
+        }
+    }
+
+    #[test]
+    fn cholesky_matches_nalgebra() {
+        // A = BᵀB + I for a fixed, non-symmetric B: SPD, with a known nalgebra solution.
+        let n = 7;
+        let b = nalgebra::DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) as f64 * 0.37).sin());
+        let a = b.transpose() * &b + nalgebra::DMatrix::identity(n, n);
+        let rhs = nalgebra::DVector::from_fn(n, |i, _| i as f64 - 2.5);
+        let expected = a.clone().cholesky().unwrap().solve(&rhs);
+        let mut flat: Vec<f64> = a.iter().copied().collect();
+        assert!(cholesky(&mut flat, n));
+        let mut x: Vec<f64> = rhs.iter().copied().collect();
+        cholesky_solve(&flat, n, &mut x);
+        for (xi, ei) in x.iter().zip(expected.iter()) {
+            assert!((xi - ei).abs() < 1e-12 * (1.0 + ei.abs()), "{x:?} vs {expected}");
+        }
+        let mut not_pd = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky(&mut not_pd, 2));
+    }
+
+    /// J̃ as the W-solves see it: J̃ = (I − W)/g with W⁻¹ assembled column by column.
+    fn recovered_jacobian(d: &mut Dynamics, y: &[f64], g: f64) -> nalgebra::DMatrix<f64> {
+        let n = d.dim();
+        d.set_jacobian(0.0, y).unwrap();
+        let mut winv = nalgebra::DMatrix::zeros(n, n);
+        for j in 0..n {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            d.solve_shifted(g, &mut e).unwrap();
+            for (i, v) in e.iter().enumerate() {
+                winv[(i, j)] = *v;
+            }
+        }
+        let w = winv.try_inverse().unwrap();
+        (nalgebra::DMatrix::identity(n, n) - w) / g
+    }
+
+    /// ∂f/∂y of the right-hand side by central differences.
+    fn fd_jacobian(d: &mut Dynamics, y: &[f64]) -> nalgebra::DMatrix<f64> {
+        let n = d.dim();
+        let h = 1e-7;
+        let mut jac = nalgebra::DMatrix::zeros(n, n);
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        for j in 0..n {
+            let (mut yp, mut ym) = (y.to_vec(), y.to_vec());
+            yp[j] += h;
+            ym[j] -= h;
+            d.rhs(0.0, &yp, &mut fp).unwrap();
+            d.rhs(0.0, &ym, &mut fm).unwrap();
+            for i in 0..n {
+                jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
+            }
+        }
+        jac
+    }
+
+    /// max |a − b| over the columns `cols`, against the largest |b| there.
+    fn column_gap(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>, cols: std::ops::Range<usize>) -> (f64, f64) {
+        let (mut gap, mut big) = (0.0f64, 0.0f64);
+        for j in cols {
+            for i in 0..a.nrows() {
+                gap = gap.max((a[(i, j)] - b[(i, j)]).abs());
+                big = big.max(b[(i, j)].abs());
+            }
+        }
+        (gap, big)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// The velocity and actuator columns of J̃ (friction slopes, damping, ∂F/∂u, lags) are
+        /// the true ∂f/∂y where the velocity-quadratic term drops out of them (θ̇ = 0, link
+        /// velocities of order v_eps, where the friction is stiffest).
+        #[test]
+        fn w_jacobian_velocity_columns_match_finite_differences(
+            th in prop::collection::vec(-1.0f64..1.0, 5),
+            vel in prop::collection::vec(-3.0f64..3.0, 2),
+            act in prop::collection::vec(0.0f64..0.2, 8),
+            t_cmd in 0.0f64..4.0,
+            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.02],
+        ) {
+            let s = Snake { l1, tau_vent: 0.3, ..default_snake() };
+            let mut d = Dynamics::new(&s);
+            d.set_command(&s.gait(4.5 * PSI, 0.25).unwrap(), t_cmd);
+            let (dof, dim) = (7, d.dim());
+            let mut y = vec![0.0; dim];
+            y[0] = 0.05;
+            y[1] = -0.02;
+            y[2..dof].copy_from_slice(&th);
+            y[dof] = vel[0] * s.v_eps;
+            y[dof + 1] = vel[1] * s.v_eps;
+            y[2 * dof..].copy_from_slice(&act);
+            let fd = fd_jacobian(&mut d, &y);
+            let jt = recovered_jacobian(&mut d, &y, 1e-3);
+            let (gap, big) = column_gap(&jt, &fd, dof..dim);
+            prop_assert!(big > 1e3, "friction slope {big} too small to test anything");
+            prop_assert!(gap < 1e-6 * big, "gap {gap:e} vs {big:e}");
+        }
+
+        /// The position columns of J̃ hold the elastic K only: exact at rest (q̇ = 0), without
+        /// friction, with the chambers balancing the bending moments (F = 0, so ∂M⁻¹/∂q·F
+        /// vanishes too).
+        #[test]
+        fn w_jacobian_position_columns_match_finite_differences(
+            th in prop::collection::vec(-1.0f64..1.0, 5),
+            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.02],
+        ) {
+            let s = Snake { l1, ut: 0.0, un: 0.0, ..default_snake() };
+            let mut d = Dynamics::new(&s);
+            let (dof, dim) = (7, d.dim());
+            let mut y = vec![0.0; dim];
+            y[2..dof].copy_from_slice(&th);
+            for k in 0..4 {
+                let moment = s.ei * (th[k] - th[k + 1]) / s.l2;
+                y[2 * dof + k] = moment.max(0.0);
+                y[2 * dof + 4 + k] = (-moment).max(0.0);
+            }
+            let fd = fd_jacobian(&mut d, &y);
+            let jt = recovered_jacobian(&mut d, &y, 1e-3);
+            let (gap, big) = column_gap(&jt, &fd, 0..dof);
+            prop_assert!(big > 10.0, "elastic stiffness {big} too small to test anything");
+            prop_assert!(gap < 1e-5 * big, "gap {gap:e} vs {big:e}");
+        }
     }
 
     #[test]
