@@ -39,19 +39,29 @@
 //!   and the complete model tends to the simplified one as l1 → 0 (tested).
 //!
 //! # Integration
-//! [`crate::sim::Dopri5`] on y = (q, q̇, u⁺, u⁻), restarted at every valve switch (the command is
-//! piecewise constant and each interval's command is evaluated at its midpoint, so round-off at a
-//! switch time cannot pick the wrong side). The friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s)
-//! limits the explicit steps to about 1 ms while links stick, and that is what a run costs.
-//! Measured on a default 12-s run (4.5 psi, 1/4 Hz): 59k, 66k, 130k right-hand-side evaluations
-//! at rtol 1e-4, 1e-6, 1e-8 (speed 22.0419 mm/s at all three), and the count scales as 1/v_eps
-//! (42k, 66k, 120k, 232k at v_eps = 4, 2, 1, 0.5 mm/s): up to rtol ≈ 1e-6 the steps are set by
-//! stability, not accuracy, so an implicit or Rosenbrock–W method with the friction's analytic
-//! velocity Jacobian (−Σ J_kᵀ·∂f_k/∂v·J_k) should need far fewer evaluations. Such a run takes
-//! 68–86 ms here (`cargo bench --bench snake`, shared 2-core machine), above the 20-ms target.
-//! The mass matrix and generalised forces are assembled in O(N²) and O(N) from the shared
-//! Jacobian columns (see `rhs`), and the default rtol is 1e-6 (a test holds its speed within
-//! 0.1 % of rtol 1e-9's).
+//! [`crate::sim::Ros34pw2`] (Rosenbrock–W, order 3) on y = (q, q̇, u⁺, u⁻), restarted at every
+//! valve switch (the command is piecewise constant and each interval's command is evaluated at
+//! its midpoint, so round-off at a switch time cannot pick the wrong side).
+//!
+//! Why not Dopri5 any more: the friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s) limited its
+//! explicit steps to about 1 ms while links stick: 59k, 66k, 130k right-hand-side evaluations at
+//! rtol 1e-4, 1e-6, 1e-8 on a default 12-s run (4.5 psi, 1/4 Hz), stability- not
+//! accuracy-bound, 68 ms. The W-method solves with its own J̃ (see the [`WSystem`] impl): the
+//! friction's analytic velocity Jacobian −Σ_k J_kᵀ·S_k·J_k, assembled in O(N²) like the mass
+//! matrix, the damping, the elastic stiffness, the actuator coupling and lags, so one step costs
+//! four evaluations, one J̃ and one (N+2)² Cholesky, and its size follows accuracy alone
+//! (3–10 ms steps). Measured on the same run, sampled every 0.1 s: 6.0k evaluations (1.5k
+//! steps) at the default rtol 1e-3, atol 1e-6, 11k at 1e-4, 46k at 1e-6. Speeds differ from
+//! Dopri5's (rtol 1e-6) by 5e-5, 5.4e-4, 7.6e-4 relative at 1/6, 1/4, 1/3 Hz (tested < 0.5 %,
+//! with the CoM path), and from rtol 1e-9's by < 0.1 % (tested).
+//!
+//! The one place the loose default shows: with friction off nothing pins the body, and the CoM,
+//! which should stay put, drifts 2.1 mm in 12 s at rtol 1e-3 (0.28 mm at 1e-4, 6 µm at 1e-6);
+//! set tighter tolerances for frictionless studies.
+//!
+//! The right-hand side avoids libm's sincos for the segment angles (half-angle formulas from
+//! the links' e(θ)) and nalgebra's dynamic Cholesky (a flat hand-written one), both of which
+//! dominated its cost.
 //!
 //! # Parameters
 //! | name | unit | default | range | meaning |
@@ -79,9 +89,9 @@
 
 use crate::error::{Error, Result};
 use crate::params::{ParamSet, ParamSpec};
-use crate::sim::{OdeSystem, Ros34pw2, Stats, Tolerances, WSystem};
 #[cfg(test)]
 use crate::sim::Dopri5;
+use crate::sim::{OdeSystem, Ros34pw2, Stats, Tolerances, WSystem};
 
 /// One pound-force per square inch, in pascals.
 pub const PSI: f64 = 6894.757;
@@ -406,8 +416,8 @@ impl Snake {
         Ok(s)
     }
 
-    /// The same snake integrated to other tolerances (default rtol 1e-6, atol 1e-9 on states in
-    /// m, rad, m/s, rad/s and N·m).
+    /// The same snake integrated to other tolerances (default rtol 1e-3, atol 1e-6 on states in
+    /// m, rad, m/s, rad/s and N·m; see the module doc for what they cost and give).
     ///
     /// # Errors
     /// [`Error::Invalid`] for a tolerance that is not positive and finite.
@@ -1055,7 +1065,12 @@ impl WSystem for Dynamics<'_> {
             self.jac_damp[a * dof + b] -= d;
             self.jac_damp[b * dof + a] -= d;
         }
-        if !self.jac_mass.iter().chain(self.jac_damp.iter()).all(|v| v.is_finite()) {
+        if !self
+            .jac_mass
+            .iter()
+            .chain(self.jac_damp.iter())
+            .all(|v| v.is_finite())
+        {
             return Err(Error::Integration {
                 t,
                 reason: "non-finite Jacobian".to_string(),
@@ -1115,9 +1130,9 @@ impl WSystem for Dynamics<'_> {
             r[3 + k] -= g * tau;
         }
         cholesky_solve(&self.shifted, dof, r);
-        for i in 0..dof {
-            bv[i] = r[i];
-            bq[i] += g * r[i];
+        bv.copy_from_slice(r);
+        for (q, v) in bq.iter_mut().zip(r.iter()) {
+            *q += g * v;
         }
         Ok(())
     }
@@ -1483,7 +1498,12 @@ mod tests {
             rtol: 1e-6,
             atol: 1e-9,
         };
-        let gaits = [(4.5, 1.0 / 6.0), (4.5, 0.25), (4.5, 1.0 / 3.0), (3.5, 1.0 / 3.0)];
+        let gaits = [
+            (4.5, 1.0 / 6.0),
+            (4.5, 0.25),
+            (4.5, 1.0 / 3.0),
+            (3.5, 1.0 / 3.0),
+        ];
         for (psi, f) in gaits {
             let g = s.gait(psi * PSI, f).unwrap();
             let ros = s.simulate(&g, 12.0, 0.5).unwrap();
@@ -1495,10 +1515,19 @@ mod tests {
             let travel = reference.mean_speed * 12.0;
             for (k, (x, y)) in ros.x.iter().zip(&ros.y).enumerate() {
                 let d = (x - reference.x[k]).hypot(y - reference.y[k]);
-                assert!(d < 5e-3 * travel, "{psi} psi, {f} Hz, t {}: {d} m", ros.t[k]);
+                assert!(
+                    d < 5e-3 * travel,
+                    "{psi} psi, {f} Hz, t {}: {d} m",
+                    ros.t[k]
+                );
             }
             // And it is the cheaper one by far.
-            assert!(ros.rhs_evals * 5 < reference.rhs_evals, "{} vs {}", ros.rhs_evals, reference.rhs_evals);
+            assert!(
+                ros.rhs_evals * 5 < reference.rhs_evals,
+                "{} vs {}",
+                ros.rhs_evals,
+                reference.rhs_evals
+            );
         }
     }
 
@@ -1515,7 +1544,10 @@ mod tests {
         let mut x: Vec<f64> = rhs.iter().copied().collect();
         cholesky_solve(&flat, n, &mut x);
         for (xi, ei) in x.iter().zip(expected.iter()) {
-            assert!((xi - ei).abs() < 1e-12 * (1.0 + ei.abs()), "{x:?} vs {expected}");
+            assert!(
+                (xi - ei).abs() < 1e-12 * (1.0 + ei.abs()),
+                "{x:?} vs {expected}"
+            );
         }
         let mut not_pd = vec![1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky(&mut not_pd, 2));
@@ -1558,7 +1590,11 @@ mod tests {
     }
 
     /// max |a − b| over the columns `cols`, against the largest |b| there.
-    fn column_gap(a: &nalgebra::DMatrix<f64>, b: &nalgebra::DMatrix<f64>, cols: std::ops::Range<usize>) -> (f64, f64) {
+    fn column_gap(
+        a: &nalgebra::DMatrix<f64>,
+        b: &nalgebra::DMatrix<f64>,
+        cols: std::ops::Range<usize>,
+    ) -> (f64, f64) {
         let (mut gap, mut big) = (0.0f64, 0.0f64);
         for j in cols {
             for i in 0..a.nrows() {

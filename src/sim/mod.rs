@@ -1,26 +1,31 @@
 //! Time integration of the models' ordinary differential equations.
 //!
-//! One integrator, [`Dopri5`]: the Dormand–Prince 5(4) embedded Runge–Kutta pair (Dormand &
-//! Prince 1980; coefficients and step-size controller as in Hairer, Nørsett & Wanner, *Solving
-//! Ordinary Differential Equations I*, 2nd ed., §II.4–II.5 and their `dopri5` code), with a PI
-//! step-size controller (Gustafsson's, β = 0.04) and first-same-as-last reuse of the last stage.
+//! Two integrators, both hand-written, adaptive, and restarted by the caller at the models'
+//! input switches (valve states, voltages switch at known times: integrating between them means
+//! no step straddles a discontinuity and no event location is needed):
 //!
-//! Why this one, hand-written:
-//! - The models are piecewise smooth: their inputs (valve states, voltages) switch at known times.
-//!   The caller integrates between switches ([`Dopri5::integrate`]) and calls [`Dopri5::reset`]
-//!   after each, so no step straddles a discontinuity and no event location is needed. The
-//!   `ode_solvers` crate has no such restart without rebuilding the solver, no error type of its
-//!   own for step underflow, and a wrong dense-output endpoint (DEPS.md); the scheme itself is 80
-//!   lines, so we keep it here, tested on problems with exact solutions.
-//! - The snake's regularised Coulomb friction adds real, negative eigenvalues up to
-//!   g·U/v_eps ≈ 3.3e3 1/s, so an explicit method is limited to steps of about 3.3/3.3e3 ≈ 1 ms
-//!   while a link sticks. That is only *moderately* stiff: 12 s need ≈ 1.2e4 steps, ≈ 7e4
-//!   right-hand-side evaluations of a few hundred flops each. An implicit or Rosenbrock method
-//!   could take ≈ 10 ms steps but needs a (4N+2)² Jacobian and an LU per step (about 22
-//!   evaluations' worth for N = 5 if done by differences), so it gains only where the friction
-//!   is stiff, and needs an analytic Jacobian to gain much. Measured (snake module doc): the explicit steps are stability-limited
-//!   up to rtol ≈ 1e-6 and the work scales as 1/v_eps, so an implicit or Rosenbrock–W method
-//!   with an analytic friction Jacobian is the next step if runs must get faster.
+//! - [`Dopri5`]: the Dormand–Prince 5(4) embedded Runge–Kutta pair (Dormand & Prince 1980;
+//!   coefficients and step-size controller as in Hairer, Nørsett & Wanner, *Solving Ordinary
+//!   Differential Equations I*, 2nd ed., §II.4–II.5 and their `dopri5` code), with a PI
+//!   controller (Gustafsson's, β = 0.04) and first-same-as-last reuse of the last stage. For
+//!   non-stiff systems ([`OdeSystem`] only).
+//! - [`Ros34pw2`]: Rang & Angermann's (2005) 4-stage Rosenbrock–W method of order 3 with an
+//!   order-2 embedded estimate, L-stable and stiffly accurate, in Hairer & Wanner's transformed
+//!   form (*Solving ODEs II*, §IV.7). For stiff systems that can solve (I − g·J̃)·x = b with an
+//!   approximation J̃ of their Jacobian ([`WSystem`]). A W-method keeps its order for any J̃, so
+//!   a model can hand over only the stiff, cheap-to-form part in whatever structure suits it (the
+//!   snake: a block-triangular solve with one (N+2)² Cholesky), and ∂f/∂t may be left out.
+//!
+//! Why hand-written: the `ode_solvers` crate has no restart without rebuilding the solver, no
+//! error type of its own for step underflow, a wrong dense-output endpoint (DEPS.md) and no
+//! linearly implicit method; no maintained Rust crate offers a W-method taking a user's
+//! structured solve. Both schemes are short and tested here on problems with exact solutions
+//! (oscillator, stiff linear system, Prothero–Robinson, observed order with exact and wrong J̃).
+//!
+//! Why the snake moved to the W-method: its regularised Coulomb friction adds real, negative
+//! eigenvalues up to g·U/v_eps ≈ 3.3e3 1/s, so explicit steps were limited to ≈ 1 ms (66k
+//! evaluations per 12-s run whatever the tolerance); the W-method's steps follow accuracy alone
+//! (≈ 1.5k steps, 6k evaluations at its default tolerance; figures in the snake module doc).
 //!
 //! Outputs are taken at the ends of integration intervals (the caller clips to sample times);
 //! clipping a step does not shrink the controller's proposal for the next one.

@@ -24,19 +24,34 @@ pub trait WSystem: OdeSystem {
 }
 
 const S: usize = 4;
+// The tableau is given to the published 17 significant digits, so that the order conditions
+// hold to rounding; clippy would cut them to what an f64 shows.
 // Rang & Angermann's ROS34PW2 in the (α, γ, b, b̂) form: stage i evaluates f at y + Σ α_ij·k_j
 // and solves with γ_ii = GAMMA; it is stiffly accurate (b = last row of α + Γ) and L-stable.
+#[allow(clippy::excessive_precision)]
 const GAMMA: f64 = 4.358_665_215_084_590e-1;
+#[allow(clippy::excessive_precision)]
 const ALPHA: [[f64; S]; S] = [
     [0.0; S],
     [8.717_330_430_169_180e-1, 0.0, 0.0, 0.0],
-    [8.445_706_001_536_942e-1, -1.129_906_423_648_419e-1, 0.0, 0.0],
+    [
+        8.445_706_001_536_942e-1,
+        -1.129_906_423_648_419e-1,
+        0.0,
+        0.0,
+    ],
     [0.0, 0.0, 1.0, 0.0],
 ];
+#[allow(clippy::excessive_precision)]
 const GAMMA_IJ: [[f64; S]; S] = [
     [GAMMA, 0.0, 0.0, 0.0],
     [-8.717_330_430_169_180e-1, GAMMA, 0.0, 0.0],
-    [-9.033_805_701_304_408e-1, 5.418_067_238_809_533e-2, GAMMA, 0.0],
+    [
+        -9.033_805_701_304_408e-1,
+        5.418_067_238_809_533e-2,
+        GAMMA,
+        0.0,
+    ],
     [
         2.421_238_070_609_535e-1,
         -1.223_250_583_904_515,
@@ -44,12 +59,14 @@ const GAMMA_IJ: [[f64; S]; S] = [
         GAMMA,
     ],
 ];
+#[allow(clippy::excessive_precision)]
 const B: [f64; S] = [
     2.421_238_070_609_535e-1,
     -1.223_250_583_904_515,
     1.545_260_255_335_102,
     GAMMA,
 ];
+#[allow(clippy::excessive_precision)]
 const B_HAT: [f64; S] = [
     3.781_090_314_581_937e-1,
     -9.604_229_221_242_318e-2,
