@@ -46,8 +46,68 @@ pub struct DataSpec {
     /// The measurement noise of the dataset's observed quantity, in the data file's SI unit, when
     /// the user knows it (`sigma`, given in the unit of `sigma_unit`); otherwise estimated.
     pub sigma: Option<f64>,
-    /// Duty cycle of the drive for speed sweeps (inchworm), default 0.5.
-    pub duty: f64,
+    /// Position of the entry in the file (`data[index]` in messages).
+    pub index: usize,
+    /// Model-specific numeric settings of the dataset (the inchworm's `duty`, the snake's
+    /// `pressure` and `frequency`, the rolling robot's `slope`), checked by the model's objective
+    /// through [`DataSpec::check_keys`], so a typo is still an error that names the key.
+    pub extra: Vec<(String, f64)>,
+}
+
+impl DataSpec {
+    /// The model-specific setting `key`, if given.
+    pub fn get(&self, key: &str) -> Option<f64> {
+        self.extra.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
+    }
+
+    /// Checks that every model-specific setting is one the model knows.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming `data[i].KEY` and the keys the model accepts.
+    pub fn check_keys(&self, experiment: &Path, allowed: &[&str]) -> Result<()> {
+        match self
+            .extra
+            .iter()
+            .find(|(k, _)| !allowed.contains(&k.as_str()))
+        {
+            Some((k, _)) => Err(cfg(
+                experiment,
+                format!("data[{}].{k}", self.index),
+                format!(
+                    "unknown key for this model (expected kind, path, decimal_comma, sigma{}{})",
+                    if allowed.is_empty() { "" } else { ", " },
+                    allowed.join(", ")
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The model-specific setting `key`, required.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming `data[i].KEY` when it is missing.
+    pub fn require(&self, experiment: &Path, key: &str, what: &str) -> Result<f64> {
+        self.get(key).ok_or_else(|| {
+            cfg(
+                experiment,
+                format!("data[{}].{key}", self.index),
+                format!("missing: {what}"),
+            )
+        })
+    }
+}
+
+/// An independent measurement of a parameter (a friction pull test, a datasheet value), added
+/// to the fit as the residual `(value − mean)/sd`. Numbers SI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prior {
+    /// The parameter.
+    pub name: &'static str,
+    /// Measured value.
+    pub mean: f64,
+    /// Its standard deviation.
+    pub sd: f64,
 }
 
 /// Solver settings of an experiment (`[fit]` table).
@@ -90,6 +150,8 @@ pub struct Experiment {
     pub data: Vec<DataSpec>,
     /// Initial values, bounds and free/fixed flags.
     pub params: ParamSet,
+    /// Independent measurements of free parameters (`prior = [mean, sd]`).
+    pub priors: Vec<Prior>,
     /// Solver settings.
     pub fit: FitSettings,
     /// SHA-256 of the file's bytes, for provenance.
@@ -224,6 +286,7 @@ impl Experiment {
                 ))
             }
         };
+        let mut priors: Vec<Prior> = Vec::new();
         if let Some(p) = table.get("params") {
             let p = p
                 .as_table()
@@ -237,8 +300,29 @@ impl Experiment {
                             path,
                             &format!("{key}."),
                             t,
-                            &["value", "min", "max", "vary"],
+                            &["value", "min", "max", "vary", "prior"],
                         )?;
+                        if let Some(pr) = t.get("prior") {
+                            let k = format!("{key}.prior");
+                            let pair = pr.as_array().filter(|a| a.len() == 2).ok_or_else(|| {
+                                cfg(path, &k, "expected [mean, sd] in the parameter's unit")
+                            })?;
+                            let (m, sd) =
+                                (number(path, &k, &pair[0])?, number(path, &k, &pair[1])?);
+                            if !(m.is_finite() && sd.is_finite() && sd > 0.0) {
+                                return Err(cfg(
+                                    path,
+                                    &k,
+                                    format!("[{m}, {sd}]: expected a finite mean and sd > 0"),
+                                ));
+                            }
+                            let p = params.param(pname).map_err(wrap)?;
+                            priors.push(Prior {
+                                name: p.name,
+                                mean: m * p.to_si,
+                                sd: sd * p.to_si,
+                            });
+                        }
                         let get = |k: &str| {
                             t.get(k)
                                 .map(|v| number(path, &format!("{key}.{k}"), v))
@@ -261,6 +345,16 @@ impl Experiment {
                     }
                 }
             }
+        }
+        if let Some(p) = priors
+            .iter()
+            .find(|p| !params.free_names().contains(&p.name))
+        {
+            return Err(cfg(
+                path,
+                format!("params.{}.prior", p.name),
+                "a prior on a fixed parameter changes nothing: make it free or drop the prior",
+            ));
         }
         let mut fit = FitSettings::default();
         if let Some(f) = table.get("fit") {
@@ -301,6 +395,7 @@ impl Experiment {
             seed,
             data,
             params,
+            priors,
             fit,
             sha256: sha256_hex(&bytes),
         })
@@ -319,13 +414,13 @@ fn data_spec(path: &Path, base: &Path, i: usize, item: &toml::Value) -> Result<D
     let t = item
         .as_table()
         .ok_or_else(|| cfg(path, format!("data[{i}]"), "expected a table"))?;
-    only_keys(
-        path,
-        &prefix,
-        t,
-        &["kind", "path", "decimal_comma", "sigma", "duty"],
-    )?;
     let key = |k: &str| format!("{prefix}{k}");
+    let mut extra = Vec::new();
+    for (k, v) in t {
+        if !["kind", "path", "decimal_comma", "sigma"].contains(&k.as_str()) {
+            extra.push((k.clone(), number(path, &key(k), v)?));
+        }
+    }
     let kind_s = string(
         path,
         &key("kind"),
@@ -381,7 +476,8 @@ fn data_spec(path: &Path, base: &Path, i: usize, item: &toml::Value) -> Result<D
         path: base.join(rel),
         decimal_comma,
         sigma: sigma.map(|s| s * sigma_scale(kind)),
-        duty,
+        index: i,
+        extra,
     })
 }
 
@@ -440,6 +536,15 @@ rest_span = 41
     #[test]
     fn every_bad_key_is_named() {
         assert!(err_of(&GOOD.replace("seed = 1", "sed = 1")).contains("`sed`: unknown key"));
+        assert!(
+            err_of(&GOOD.replace("path = \"fs.csv\"", "path = \"fs.csv\"\nduty = \"x\""))
+                .contains("`data[0].duty`: expected a number")
+        );
+        assert!(err_of(&GOOD.replace("k = {", "k = { prior = [20.0, -1.0],")).contains("sd > 0"));
+        assert!(
+            err_of(&GOOD.replace("vary = false", "vary = false, prior = [0.1, 0.01]"))
+                .contains("fixed parameter")
+        );
         assert!(err_of(&GOOD.replace("k = {", "kk = {")).contains("`params.kk`"));
         assert!(err_of(&GOOD.replace("min = 1.0", "min = 300.0")).contains("greater than max"));
         assert!(err_of(&GOOD.replace("value = 20.0", "value = 250.0")).contains("outside"));

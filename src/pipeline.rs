@@ -55,6 +55,19 @@ pub fn fit_file(
             };
             (outcome.result, rep)
         }
+        "snake" => {
+            let obj = fit::snake::SnakeObjective::new(&exp)?;
+            let outcome = fit::run(&exp, &obj, progress)?;
+            fit::write_json(&outcome.result, &json)?;
+            let rep = match report_dir {
+                Some(dir) => {
+                    report::snake::fit_report(&exp, &obj, &outcome, dir)?;
+                    Some(dir.to_path_buf())
+                }
+                None => None,
+            };
+            (outcome.result, rep)
+        }
         other => {
             return Err(Error::Config {
                 path: path.to_path_buf(),

@@ -109,7 +109,7 @@ pub enum Command {
     },
     /// Generate a labelled synthetic dataset from stated true parameters.
     Synth {
-        /// The model (inchworm).
+        /// The model (inchworm, snake).
         model: String,
         /// Seed of the noise.
         #[arg(long, default_value_t = 1)]
@@ -319,13 +319,17 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             set,
             out_dir,
         } => {
-            if model != "inchworm" {
-                bail!("synth: model `{model}` has no generator yet (known: inchworm)");
-            }
             let mut params = models::defaults(&model)?;
             apply_sets(&mut params, &set)?;
-            let files =
-                synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?;
+            let files = match model.as_str() {
+                "inchworm" => {
+                    synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?
+                }
+                "snake" => synth::snake(&params, &synth::SnakeCampaign::default(), seed, &out_dir)?,
+                other => {
+                    bail!("synth: model `{other}` has no generator yet (known: inchworm, snake)")
+                }
+            };
             for f in files {
                 say!("wrote {}", f.display());
             }

@@ -42,6 +42,14 @@ impl InchwormObjective {
         let mut blocks = Vec::new();
         let mut targets = Vec::new();
         for (i, (spec, ds)) in exp.data.iter().zip(sets).enumerate() {
+            spec.check_keys(
+                &exp.path,
+                if spec.kind == Kind::SpeedSweep {
+                    &["duty"]
+                } else {
+                    &[]
+                },
+            )?;
             let given = spec.sigma;
             let (observed, point_sigma, source, target, unit) = match &ds.data {
                 Data::ForceSpan(fs) => {
@@ -80,7 +88,7 @@ impl InchwormObjective {
                         .amplitude
                         .iter()
                         .zip(&sw.frequency)
-                        .map(|(v, f)| Drive::new(*v, *f, spec.duty))
+                        .map(|(v, f)| Drive::new(*v, *f, spec.get("duty").unwrap_or(0.5)))
                         .collect::<Result<Vec<_>>>()?;
                     let (point_sigma, source) = match (&sw.speed_std, given) {
                         (_, Some(g)) => (vec![g; drives.len()], SigmaSource::Given),
@@ -158,7 +166,7 @@ fn line_noise(x: &[f64], y: &[f64]) -> Option<f64> {
 /// pooled through the noise model a lab tracker has, `sd = a + b·|speed|` (a, b ≥ 0, least
 /// squares), and each mean gets `(a + b·|speed|)/√n`. When the model degenerates (all spreads
 /// zero) the raw `sd/√n` is used, floored at a tenth of its median so no weight is infinite.
-fn standard_errors(speed: &[f64], sd: &[f64], n: &[f64]) -> Vec<f64> {
+pub(crate) fn standard_errors(speed: &[f64], sd: &[f64], n: &[f64]) -> Vec<f64> {
     let m = speed.len() as f64;
     let (sx, sy) = (
         speed.iter().map(|v| v.abs()).sum::<f64>(),

@@ -17,6 +17,7 @@
 pub mod cubic;
 pub mod inchworm;
 pub mod lsq;
+pub mod snake;
 pub mod uncertainty;
 
 use std::path::Path;
@@ -104,22 +105,29 @@ pub trait Objective: Sync {
 struct Weighted<'a> {
     objective: &'a dyn Objective,
     base: &'a ParamSet,
-    /// One weight per residual: 1/(point σ × block scale).
+    /// One weight per data residual: 1/(point σ × block scale).
     weights: Vec<f64>,
+    /// Priors as (index among the free parameters, mean, sd), SI: one residual each, after the
+    /// data's.
+    priors: Vec<(usize, f64, f64)>,
 }
 
 impl Residuals for Weighted<'_> {
     fn len(&self) -> usize {
-        self.weights.len()
+        self.weights.len() + self.priors.len()
     }
     fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
         let p = self
             .base
             .with_free(x)
             .map_err(|e| EvalError(e.to_string()))?;
-        self.objective.raw_residuals(&p, out)?;
-        for (r, w) in out.iter_mut().zip(&self.weights) {
+        let (data, prior) = out.split_at_mut(self.weights.len());
+        self.objective.raw_residuals(&p, data)?;
+        for (r, w) in data.iter_mut().zip(&self.weights) {
             *r *= w;
+        }
+        for (r, (j, mean, sd)) in prior.iter_mut().zip(&self.priors) {
+            *r = (x[*j] - mean) / sd;
         }
         if out.iter().all(|r| r.is_finite()) {
             Ok(())
@@ -381,7 +389,7 @@ pub fn run(
     let blocks = objective.blocks();
     let base = &exp.params;
     let free = base.free_names();
-    let n_data: usize = blocks.iter().map(|b| b.observed.len()).sum();
+    let n_data: usize = blocks.iter().map(|b| b.observed.len()).sum::<usize>() + exp.priors.len();
     if free.is_empty() {
         return Err(Error::Config {
             path: exp.path.clone(),
@@ -424,6 +432,15 @@ pub fn run(
             objective,
             base,
             weights: weights(blocks, &scales),
+            priors: exp
+                .priors
+                .iter()
+                .filter_map(|p| {
+                    free.iter()
+                        .position(|n| *n == p.name)
+                        .map(|j| (j, p.mean, p.sd))
+                })
+                .collect(),
         },
         count: std::sync::atomic::AtomicUsize::new(0),
         progress,

@@ -9,125 +9,19 @@ use std::path::Path;
 
 use rayon::prelude::*;
 
-use super::{
-    chart_svg, heatmap_svg, table_svg, Chart, Heatmap, Series, SeriesKind, Summary, Table,
+use super::parts::{
+    band, chart, fit_summary, param_table, residual_chart, series, t975, write_svg, H, W,
 };
+use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind, Summary, Table};
 use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::inchworm::InchwormObjective;
-use crate::fit::{self, FitOutcome, FitResult, Objective};
-use crate::io::write_atomic;
+use crate::fit::{FitOutcome, Objective};
 use crate::models::inchworm::{Drive, Inchworm};
 use crate::optimise::inchworm::{InchwormOptimum, Search};
 use crate::optimise::Problem;
 use crate::params::ParamSet;
-
-const W: u32 = 760;
-const H: u32 = 480;
-
-fn write_svg(dir: &Path, name: &str, svg: &str, figures: &mut Vec<String>) -> Result<()> {
-    write_atomic(&dir.join(name), svg.as_bytes())?;
-    figures.push(name.to_string());
-    Ok(())
-}
-
-fn chart(title: &str, x: &str, y: &str) -> Chart {
-    Chart {
-        title: title.to_string(),
-        x_label: x.to_string(),
-        y_label: y.to_string(),
-        series: Vec::new(),
-        x_range: None,
-        y_range: None,
-        equal_aspect: false,
-        note: None,
-    }
-}
-
-fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Series {
-    Series {
-        label: label.into(),
-        color,
-        kind,
-    }
-}
-
-/// Student-t 97.5 % quantile for the fit's degrees of freedom (1.96 when unknown).
-fn t975(result: &FitResult) -> f64 {
-    let dof = result.n_data.saturating_sub(result.n_free);
-    statrs::distribution::StudentsT::new(0.0, 1.0, dof.max(1) as f64)
-        .map(|t| statrs::distribution::ContinuousCDF::inverse_cdf(&t, 0.975))
-        .unwrap_or(1.96)
-}
-
-/// A prediction and its pointwise 95 % half-width along `xs`.
-fn band(
-    params: &ParamSet,
-    cov: Option<&(Vec<String>, nalgebra::DMatrix<f64>)>,
-    t: f64,
-    xs: &[f64],
-    f: &(dyn Fn(&ParamSet, f64) -> Result<f64> + Sync),
-) -> Result<(Vec<f64>, Vec<f64>)> {
-    let pts: Vec<(f64, f64)> = xs
-        .par_iter()
-        .map(|&x| match cov {
-            Some((names, c)) => fit::propagate(params, names, c, &|q| f(q, x)),
-            None => f(params, x).map(|v| (v, 0.0)),
-        })
-        .collect::<Result<_>>()?;
-    Ok(pts.into_iter().map(|(v, se)| (v, t * se)).unzip())
-}
-
-/// `v` to five significant digits, in scientific notation outside 1e-3..1e5.
-fn sig(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 || !a.is_finite() {
-        format!("{v}")
-    } else if (1e-3..1e5).contains(&a) {
-        let decimals = (4 - a.log10().floor() as i32).max(0) as usize;
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.4e}")
-    }
-}
-
-fn param_table(result: &FitResult) -> Table {
-    let rows = result
-        .params
-        .keys()
-        .filter_map(|k| result.param(k).map(|p| (k, p)))
-        .map(|(k, p)| {
-            vec![
-                k.clone(),
-                sig(p.value),
-                p.unit.clone(),
-                p.stderr.map_or("–".into(), |s| format!("{s:.2e}")),
-                p.ci95
-                    .map_or("–".into(), |[a, b]| format!("[{}, {}]", sig(a), sig(b))),
-                if p.vary { "fitted" } else { "fixed" }.to_string(),
-            ]
-        })
-        .collect();
-    Table {
-        title: format!(
-            "{}: {} data, {} free, cost {:.4}, RMS normalised residual {:.3} ({})",
-            result.name, result.n_data, result.n_free, result.cost, result.rmse, result.termination
-        ),
-        header: [
-            "parameter",
-            "value",
-            "unit",
-            "std. error",
-            "95 % interval",
-            "",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows,
-        notes: result.warnings.clone(),
-    }
-}
 
 /// Writes the fit report of an inchworm experiment into `dir`.
 ///
@@ -148,32 +42,7 @@ pub fn fit_report(
         .predictions(params)
         .map_err(|e| crate::Error::Invalid(e.to_string()))?;
 
-    let mut resid = chart(
-        "Normalised residuals (model − data) / σ",
-        "data point",
-        "residual [σ]",
-    );
-    let mut offset = 0usize;
-    for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
-        let scale = outcome.block_sigma.get(bi).copied().unwrap_or(1.0);
-        let r: Vec<f64> = pr
-            .iter()
-            .zip(&b.observed)
-            .zip(&b.point_sigma)
-            .map(|((p, o), s)| (p - o) / (s * scale))
-            .collect();
-        let idx: Vec<f64> = (0..r.len()).map(|i| (offset + i + 1) as f64).collect();
-        offset += r.len();
-        resid.series.push(series(
-            format!("{} ({})", b.spec.path_as_written, b.spec.kind),
-            bi,
-            SeriesKind::Points {
-                x: idx,
-                y: r,
-                yerr: None,
-            },
-        ));
-
+    for (bi, b) in obj.blocks().iter().enumerate() {
         match &b.dataset.data {
             Data::ForceSpan(fs) => {
                 let mut c = chart("Pull test: force against span", "span [mm]", "force [mN]");
@@ -275,7 +144,7 @@ pub fn fit_report(
                             yerr,
                         },
                     ));
-                    let duty = b.spec.duty;
+                    let duty = b.spec.get("duty").unwrap_or(0.5);
                     let (m, hw) = band(params, cov.as_ref(), t, &xs, &|q, f| {
                         Inchworm::from_params(q)?.steady_speed(&Drive::new(*v, f, duty)?)
                     })?;
@@ -308,6 +177,7 @@ pub fn fit_report(
             _ => {}
         }
     }
+    let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
     write_svg(
         dir,
         "residuals.svg",
@@ -327,37 +197,7 @@ pub fn fit_report(
         &mut figures,
     )?;
 
-    let mut rows: Vec<Vec<String>> = result
-        .params
-        .keys()
-        .filter_map(|k| result.param(k).filter(|p| p.vary).map(|p| (k, p)))
-        .map(|(k, p)| {
-            vec![
-                k.clone(),
-                format!("{:.5} {}", p.value, p.unit),
-                p.ci95
-                    .map_or("–".into(), |[a, b]| format!("[{a:.5}, {b:.5}]")),
-            ]
-        })
-        .collect();
-    rows.push(vec![
-        "fit".into(),
-        format!(
-            "{} data, RMS normalised residual {:.3}",
-            result.n_data, result.rmse
-        ),
-        result.termination.clone(),
-    ]);
-    Summary {
-        name: exp.name.clone(),
-        model: exp.model.to_string(),
-        job: "fit".into(),
-        header: vec!["parameter".into(), "value".into(), "95 % interval".into()],
-        rows,
-        figures,
-        warnings: result.warnings.clone(),
-    }
-    .write(dir)
+    fit_summary(exp, result, figures).write(dir)
 }
 
 /// Foot positions over two periods in the periodic steady state.
@@ -557,15 +397,4 @@ pub fn optimum_report(
         warnings: opt.warnings.clone(),
     }
     .write(dir)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn five_significant_digits() {
-        assert_eq!(super::sig(0.00197704), "0.0019770");
-        assert_eq!(super::sig(22.00369), "22.004");
-        assert_eq!(super::sig(35.0), "35.000");
-        assert_eq!(super::sig(2.5e-6), "2.5000e-6");
-    }
 }

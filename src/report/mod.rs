@@ -24,6 +24,8 @@ mod chart;
 mod heatmap;
 mod html;
 pub mod inchworm;
+mod parts;
+pub mod snake;
 mod summary;
 mod table;
 

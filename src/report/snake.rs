@@ -1,0 +1,195 @@
+//! The snake's fit report: measured and fitted CoM paths, the body at a few instants, speed
+//! against frequency with the sweep's data, residuals and the parameter table.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use super::parts::{chart, fit_summary, param_table, residual_chart, series, write_svg, H, W};
+use super::{chart_svg, table_svg, SeriesKind};
+use crate::data::Data;
+use crate::error::{Error, Result};
+use crate::experiment::Experiment;
+use crate::fit::snake::SnakeObjective;
+use crate::fit::{FitOutcome, Objective};
+use crate::models::snake::{Gait, Snake, PSI};
+
+/// Writes the fit report of a snake experiment into `dir`.
+///
+/// # Errors
+/// Model errors while drawing curves, [`Error::Io`] for the files.
+pub fn fit_report(
+    exp: &Experiment,
+    obj: &SnakeObjective,
+    outcome: &FitOutcome,
+    dir: &Path,
+) -> Result<()> {
+    let params = &outcome.params;
+    let model = Snake::from_params(params)?;
+    let pred = obj
+        .predictions(params)
+        .map_err(|e| Error::Invalid(e.to_string()))?;
+    let mut figures = Vec::new();
+
+    let mut paths = chart(
+        "CoM paths from the start: measured (points) and fitted (lines)",
+        "x displacement [mm]",
+        "y displacement [mm]",
+    );
+    let mut first_gait: Option<Gait> = None;
+    for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
+        match (&b.dataset.data, obj.track_gait(bi)) {
+            (Data::ComTrack(_), Some(g)) => {
+                first_gait.get_or_insert(*g);
+                let label = format!("{:.2} psi, {:.3} Hz", g.pressure / PSI, g.frequency);
+                let every = (b.observed.len() / 2 / 40).max(1);
+                let pts: Vec<(f64, f64)> = b
+                    .observed
+                    .chunks(2)
+                    .step_by(every)
+                    .map(|c| (c[0] * 1e3, c.get(1).copied().unwrap_or(0.0) * 1e3))
+                    .collect();
+                paths.series.push(series(
+                    format!("measured {label}"),
+                    bi,
+                    SeriesKind::Points {
+                        x: pts.iter().map(|p| p.0).collect(),
+                        y: pts.iter().map(|p| p.1).collect(),
+                        yerr: None,
+                    },
+                ));
+                paths.series.push(series(
+                    "",
+                    bi,
+                    SeriesKind::Line {
+                        x: pr.iter().step_by(2).map(|v| v * 1e3).collect(),
+                        y: pr.iter().skip(1).step_by(2).map(|v| v * 1e3).collect(),
+                        dashed: false,
+                    },
+                ));
+            }
+            (Data::SpeedSweep(sw), _) => {
+                let duration = obj.sweep_duration(bi).unwrap_or(12.0);
+                let mut c = chart(
+                    &format!("Mean CoM speed over {duration} s runs against frequency"),
+                    "frequency [Hz]",
+                    "speed [mm/s]",
+                );
+                let mut press: Vec<f64> = sw.amplitude.clone();
+                press.sort_by(f64::total_cmp);
+                press.dedup();
+                let lag = b
+                    .spec
+                    .get("phase_lag")
+                    .map_or_else(|| params.get("phase_lag"), Ok)?;
+                let (fmin, fmax) = sw
+                    .frequency
+                    .iter()
+                    .fold((f64::INFINITY, 0.0f64), |(a, b), f| (a.min(*f), b.max(*f)));
+                let fs: Vec<f64> = (0..=16)
+                    .map(|i| fmin + (fmax - fmin) * f64::from(i) / 16.0)
+                    .collect();
+                for (pi, p) in press.iter().enumerate() {
+                    let sel: Vec<usize> = (0..sw.amplitude.len())
+                        .filter(|&i| sw.amplitude[i] == *p)
+                        .collect();
+                    c.series.push(series(
+                        format!("measured, {:.2} psi", p / PSI),
+                        pi,
+                        SeriesKind::Points {
+                            x: sel.iter().map(|&i| sw.frequency[i]).collect(),
+                            y: sel.iter().map(|&i| sw.speed[i] * 1e3).collect(),
+                            yerr: sw
+                                .speed_std
+                                .as_ref()
+                                .map(|sd| sel.iter().map(|&i| sd[i] * 1e3).collect()),
+                        },
+                    ));
+                    let curve = fs
+                        .par_iter()
+                        .map(|f| {
+                            model
+                                .mean_speed(&Gait::new(*p, *f, lag)?, duration)
+                                .map(|v| v * 1e3)
+                        })
+                        .collect::<Result<Vec<f64>>>()?;
+                    c.series.push(series(
+                        format!("fit, {:.2} psi", p / PSI),
+                        pi,
+                        SeriesKind::Line {
+                            x: fs.clone(),
+                            y: curve,
+                            dashed: false,
+                        },
+                    ));
+                }
+                c.note =
+                    Some("The optimum frequency scales as ≈ 0.2/tau_a (MODELS.md §2).".to_string());
+                write_svg(
+                    dir,
+                    &format!("speed_sweep_{bi}.svg"),
+                    &chart_svg(&c, W, H)?,
+                    &mut figures,
+                )?;
+            }
+            _ => {}
+        }
+    }
+    if !paths.series.is_empty() {
+        paths.note = Some(
+            "Displacements from each track's first sample; y is exaggerated against x (not to scale)."
+                .into(),
+        );
+        write_svg(
+            dir,
+            "com_paths.svg",
+            &chart_svg(&paths, W, H)?,
+            &mut figures,
+        )?;
+    }
+    if let Some(g) = first_gait {
+        write_svg(dir, "body.svg", &body_chart(&model, &g)?, &mut figures)?;
+    }
+    let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
+    write_svg(
+        dir,
+        "residuals.svg",
+        &chart_svg(&resid, W, H)?,
+        &mut figures,
+    )?;
+    write_svg(
+        dir,
+        "params.svg",
+        &table_svg(&param_table(&outcome.result)),
+        &mut figures,
+    )?;
+    fit_summary(exp, &outcome.result, figures).write(dir)
+}
+
+/// The body (link centres joined tail to head) at five instants over the first 12 s, to scale.
+fn body_chart(model: &Snake, gait: &Gait) -> Result<String> {
+    let run = model.simulate(gait, 12.0, 3.0)?;
+    let mut c = chart(
+        &format!(
+            "Body every 3 s at {:.2} psi, {:.3} Hz (fitted parameters)",
+            gait.pressure / PSI,
+            gait.frequency
+        ),
+        "x [mm]",
+        "y [mm]",
+    );
+    c.equal_aspect = true;
+    for (i, (t, links)) in run.t.iter().zip(&run.links).enumerate() {
+        c.series.push(series(
+            format!("t = {t:.0} s"),
+            i,
+            SeriesKind::Line {
+                x: links.iter().map(|l| l[0] * 1e3).collect(),
+                y: links.iter().map(|l| l[1] * 1e3).collect(),
+                dashed: false,
+            },
+        ));
+    }
+    c.note = Some("Polylines through the link centres, tail first; the head leads in +x.".into());
+    chart_svg(&c, W, H)
+}
