@@ -131,6 +131,30 @@ pub fn optimise_file(
                 ),
             })
         }
+        "snake" => {
+            let (opt, search) = optimise::snake::optimise(&problem, progress)?;
+            let mut text =
+                serde_json::to_string_pretty(&opt).map_err(|e| Error::Invalid(e.to_string()))?;
+            text.push('\n');
+            write_atomic(&json, text.as_bytes())?;
+            if let Some(dir) = report_dir {
+                report::snake::optimum_report(&problem, &opt, &search, dir)?;
+            }
+            let s = &opt.predicted.speed;
+            Ok(OptRun {
+                json,
+                report: report_dir.map(Path::to_path_buf),
+                summary: format!(
+                    "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
+                    opt.schedule.frequency.value,
+                    opt.schedule.pressure.value,
+                    opt.schedule.phase_lag.value,
+                    s.value,
+                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+                    opt.predicted.heading_drift.value
+                ),
+            })
+        }
         other => Err(Error::Config {
             path: path.to_path_buf(),
             key: "model".into(),

@@ -6,12 +6,9 @@
 //! parameter). The predicted speed's standard error is propagated from the fit's covariance by
 //! the delta method ([`fit::propagate`]).
 
-use argmin::core::{CostFunction, Executor};
-use argmin::solver::neldermead::NelderMead;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Problem, Quantity};
+use super::{search, Problem, Quantity};
 use crate::error::{Error, Result};
 use crate::fit;
 use crate::models::inchworm::{Drive, Inchworm};
@@ -175,65 +172,10 @@ pub struct Search {
     pub grid: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
 }
 
-fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    if n <= 1 || hi <= lo {
-        return vec![lo];
-    }
-    (0..n)
-        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
-        .collect()
-}
-
-struct Cost<'a> {
-    model: &'a Inchworm,
-    limits: &'a Limits,
-    /// Which of (V, f, duty) are free, and their index in the search vector.
-    free: Vec<usize>,
-    base: [f64; 3],
-    evals: std::sync::atomic::AtomicUsize,
-}
-
-impl Cost<'_> {
-    /// The drive at box-normalised coordinates `u` (clamped into the box).
-    fn drive(&self, u: &[f64]) -> [f64; 3] {
-        let (lo, hi) = (self.limits.lo(), self.limits.hi());
-        let mut x = self.base;
-        for (k, &i) in self.free.iter().enumerate() {
-            x[i] = lo[i] + (hi[i] - lo[i]) * u[k].clamp(0.0, 1.0);
-        }
-        x
-    }
-
-    /// Speed (m/s) at `x`, and the power-cap violation (W).
-    fn speed(&self, x: [f64; 3]) -> Result<(f64, f64)> {
-        self.evals
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let d = Drive::new(x[0], x[1], x[2])?;
-        let over = self
-            .limits
-            .power_max
-            .map_or(0.0, |pm| (self.model.power(&d) - pm).max(0.0));
-        Ok((self.model.steady_speed(&d)?, over))
-    }
-}
-
-impl CostFunction for &Cost<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, u: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
-        let outside: f64 = u.iter().map(|v| (v - v.clamp(0.0, 1.0)).abs()).sum();
-        let (v, over) = self
-            .speed(self.drive(u))
-            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
-        // 1 m/s per W over the cap, and per unit outside the box: far above any speed gain.
-        Ok(-v + over * 1e3 + outside)
-    }
-}
-
 /// Finds the fastest drive for `problem`.
 ///
 /// # Errors
-/// Limit and model errors; [`Error::Invalid`] when no grid point satisfies the power cap.
+/// Limit and model errors; [`Error::Config`] when no grid point satisfies the power cap.
 pub fn optimise(
     problem: &Problem,
     progress: &(dyn Fn(u64) + Sync),
@@ -242,78 +184,22 @@ pub fn optimise(
     let limits = Limits::from_problem(problem)?;
     let model = Inchworm::from_params(&problem.params)?;
     let (lo, hi) = (limits.lo(), limits.hi());
-    let free: Vec<usize> = (0..3).filter(|&i| hi[i] > lo[i]).collect();
-    let cost = Cost {
-        model: &model,
-        limits: &limits,
-        free: free.clone(),
-        base: lo,
-        evals: std::sync::atomic::AtomicUsize::new(0),
+    let objective = |x: [f64; 3]| -> Result<(f64, f64)> {
+        let d = Drive::new(x[0], x[1], x[2])?;
+        let over = limits
+            .power_max
+            .map_or(0.0, |pm| (model.power(&d) - pm).max(0.0));
+        // The violation in W: the search weighs it at 1e3 a unit, so 1 mW over costs 1 m/s.
+        Ok((model.steady_speed(&d)?, over))
     };
-    let vs = linspace(lo[0], hi[0], 9);
-    let fs = linspace(lo[1], hi[1], ((hi[1] - lo[1]) / 0.5).round() as usize + 1);
-    let ds = linspace(lo[2], hi[2], 5);
-    let points: Vec<[f64; 3]> = vs
-        .iter()
-        .flat_map(|&v| {
-            let ds = &ds;
-            fs.iter()
-                .flat_map(move |&f| ds.iter().map(move |&d| [v, f, d]))
-        })
-        .collect();
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let speeds: Vec<Result<(f64, f64)>> = points
-        .par_iter()
-        .map(|x| {
-            let r = cost.speed(*x);
-            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-            r
-        })
-        .collect();
-    let mut scored = Vec::with_capacity(points.len());
-    for (x, s) in points.iter().zip(speeds) {
-        let (v, over) = s?;
-        scored.push((*x, if over > 0.0 { f64::NAN } else { v }));
-    }
-    let mut ranked: Vec<&([f64; 3], f64)> = scored.iter().filter(|(_, v)| v.is_finite()).collect();
-    if ranked.is_empty() {
-        return Err(Error::Config {
+    let grid = [9, ((hi[1] - lo[1]) / 0.5).round() as usize + 1, 5];
+    let found =
+        search::maximise(lo, hi, grid, &objective, progress).map_err(|e| Error::Config {
             path: problem.path.clone(),
-            key: "limits.power_max".into(),
-            message: "no drive in the box satisfies the power cap".into(),
-        });
-    }
-    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let mut best = *ranked[0];
-    if !free.is_empty() {
-        for (x, _) in ranked.iter().take(3) {
-            let u0: Vec<f64> = free
-                .iter()
-                .map(|&i| (x[i] - lo[i]) / (hi[i] - lo[i]))
-                .collect();
-            let mut simplex = vec![u0.clone()];
-            for k in 0..u0.len() {
-                let mut p = u0.clone();
-                p[k] = if p[k] > 0.5 { p[k] - 0.03 } else { p[k] + 0.03 };
-                simplex.push(p);
-            }
-            let solver = NelderMead::new(simplex)
-                .with_sd_tolerance(1e-7)
-                .map_err(|e| Error::Invalid(e.to_string()))?;
-            let res = Executor::new(&cost, solver)
-                .configure(|s| s.max_iters(150))
-                .run()
-                .map_err(|e| Error::Invalid(format!("Nelder–Mead failed: {e}")))?;
-            if let Some(u) = res.state.best_param.as_ref() {
-                let x = cost.drive(u);
-                let (v, over) = cost.speed(x)?;
-                if over == 0.0 && v > best.1 {
-                    best = (x, v);
-                }
-            }
-        }
-    }
-    let (x, speed) = best;
+            key: "limits".into(),
+            message: e.to_string(),
+        })?;
+    let (x, speed) = (found.x, found.value);
     let drive = Drive::new(x[0], x[1], x[2])?;
     let mut warnings = Vec::new();
     let mut params_source = "defaults".to_string();
@@ -349,19 +235,6 @@ pub fn optimise(
             active.push("power_max".to_string());
         }
     }
-    // The speed map at the best duty, for the report.
-    let di = ds
-        .iter()
-        .enumerate()
-        .min_by(|a, b| (a.1 - x[2]).abs().total_cmp(&(b.1 - x[2]).abs()))
-        .map_or(0, |(i, _)| i);
-    let map: Vec<Vec<f64>> = (0..vs.len())
-        .map(|iv| {
-            (0..fs.len())
-                .map(|jf| scored[(iv * fs.len() + jf) * ds.len() + di].1)
-                .collect()
-        })
-        .collect();
     let power = model.power(&drive);
     let out = InchwormOptimum {
         name: problem.name.clone(),
@@ -389,7 +262,7 @@ pub fn optimise(
         },
         active_limits: active,
         params_source,
-        evaluations: cost.evals.load(std::sync::atomic::Ordering::Relaxed),
+        evaluations: found.evaluations,
         warnings,
         provenance: OptProvenance {
             sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -403,7 +276,11 @@ pub fn optimise(
             model,
             limits,
             best: drive,
-            grid: (vs, fs, map),
+            grid: (
+                found.axes[0].clone(),
+                found.axes[1].clone(),
+                found.slice01(),
+            ),
         },
     ))
 }

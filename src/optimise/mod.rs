@@ -17,12 +17,12 @@
 //! capacitance = 35.0
 //! ```
 //!
-//! The search is a parallel grid over the free schedule variables, then Nelder–Mead (argmin)
-//! refinement from the best grid points in box-normalised coordinates. The objective is only
-//! piecewise smooth (the ratchet switches between stick–slip regimes), so a gradient method would
-//! stall on its kinks; the grid guards against the local optima those regimes create.
+//! Every problem is searched by [`search::maximise`]: a parallel grid over the free schedule
+//! variables, then Nelder–Mead refinement from the best grid points.
 
 pub mod inchworm;
+pub mod search;
+pub mod snake;
 
 use std::path::{Path, PathBuf};
 
