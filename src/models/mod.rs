@@ -5,13 +5,14 @@
 //! experiment reader and `sorofit models` go through.
 
 pub mod inchworm;
+pub mod rolling;
 pub mod snake;
 
 use crate::error::{Error, Result};
 use crate::params::{ParamSet, ParamSpec};
 
 /// The names of the models sorofit knows, in the order `sorofit models` lists them.
-pub const MODELS: &[&str] = &["inchworm", "snake"];
+pub const MODELS: &[&str] = &["inchworm", "snake", "rolling"];
 
 /// The parameter schema of `model`.
 ///
@@ -21,6 +22,7 @@ pub fn schema(model: &str) -> Result<&'static [ParamSpec]> {
     match model {
         "inchworm" => Ok(inchworm::SCHEMA),
         "snake" => Ok(snake::SCHEMA),
+        "rolling" => Ok(rolling::SCHEMA),
         _ => Err(Error::UnknownModel(model.to_string())),
     }
 }

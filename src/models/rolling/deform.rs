@@ -1,0 +1,887 @@
+//! The quasi-static deformation stage: edge pressures → closed profile (MODELS.md §3, paper
+//! §3.2, eqs. 2–16).
+//!
+//! # Formulation
+//! - **Edges.** Each edge (length L) is K = [`NODES_PER_EDGE`] constant-curvature segments of
+//!   length h = L/K, with curvatures κ_ij (positive = inward, towards the triangle's interior).
+//!   Integrating eqs. 3–4 segment by segment is exact: an arc of curvature κ and length ℓ has
+//!   the chord `ℓ·sinc(κℓ/2)` at angle `κℓ/2` to its starting tangent.
+//! - **Closure (eqs. 5–9).** The corners are hinges (the paper's edges carry no end moment,
+//!   eq. 15 is a simply supported beam), so the three chords D₁, D₂, D₃ alone fix the triangle by
+//!   the law of cosines: corner 1 at the origin, corner 2 at (D₁, 0), corner 3 below the x axis.
+//!   Each edge is then rotated so that its chord lies on its side. Closure is impossible when the
+//!   chords violate the triangle inequality (two corners collide).
+//! - **Constitutive law (eq. 2 plus this project's outward compliance).** With the effective
+//!   pressure `P_eff = P − M/S_p`:
+//!   `κ = f⁻¹(P_eff)` for `P_eff > c0`; `κ = 0` for `min(P, c0) ≤ P_eff ≤ c0` (the dead zone);
+//!   `κ = −(min(P, c0) − P_eff)/K_out` below. The literal eq. 2 has no outward branch: an
+//!   unpressurised edge could never bend, edge 2 would stop with its corners 154 mm apart and the
+//!   robot would never roll (MODELS.md). `f` and `f⁻¹` are [`crate::fit::cubic::CubicFit`]'s.
+//! - **Edge–edge contact (eqs. 15–16).** Each edge is sampled at 4 points per segment (on the
+//!   exact arcs); the penetration δ of a sample of edge i into edge j ≠ i is its distance past
+//!   edge j towards j's exterior (the left of the clockwise traversal), from the closest point of
+//!   the sampled polyline of j, signed by the segment normal or, at a vertex, by the mean of the
+//!   two adjacent normals (the pseudo-normal of Bærentzen & Aanæs 2005). Samples whose closest
+//!   point is an end of edge j (a corner) or farther than L/10 from it are not in contact. The
+//!   load `q = k_c·δ` always pushes an edge outwards, and its moment is eq. 15,
+//!   `M(s) = (s/L)·∫₀ᴸ∫₀ˢq − ∫₀ˢ∫₀ˢq` (trapezoidal double integrals on the samples), so
+//!   `M/S_p = (k_c/S_p)·[…δ…]`: only `contact_ratio = k_c/S_p` matters. A segment's curvature
+//!   uses M at its midpoint. Self-contact of an edge is not modelled: continuation keeps the
+//!   curl of edge 2 well below a full turn (tested).
+//! - **Solution.** The unknowns are the 3K curvatures; the residual is
+//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with a forward-difference Jacobian, refreshed by
+//!   Broyden's ("good") update between solves and recomputed when a step fails, with
+//!   backtracking on ‖F‖₂ (Dennis & Schnabel 1996, §6.3, §8.1); an iterate whose chords cannot
+//!   close counts as a failed step. Converged when ‖F‖∞ ≤ 10⁻⁶/L.
+//! - **Continuation.** The solution follows the pressure history: each solve starts from the
+//!   previous state (curvatures and Jacobian), and a pressure increment is split into pieces of at
+//!   most [`MAX_STEP`] (halved further when a piece does not converge, down to 1/1024 of the
+//!   increment). Without it Newton accepts a self-intersecting spiral: edge 2 alone at 0.2 MPa
+//!   would curl 566° (κ = f⁻¹(0.2 MPa) = 0.0494 1/mm over 200 mm).
+//! - **Closure lost.** When no piece converges (in practice: the corners would collide), the
+//!   last feasible shape is kept and flagged; the next solve resumes from it.
+//!
+//! # Why hand-written
+//! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
+//! but not to differentiate by hand; the system is small (120 unknowns), so a dense Newton–Broyden
+//! loop on nalgebra's LU is simpler than wiring argmin's solvers, which take no warm Jacobian.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::schedule::Schedule;
+use super::{Point, Rolling, ShapeTable, NODES_PER_EDGE};
+use crate::error::{Error, Result};
+use crate::fit::cubic::CubicFit;
+
+/// Largest pressure change (Pa) in one continuation piece.
+pub const MAX_STEP: f64 = 5e3;
+
+const K: usize = NODES_PER_EDGE;
+/// Contact samples per segment.
+const SUB: usize = 4;
+/// Samples per edge, both ends included.
+const FINE: usize = K * SUB + 1;
+/// Unknowns: one curvature per segment.
+const N: usize = 3 * K;
+/// Segments per culling box when searching for the closest point.
+const CHUNK: usize = 8;
+/// Newton iterations per solve.
+const MAX_ITER: usize = 40;
+/// Step halvings in the line search.
+const MAX_HALVINGS: usize = 12;
+/// Halvings of a pressure increment before giving up.
+const MAX_SPLITS: usize = 4;
+
+/// A solved deformation: the pressures, the curvatures, and the Jacobian for the next warm start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pressures: [f64; 3],
+    kappa: Vec<f64>,
+    jacobian: Option<DMatrix<f64>>,
+    /// The pressure increment that could not be followed, while closure is lost.
+    blocked: Option<[f64; 3]>,
+}
+
+impl State {
+    /// The undeformed robot at zero pressure.
+    pub fn undeformed() -> Self {
+        State {
+            pressures: [0.0; 3],
+            kappa: vec![0.0; N],
+            jacobian: None,
+            blocked: None,
+        }
+    }
+
+    /// The pressures this state was solved at (Pa); behind the requested ones when closure was
+    /// lost.
+    pub fn pressures(&self) -> [f64; 3] {
+        self.pressures
+    }
+
+    /// Segment curvatures (1/m), K per edge, edges 1, 2, 3 in turn.
+    pub fn curvatures(&self) -> &[f64] {
+        &self.kappa
+    }
+}
+
+/// The shape at `pressures` (Pa), continued from `warm` (from the undeformed robot at zero
+/// pressure when `None`): the profile's `3·K` nodes, the state for the next call, and whether
+/// the target was reached. When it was not (closure impossible), the nodes and state are the
+/// last feasible ones on the way.
+///
+/// # Errors
+/// [`Error::Invalid`] for an unphysical model or a pressure that is not finite and ≥ 0.
+pub fn shape_at(
+    model: &Rolling,
+    pressures: [f64; 3],
+    warm: Option<&State>,
+) -> Result<(Vec<Point>, State, bool)> {
+    model.check()?;
+    if pressures.iter().any(|p| !(p.is_finite() && *p >= 0.0)) {
+        return Err(Error::Invalid(format!(
+            "rolling: pressures must be finite and ≥ 0 Pa, got {pressures:?}"
+        )));
+    }
+    let sys = System::new(model);
+    let start = warm.cloned().unwrap_or_else(State::undeformed);
+    let (state, reached) = sys.continue_to(start, pressures);
+    let geo = sys.geometry(&state.kappa).ok_or_else(|| {
+        Error::Invalid("rolling: the warm-start state does not close".to_string())
+    })?;
+    Ok((geo.nodes(), state, reached))
+}
+
+/// Shapes every `dt` (≈ 5 ms; adjusted so that samples fall on 0 and the end) along `schedule`,
+/// by continuation from the undeformed robot.
+///
+/// # Errors
+/// [`Error::Invalid`] for a `dt` that is not finite and > 0, more than 10⁶ samples, or an
+/// unphysical model.
+pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Result<ShapeTable> {
+    model.check()?;
+    let duration = schedule.duration();
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(Error::Invalid(format!(
+            "deformation table: dt must be finite and > 0 s, got {dt}"
+        )));
+    }
+    let steps = (duration / dt).ceil();
+    if steps > 1e6 {
+        return Err(Error::Invalid(format!(
+            "deformation table: {steps} samples of {dt} s over {duration} s exceed 10⁶"
+        )));
+    }
+    let steps = (steps as usize).max(1);
+    let sys = System::new(model);
+    let mut table = ShapeTable {
+        t: Vec::with_capacity(steps + 1),
+        nodes: Vec::with_capacity(steps + 1),
+        feasible: Vec::with_capacity(steps + 1),
+        pressures: Vec::with_capacity(steps + 1),
+    };
+    let mut state = State::undeformed();
+    for k in 0..=steps {
+        let t = duration * k as f64 / steps as f64;
+        let p = schedule.pressures(t);
+        let (next, reached) = sys.continue_to(state, p);
+        state = next;
+        let geo = sys.geometry(&state.kappa).ok_or_else(|| {
+            Error::Invalid(format!("deformation table: no closed shape at t = {t} s"))
+        })?;
+        table.t.push(t);
+        table.nodes.push(geo.nodes());
+        table.feasible.push(reached);
+        table.pressures.push(p);
+    }
+    Ok(table)
+}
+
+/// The constitutive law of one segment: curvature (1/m) at pressure `p` and effective pressure
+/// `p_eff = p − M/S_p` (Pa).
+fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
+    let c0 = f.c[0];
+    if p_eff > c0 {
+        f.curvature(p_eff)
+    } else {
+        let knee = p.min(c0);
+        if p_eff >= knee {
+            0.0
+        } else {
+            -(knee - p_eff) / k_out
+        }
+    }
+}
+
+/// `sin(x)/x`, exact at 0.
+fn sinc(x: f64) -> f64 {
+    if x.abs() < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        x.sin() / x
+    }
+}
+
+/// A closed shape: the samples of each edge in the construction frame.
+struct Geometry {
+    fine: [Vec<Point>; 3],
+}
+
+impl Geometry {
+    /// The `3·K` profile nodes (each edge's first corner and its K − 1 interior nodes).
+    fn nodes(&self) -> Vec<Point> {
+        self.fine
+            .iter()
+            .flat_map(|e| e.iter().step_by(SUB).take(K).copied())
+            .collect()
+    }
+}
+
+/// An axis-aligned box around a run of segments.
+#[derive(Clone, Copy)]
+struct Aabb {
+    lo: Point,
+    hi: Point,
+}
+
+impl Aabb {
+    /// Squared distance from `p` to the box (0 inside).
+    fn distance2(&self, p: Point) -> f64 {
+        let dx = (self.lo[0] - p[0]).max(p[0] - self.hi[0]).max(0.0);
+        let dy = (self.lo[1] - p[1]).max(p[1] - self.hi[1]).max(0.0);
+        dx * dx + dy * dy
+    }
+
+    /// Squared distance between two boxes (0 when they overlap).
+    fn gap2(&self, o: &Aabb) -> f64 {
+        let dx = (o.lo[0] - self.hi[0]).max(self.lo[0] - o.hi[0]).max(0.0);
+        let dy = (o.lo[1] - self.hi[1]).max(self.lo[1] - o.hi[1]).max(0.0);
+        dx * dx + dy * dy
+    }
+}
+
+/// The model's deformation equations.
+struct System {
+    length: f64,
+    f: CubicFit,
+    k_out: f64,
+    ratio: f64,
+    pressures: [f64; 3],
+}
+
+impl System {
+    fn new(model: &Rolling) -> Self {
+        System {
+            length: model.edge_length,
+            f: model.free_bending(),
+            k_out: model.k_out,
+            ratio: model.contact_ratio,
+            pressures: [0.0; 3],
+        }
+    }
+
+    /// Builds the closed shape for `kappa`; `None` when the chords cannot close.
+    fn geometry(&self, kappa: &[f64]) -> Option<Geometry> {
+        let h = self.length / K as f64;
+        let sub = h / SUB as f64;
+        let mut local: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        for (i, pts) in local.iter_mut().enumerate() {
+            pts.reserve(FINE);
+            let (mut theta, mut x, mut y) = (0.0_f64, 0.0_f64, 0.0_f64);
+            pts.push([0.0, 0.0]);
+            for &k in kappa.get(i * K..(i + 1) * K)? {
+                for m in 1..=SUB {
+                    let l = sub * m as f64;
+                    let (half, c) = (0.5 * k * l, l * sinc(0.5 * k * l));
+                    let a = theta + half;
+                    pts.push([x + c * a.cos(), y + c * a.sin()]);
+                }
+                let half = 0.5 * k * h;
+                let c = h * sinc(half);
+                x += c * (theta + half).cos();
+                y += c * (theta + half).sin();
+                theta += k * h;
+            }
+        }
+        let chord = |i: usize| -> Point { local[i].last().copied().unwrap_or([0.0, 0.0]) };
+        let d: Vec<f64> = (0..3).map(|i| chord(i)[0].hypot(chord(i)[1])).collect();
+        let (d1, d2, d3) = (d[0], d[1], d[2]);
+        let tiny = 1e-9 * self.length;
+        if !(d1 > tiny && d2 > tiny && d3 > tiny) {
+            return None;
+        }
+        let x3 = (d1 * d1 + d3 * d3 - d2 * d2) / (2.0 * d1);
+        let y3sq = d3 * d3 - x3 * x3;
+        if y3sq.is_nan() || y3sq <= tiny * tiny {
+            return None;
+        }
+        let corners = [[0.0, 0.0], [d1, 0.0], [x3, -y3sq.sqrt()]];
+        let mut fine: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        for i in 0..3 {
+            let (a, b) = (corners[i], corners[(i + 1) % 3]);
+            let c = chord(i);
+            let psi = (b[1] - a[1]).atan2(b[0] - a[0]) - c[1].atan2(c[0]);
+            let (s, co) = psi.sin_cos();
+            fine[i] = local[i]
+                .iter()
+                .map(|p| [a[0] + co * p[0] - s * p[1], a[1] + s * p[0] + co * p[1]])
+                .collect();
+            // The rotation lands the end on the next corner up to rounding; make it exact so
+            // adjacent edges share their corner.
+            if let Some(last) = fine[i].last_mut() {
+                *last = b;
+            }
+        }
+        Some(Geometry { fine })
+    }
+
+    /// Penetration depths of every sample of every edge into the other two edges (m).
+    fn penetrations(&self, geo: &Geometry) -> [Vec<f64>; 3] {
+        let cutoff = 0.1 * self.length;
+        let boxes: Vec<Vec<Aabb>> = geo
+            .fine
+            .iter()
+            .map(|e| {
+                e.windows(CHUNK + 1)
+                    .step_by(CHUNK)
+                    .map(|w| {
+                        let mut lo = w[0];
+                        let mut hi = w[0];
+                        for p in w {
+                            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+                        }
+                        Aabb { lo, hi }
+                    })
+                    .collect()
+            })
+            .collect();
+        let cut2 = cutoff * cutoff;
+        let mut out: [Vec<f64>; 3] = [vec![0.0; FINE], vec![0.0; FINE], vec![0.0; FINE]];
+        let mut near: Vec<usize> = Vec::with_capacity(boxes.first().map_or(0, Vec::len));
+        for i in 0..3 {
+            for (ci, bi) in boxes[i].iter().enumerate() {
+                let first = ci * CHUNK;
+                let last = (first + CHUNK).min(FINE - 1);
+                for j in (0..3).filter(|&j| j != i) {
+                    // Only chunks of edge j within the cutoff of this chunk can be in contact.
+                    near.clear();
+                    near.extend((0..boxes[j].len()).filter(|&cj| bi.gap2(&boxes[j][cj]) < cut2));
+                    if near.is_empty() {
+                        continue;
+                    }
+                    let samples = geo.fine[i][first..=last].iter();
+                    for (o, &p) in out[i][first..=last].iter_mut().zip(samples) {
+                        let d = penetration(p, &geo.fine[j], &boxes[j], &near, cut2);
+                        *o = o.max(d);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The residual `κ − law(P, P − M/S_p)`; `None` when the shape does not close.
+    fn residual(&self, kappa: &[f64]) -> Option<DVector<f64>> {
+        let geo = self.geometry(kappa)?;
+        let delta = self.penetrations(&geo);
+        let ds = self.length / (K * SUB) as f64;
+        let mut r = DVector::zeros(N);
+        let mut i1 = vec![0.0; FINE];
+        let mut i2 = vec![0.0; FINE];
+        for i in 0..3 {
+            let q = &delta[i];
+            let loaded = q.iter().any(|&v| v > 0.0);
+            if loaded {
+                for m in 1..FINE {
+                    i1[m] = i1[m - 1] + 0.5 * ds * (q[m - 1] + q[m]);
+                    i2[m] = i2[m - 1] + 0.5 * ds * (i1[m - 1] + i1[m]);
+                }
+            }
+            let total = i2[FINE - 1];
+            for j in 0..K {
+                let mid = j * SUB + SUB / 2;
+                let m_over_sp = if loaded {
+                    let s = mid as f64 * ds;
+                    self.ratio * (s / self.length * total - i2[mid])
+                } else {
+                    0.0
+                };
+                let p = self.pressures[i];
+                let target = curvature_law(&self.f, self.k_out, p, p - m_over_sp);
+                r[i * K + j] = kappa[i * K + j] - target;
+            }
+        }
+        Some(r)
+    }
+
+    /// Forward-difference Jacobian of the residual at `x` (backward where forward does not close).
+    fn jacobian(&self, x: &[f64], f0: &DVector<f64>) -> Option<DMatrix<f64>> {
+        let mut jac = DMatrix::zeros(N, N);
+        let mut xp = x.to_vec();
+        for k in 0..N {
+            let h = 1e-7 * (x[k].abs() + 1.0 / self.length);
+            xp[k] = x[k] + h;
+            let col = match self.residual(&xp) {
+                Some(f1) => (f1 - f0) / h,
+                None => {
+                    xp[k] = x[k] - h;
+                    (f0 - self.residual(&xp)?) / h
+                }
+            };
+            jac.set_column(k, &col);
+            xp[k] = x[k];
+        }
+        Some(jac)
+    }
+
+    /// Newton–Broyden with backtracking from `x` at the current pressures.
+    fn newton(
+        &self,
+        x: &[f64],
+        jac: Option<DMatrix<f64>>,
+    ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
+        let tol = 1e-6 / self.length;
+        let mut x = DVector::from_column_slice(x);
+        let mut f = self.residual(x.as_slice())?;
+        let mut jac = jac;
+        let mut fresh = false;
+        for _ in 0..MAX_ITER {
+            if f.amax() <= tol {
+                return Some((x.as_slice().to_vec(), jac));
+            }
+            let j = match jac.take() {
+                Some(j) => j,
+                None => {
+                    fresh = true;
+                    self.jacobian(x.as_slice(), &f)?
+                }
+            };
+            let step = j.clone().lu().solve(&(-&f));
+            let accepted = step.and_then(|dx| {
+                let norm = f.norm();
+                let mut lambda = 1.0;
+                for _ in 0..=MAX_HALVINGS {
+                    let xt = &x + &dx * lambda;
+                    if let Some(ft) = self.residual(xt.as_slice()) {
+                        if ft.norm() <= (1.0 - 1e-4 * lambda) * norm {
+                            return Some((dx * lambda, xt, ft));
+                        }
+                    }
+                    lambda *= 0.5;
+                }
+                None
+            });
+            match accepted {
+                Some((s, xt, ft)) => {
+                    // Broyden's good update: J += (y − J·s)·sᵀ / (sᵀs).
+                    let y = &ft - &f;
+                    let js = &j * &s;
+                    let ss = s.dot(&s);
+                    let mut j = j;
+                    if ss > 0.0 {
+                        j += (y - js) * s.transpose() / ss;
+                    }
+                    jac = Some(j);
+                    x = xt;
+                    f = ft;
+                    fresh = false;
+                }
+                None if !fresh => {
+                    // A stale Jacobian misled the step: recompute it and retry.
+                    jac = None;
+                }
+                None => return None,
+            }
+        }
+        (f.amax() <= tol).then(|| (x.as_slice().to_vec(), jac))
+    }
+
+    /// Continues `state` to `target` pressures in pieces of at most [`MAX_STEP`], halving a piece
+    /// that does not converge. Returns the last state reached and whether it is the target.
+    fn continue_to(&self, state: State, target: [f64; 3]) -> (State, bool) {
+        let mut state = state;
+        let from = state.pressures;
+        let delta = [0, 1, 2].map(|i| target[i] - from[i]);
+        if let Some(b) = state.blocked {
+            // Pressing on in the direction that lost closure cannot regain it: only a move back
+            // (a release) is worth a solve.
+            if (0..3).map(|i| delta[i] * b[i]).sum::<f64>() > 0.0 {
+                return (state, false);
+            }
+        }
+        let mut sys = System {
+            length: self.length,
+            f: self.f.clone(),
+            k_out: self.k_out,
+            ratio: self.ratio,
+            pressures: from,
+        };
+        let span = delta.iter().fold(0.0, |a: f64, d| a.max(d.abs()));
+        let pieces = ((span / MAX_STEP).ceil() as usize).max(1);
+        let (mut u, mut du, mut splits) = (0.0, 1.0 / pieces as f64, 0);
+        while u < 1.0 {
+            let next_u = (u + du).min(1.0);
+            let p = if next_u >= 1.0 {
+                target
+            } else {
+                [0, 1, 2].map(|i| from[i] + delta[i] * next_u)
+            };
+            sys.pressures = p;
+            match sys.newton(&state.kappa, state.jacobian.clone()) {
+                Some((kappa, jacobian)) => {
+                    state = State {
+                        pressures: p,
+                        kappa,
+                        jacobian,
+                        blocked: None,
+                    };
+                    u = next_u;
+                }
+                None if splits < MAX_SPLITS => {
+                    splits += 1;
+                    du *= 0.5;
+                    state.jacobian = None;
+                }
+                None => {
+                    state.blocked = Some([0, 1, 2].map(|i| p[i] - state.pressures[i]));
+                    return (state, false);
+                }
+            }
+        }
+        (state, true)
+    }
+}
+
+/// Penetration of `p` past the sampled edge `edge` towards its exterior (m); 0 when `p` is on the
+/// interior side, beyond the edge's ends, or farther than √`cut2`. Only the chunks `near` of
+/// `edge` (boxes `boxes`) are searched.
+fn penetration(p: Point, edge: &[Point], boxes: &[Aabb], near: &[usize], cut2: f64) -> f64 {
+    let mut best = cut2;
+    // (segment index, clamped parameter) of the closest point found so far.
+    let mut hit: Option<(usize, f64)> = None;
+    for &b in near {
+        if boxes[b].distance2(p) >= best {
+            continue;
+        }
+        let first = b * CHUNK;
+        let last = (first + CHUNK).min(edge.len() - 1);
+        for s in first..last {
+            let (a, e) = (edge[s], edge[s + 1]);
+            let (tx, ty) = (e[0] - a[0], e[1] - a[1]);
+            let len2 = tx * tx + ty * ty;
+            if len2 <= 0.0 {
+                continue;
+            }
+            let u = (((p[0] - a[0]) * tx + (p[1] - a[1]) * ty) / len2).clamp(0.0, 1.0);
+            let (dx, dy) = (p[0] - a[0] - u * tx, p[1] - a[1] - u * ty);
+            let dist2 = dx * dx + dy * dy;
+            if dist2 < best {
+                best = dist2;
+                hit = Some((s, u));
+            }
+        }
+    }
+    let Some((s, u)) = hit else { return 0.0 };
+    let segs = edge.len() - 1;
+    let normal = |k: usize| -> Point {
+        let (a, e) = (edge[k], edge[k + 1]);
+        let len = (e[0] - a[0]).hypot(e[1] - a[1]).max(f64::MIN_POSITIVE);
+        // Left of the clockwise traversal: the exterior.
+        [-(e[1] - a[1]) / len, (e[0] - a[0]) / len]
+    };
+    let (c, n) = if u <= 0.0 {
+        if s == 0 {
+            return 0.0;
+        }
+        let (n0, n1) = (normal(s - 1), normal(s));
+        (edge[s], [n0[0] + n1[0], n0[1] + n1[1]])
+    } else if u >= 1.0 {
+        if s + 1 == segs {
+            return 0.0;
+        }
+        let (n0, n1) = (normal(s), normal(s + 1));
+        (edge[s + 1], [n0[0] + n1[0], n0[1] + n1[1]])
+    } else {
+        let a = edge[s];
+        let e = edge[s + 1];
+        (
+            [a[0] + u * (e[0] - a[0]), a[1] + u * (e[1] - a[1])],
+            normal(s),
+        )
+    };
+    let side = (p[0] - c[0]) * n[0] + (p[1] - c[1]) * n[1];
+    if side > 0.0 {
+        best.sqrt()
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::rolling::mass_properties;
+    use crate::models::rolling::schedule::Phase;
+    use std::f64::consts::PI;
+
+    fn model() -> Rolling {
+        Rolling::paper().unwrap()
+    }
+
+    #[test]
+    fn zero_pressure_is_the_equilateral_triangle() {
+        let m = model();
+        let (nodes, _, ok) = shape_at(&m, [0.0; 3], None).unwrap();
+        assert!(ok);
+        assert_eq!(nodes.len(), 3 * K);
+        let l = 0.2;
+        let c = [nodes[0], nodes[K], nodes[2 * K]];
+        let expect = [[0.0, 0.0], [l, 0.0], [l / 2.0, -l * 3f64.sqrt() / 2.0]];
+        for (a, b) in c.iter().zip(expect) {
+            assert!(
+                (a[0] - b[0]).abs() < 1e-14 && (a[1] - b[1]).abs() < 1e-14,
+                "{a:?} vs {b:?}"
+            );
+        }
+        let (g, rp) = mass_properties(&nodes);
+        assert!((g[0] - 0.1).abs() < 1e-14 && (g[1] + 0.057_735_026_918_962_58).abs() < 1e-14);
+        assert!((rp - l / 6f64.sqrt()).abs() < 1e-14);
+    }
+
+    /// Circle through three points: (centre, radius).
+    fn circle(a: Point, b: Point, c: Point) -> (Point, f64) {
+        let d = 2.0 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]));
+        let sq = |p: Point| p[0] * p[0] + p[1] * p[1];
+        let ux = (sq(a) * (b[1] - c[1]) + sq(b) * (c[1] - a[1]) + sq(c) * (a[1] - b[1])) / d;
+        let uy = (sq(a) * (c[0] - b[0]) + sq(b) * (a[0] - c[0]) + sq(c) * (b[0] - a[0])) / d;
+        ([ux, uy], (a[0] - ux).hypot(a[1] - uy))
+    }
+
+    #[test]
+    fn single_edge_is_an_arc_of_the_free_curvature() {
+        let m = model();
+        let (nodes, state, ok) = shape_at(&m, [0.06e6, 0.0, 0.0], None).unwrap();
+        assert!(ok);
+        // κ = f⁻¹(0.06 MPa), solved here independently by bisection on the paper's cubic (1/mm).
+        let f = |k: f64| 0.041 + 3.374 * k - 70.241 * k * k + 1359.551 * k * k * k - 0.06;
+        let (mut lo, mut hi) = (0.0, 0.02);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > 0.0 {
+                hi = mid
+            } else {
+                lo = mid
+            }
+        }
+        let kappa = 0.5 * (lo + hi) * 1e3;
+        assert!((kappa - 6.34).abs() < 0.05, "κ = {kappa} 1/m");
+        // Edge 1's nodes (and the far corner) all lie on one circle of radius 1/κ.
+        let mut pts: Vec<Point> = nodes[0..K].to_vec();
+        pts.push(nodes[K]);
+        let (c, r) = circle(pts[0], pts[K / 2], pts[K]);
+        assert!(
+            (r - 1.0 / kappa).abs() < 1e-9 / kappa,
+            "r = {r} vs {}",
+            1.0 / kappa
+        );
+        for p in &pts {
+            assert!(((p[0] - c[0]).hypot(p[1] - c[1]) - r).abs() < 1e-12);
+        }
+        // Bowed inwards (below the chord), the other edges straight (no contact at 0.06 MPa).
+        assert!(pts[K / 2][1] < 0.0);
+        assert!(state.curvatures()[K..].iter().all(|&k| k == 0.0));
+        // Chord of an arc: 2·sin(κL/2)/κ.
+        let chord = 2.0 * (kappa * 0.1).sin() / kappa;
+        assert!((nodes[K][0] - chord).abs() < 1e-12);
+    }
+
+    /// Total turning of each edge (degrees).
+    fn turning(state: &State) -> [f64; 3] {
+        let h = 0.2 / K as f64;
+        [0, 1, 2]
+            .map(|i| state.curvatures()[i * K..(i + 1) * K].iter().sum::<f64>() * h * 180.0 / PI)
+    }
+
+    /// The profile's edges as closed polylines of nodes, corners included at both ends.
+    fn edges(nodes: &[Point]) -> [Vec<Point>; 3] {
+        [0, 1, 2].map(|i| (0..=K).map(|j| nodes[(i * K + j) % (3 * K)]).collect())
+    }
+
+    fn cross(a: Point, b: Point, c: Point) -> f64 {
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    }
+
+    /// Whether segments ab and cd cross properly.
+    fn crosses(a: Point, b: Point, c: Point, d: Point) -> bool {
+        let (d1, d2) = (cross(a, b, c), cross(a, b, d));
+        let (d3, d4) = (cross(c, d, a), cross(c, d, b));
+        d1 * d2 < 0.0 && d3 * d4 < 0.0
+    }
+
+    /// Number of proper crossings between non-adjacent segments of one edge.
+    fn self_crossings(e: &[Point]) -> usize {
+        let mut n = 0;
+        for a in 0..e.len() - 1 {
+            for b in a + 2..e.len() - 1 {
+                n += usize::from(crosses(e[a], e[a + 1], e[b], e[b + 1]));
+            }
+        }
+        n
+    }
+
+    /// Brute-force penetration depth of the nodes into the other edges: distance to the closest
+    /// segment of the other edge when on its exterior (left) side, no culling, no cutoff.
+    fn max_depth(nodes: &[Point]) -> f64 {
+        let e = edges(nodes);
+        let mut worst: f64 = 0.0;
+        for i in 0..3 {
+            for &p in &e[i][1..K] {
+                for j in (0..3).filter(|&j| j != i) {
+                    let (mut best, mut side) = (f64::INFINITY, 0.0);
+                    for s in 0..K {
+                        let (a, b) = (e[j][s], e[j][s + 1]);
+                        let t = [b[0] - a[0], b[1] - a[1]];
+                        let u = ((p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1])
+                            / (t[0] * t[0] + t[1] * t[1]);
+                        if !(0.0..=1.0).contains(&u) {
+                            continue;
+                        }
+                        let d = (p[0] - a[0] - u * t[0]).hypot(p[1] - a[1] - u * t[1]);
+                        if d < best {
+                            best = d;
+                            side = cross(a, b, p);
+                        }
+                    }
+                    if side > 0.0 && best < 0.02 {
+                        worst = worst.max(best);
+                    }
+                }
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn paper_schedule_table() {
+        let m = model();
+        let s = Schedule::paper();
+        let started = std::time::Instant::now();
+        let table = deformation_table(&m, &s, 5e-3).unwrap();
+        eprintln!("table built in {:.2?} (not asserted)", started.elapsed());
+        assert_eq!(table.t.len(), 1001);
+        assert!((table.t[1000] - 5.0).abs() < 1e-12);
+        for k in (0..=1000).step_by(100) {
+            let n = &table.nodes[k];
+            let (g, rp) = mass_properties(n);
+            let mm = |p: Point| format!("({:.1}, {:.1})", p[0] * 1e3, p[1] * 1e3);
+            eprintln!(
+                "t = {:.1} s feasible {} corners {} {} {} CoM {} r_p {:.2} mm",
+                table.t[k],
+                table.feasible[k],
+                mm(n[0]),
+                mm(n[K]),
+                mm(n[2 * K]),
+                mm(g),
+                rp * 1e3
+            );
+        }
+        // Start and end undeformed, and the stiffened edge alone at 1 s and 4 s.
+        for k in [0, 1000] {
+            let (g, rp) = mass_properties(&table.nodes[k]);
+            assert!((g[0] - 0.1).abs() < 1e-12 && (rp - 0.2 / 6f64.sqrt()).abs() < 1e-12);
+        }
+        // No hysteresis: 1 s and 4 s (edge 1 alone at 0.06 MPa) agree to the solver tolerance.
+        for (a, b) in table.nodes[200].iter().zip(&table.nodes[800]) {
+            assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 1e-8);
+        }
+        // Closure is lost only around the peak of edge 2's pressure, never in the stiffening
+        // phase or the final release.
+        let lost: Vec<f64> = table
+            .t
+            .iter()
+            .zip(&table.feasible)
+            .filter(|(_, f)| !**f)
+            .map(|(t, _)| *t)
+            .collect();
+        eprintln!(
+            "closure lost on {} samples, {:?} … {:?} s",
+            lost.len(),
+            lost.first(),
+            lost.last()
+        );
+        assert!(lost.iter().all(|&t| t > 1.5 && t < 3.5));
+        // No interpenetration beyond the penalty's: ≤ 1 mm (L/200), none inside an edge.
+        let mut worst: f64 = 0.0;
+        for n in &table.nodes {
+            worst = worst.max(max_depth(n));
+            for e in edges(n) {
+                assert_eq!(self_crossings(&e), 0);
+            }
+        }
+        eprintln!("largest penetration {:.3} mm", worst * 1e3);
+        assert!(worst < 1e-3, "penetration {worst} m");
+        // Continuity: no sample-to-sample move much larger than its neighbours' (a snap), and
+        // none over 5 mm per 5 ms.
+        let step: Vec<f64> = table
+            .nodes
+            .windows(2)
+            .map(|w| {
+                w[0].iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        let biggest = step.iter().copied().fold(0.0, f64::max);
+        eprintln!("largest node move per sample {:.3} mm", biggest * 1e3);
+        assert!(biggest < 5e-3);
+        for k in 1..step.len() - 1 {
+            let around = step[k - 1].max(step[k + 1]);
+            assert!(
+                step[k] <= 3.0 * around + 2e-4,
+                "jump at t = {}: {} vs {}",
+                table.t[k],
+                step[k],
+                around
+            );
+        }
+    }
+
+    #[test]
+    fn continuation_keeps_edge_2_from_spiralling() {
+        let m = model();
+        let p = [0.06e6, 0.2e6, 0.0];
+        let (nodes, state, reached) = shape_at(&m, p, None).unwrap();
+        let turn = turning(&state);
+        eprintln!(
+            "continued: reached {reached}, turning {turn:.0?}°, stopped at {:?} Pa",
+            state.pressures()
+        );
+        for e in edges(&nodes) {
+            assert_eq!(self_crossings(&e), 0);
+        }
+        assert!(max_depth(&nodes) < 1e-3);
+        assert!(turn[1] < 400.0);
+        // The same equations solved cold, from the free-bending arcs (566° for edge 2): Newton
+        // either fails or lands on a shape that the continued path never visits.
+        let mut sys = System::new(&m);
+        sys.pressures = p;
+        let f = m.free_bending();
+        let free: Vec<f64> = (0..N)
+            .map(|k| curvature_law(&f, m.k_out, p[k / K], p[k / K]))
+            .collect();
+        assert!(
+            (free[K] * 0.2 * 180.0 / PI - 566.0).abs() < 2.0,
+            "{}",
+            free[K] * 0.2 * 180.0 / PI
+        );
+        match sys.newton(&free, None) {
+            None => eprintln!("cold start: no convergence"),
+            Some((kappa, _)) => {
+                let cold = State {
+                    pressures: p,
+                    kappa,
+                    jacobian: None,
+                    blocked: None,
+                };
+                let geo = sys.geometry(&cold.kappa).unwrap();
+                let n = geo.nodes();
+                let crossings: usize = edges(&n).iter().map(|e| self_crossings(e)).sum();
+                eprintln!(
+                    "cold start: turning {:.0?}°, {crossings} self-crossings, depth {:.1} mm",
+                    turning(&cold),
+                    max_depth(&n) * 1e3
+                );
+                assert!(crossings > 0 || max_depth(&n) > 1e-3 || turning(&cold)[1] > 400.0);
+            }
+        }
+    }
+
+    #[test]
+    fn schedule_phase_new_is_used() {
+        let s = Schedule::new(vec![Phase::new(0.1, [0.0; 3])]).unwrap();
+        let t = deformation_table(&model(), &s, 0.05).unwrap();
+        assert_eq!(t.t, vec![0.0, 0.05, 0.1]);
+    }
+}
