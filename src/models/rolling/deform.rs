@@ -41,6 +41,19 @@
 //! - **Closure lost.** When no piece converges (in practice: the corners would collide), the
 //!   last feasible shape is kept and flagged; the next solve resumes from it.
 //!
+//! # What it gives on the paper schedule (defaults, 5 ms samples)
+//! Construction frame, mm (corner 1 at the origin): 0 s and 5 s undeformed, CoM (100, −57.7),
+//! r_p 81.65; 1 s and 4 s (edge 1 at 0.06 MPa, an arc turning 73°) corner 2 (186.7, 0), corner 3
+//! (93.4, −176.9), CoM (93.4, −65.7), r_p 75.87; 1.5 s and 3.5 s (edge 2 at 0.1 MPa, in contact)
+//! corners (198.9, 0), (150.5, −128.6), CoM (102.4, −42.6), r_p 67.85. Edge 2's curl pushes edges
+//! 1 and 3 outwards (their turning goes to −101° and −126°) and the triangle of chords
+//! flattens: at p₂ ≈ 0.19 MPa (t = 1.875 s) corner 3 reaches the line through corners 1 and 2
+//! (corners (167.5, 0), (158.0, −0.1); edge 2 turns 366°, its corners 9.6 mm apart; CoM
+//! (102.1, −0.8), r_p 57.0) and closure is lost until the release brings p₂ back below that
+//! (t = 3.15 s); the path is reversible (1 s and 4 s agree to 1e-8 m). Largest penetration
+//! 0.48 mm, largest node move between samples 2.9 mm. Building the 1001-sample table takes
+//! about 1.7 s in release on a loaded 2-core machine (the paper-schedule test prints it).
+//!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
 //! but not to differentiate by hand; the system is small (120 unknowns), so a dense Newton–Broyden
