@@ -5,6 +5,7 @@
 //! experiment reader and `sorofit models` go through.
 
 pub mod inchworm;
+pub mod rolling;
 pub mod snake;
 
 use crate::error::{Error, Result};

@@ -1,0 +1,798 @@
+//! DOCS
+
+use std::f64::consts::PI;
+
+use super::{Point, ShapeTable};
+use crate::error::{Error, Result};
+use crate::sim::{Dopri5, OdeSystem, Tolerances};
+
+/// Gravitational acceleration (m/s²).
+pub const G: f64 = 9.81;
+/// The integration gives up after this many steps in one run.
+pub const MAX_STEPS: usize = 2_000_000;
+/// At most this many output samples in one run.
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+// |u| beyond which tanh(u) is ±1 to double precision (1 − tanh 20 ≈ 8e-18).
+const U_SAT: f64 = 20.0;
+
+// Gauss–Legendre abscissae (positive half) and weights on [−1, 1] (Abramowitz & Stegun 25.4.30).
+const GL2: [(f64, f64); 1] = [(0.577_350_269_189_625_8, 1.0)];
+const GL4: [(f64, f64); 2] = [
+    (0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+    (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+];
+const GL8: [(f64, f64); 4] = [
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
+    (0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+];
+
+/// Ground contact law per unit length of profile below ground (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Normal stiffness kn (N/m per m of profile, i.e. N/m²).
+    pub kn: f64,
+    /// Normal damping cn (N·s/m²).
+    pub cn: f64,
+    /// Coulomb friction coefficient μ.
+    pub mu: f64,
+    /// Tangential damping ct (N·s/m²).
+    pub ct: f64,
+    /// Friction regularisation speed v_eps (m/s).
+    pub v_eps: f64,
+}
+
+impl Contact {
+    /// MODELS.md §3 defaults: kn 10 N/mm², cn 2e-3 N·s/mm², μ 0.5, ct 2e-6 N·s/mm², v_eps 1 mm/s.
+    pub fn paper() -> Self {
+        Contact {
+            kn: 1.0e7,
+            cn: 2.0e3,
+            mu: 0.5,
+            ct: 2.0,
+            v_eps: 1.0e-3,
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        let ok = |v: f64, positive: bool| v.is_finite() && (v > 0.0 || (!positive && v == 0.0));
+        if ok(self.kn, true)
+            && ok(self.cn, false)
+            && ok(self.mu, false)
+            && ok(self.ct, false)
+            && ok(self.v_eps, true)
+        {
+            Ok(())
+        } else {
+            Err(Error::Invalid(format!(
+                "rolling contact: need finite kn > 0, cn ≥ 0, mu ≥ 0, ct ≥ 0, v_eps > 0 \
+                 (got kn {}, cn {}, mu {}, ct {}, v_eps {} in SI)",
+                self.kn, self.cn, self.mu, self.ct, self.v_eps
+            )))
+        }
+    }
+}
+
+/// How to run the rolling stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollOptions {
+    /// Ground slope β (rad); the world x axis runs uphill.
+    pub slope: f64,
+    /// The paper's eq. 31: I·φ̈ = τ, dropping İ and the shape's own angular momentum h.
+    pub simplified: bool,
+    /// Relative tolerance of the integrator (absolute tolerance: `rtol`·1e-3 in SI units).
+    pub rtol: f64,
+    /// Output sampling interval (s).
+    pub sample_dt: f64,
+    /// Body angle at the start (rad): the rotation from the construction frame to the world;
+    /// π (the default) turns the construction x axis side (edge 1) down onto the ground.
+    pub phi0: f64,
+}
+
+impl Default for RollOptions {
+    fn default() -> Self {
+        RollOptions {
+            slope: 0.0,
+            simplified: false,
+            rtol: 1e-6,
+            sample_dt: 0.01,
+            phi0: PI,
+        }
+    }
+}
+
+/// The outcome of one rolling run, sampled every `sample_dt` (and at the end).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RollRun {
+    /// Sample times (s).
+    pub t: Vec<f64>,
+    /// CoM x in the world (slope) frame (m).
+    pub x: Vec<f64>,
+    /// CoM y in the world (slope) frame, above the ground line (m).
+    pub y: Vec<f64>,
+    /// Body angle φ (rad), unwrapped.
+    pub phi: Vec<f64>,
+    /// Right-hand-side evaluations spent.
+    pub rhs_evals: usize,
+    /// Deepest penetration of the profile into the ground seen at any evaluation (m).
+    pub max_penetration: f64,
+}
+
+/// CoM x advance over `run` (m): last sample minus first, 0 for an empty run.
+pub fn stride(run: &RollRun) -> f64 {
+    match (run.x.first(), run.x.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    }
+}
+
+/// Runs the rolling stage driven by `table` for a body of `mass` (kg) from rest on the ground.
+///
+/// Shorthand for [`RollShape::new`] then [`RollShape::roll`]; build the [`RollShape`] once to
+/// reuse it across contact parameters.
+///
+/// # Errors
+/// [`Error::Invalid`] for a malformed table or bad parameters, [`Error::Integration`] when the
+/// integration fails.
+pub fn roll(table: &ShapeTable, mass: f64, contact: &Contact, opts: &RollOptions) -> Result<RollRun> {
+    RollShape::new(table, mass)?.roll(contact, opts)
+}
+
+/// A shape table prepared for the dynamics: node positions and Hermite slopes relative to the
+/// CoM, and per-interval coefficients of the inertia I(t) and the shape's angular momentum h(t).
+#[derive(Debug, Clone)]
+pub struct RollShape {
+    t: Vec<f64>,
+    n: usize,
+    mass: f64,
+    // At knot k, node i: position relative to the CoM and its time slope (index k·n + i).
+    rel: Vec<Point>,
+    rel_slope: Vec<Point>,
+    // Interval k: I = Σ_{q≤r} G_qr·B_q·B_r (off-diagonal entries doubled), pairs in SYM order.
+    gram: Vec<[f64; 10]>,
+    // Interval k: h = (1/Δ)·Σ_{q<r} K_qr·(B_q·B'_r − B_r·B'_q), pairs in SKEW order.
+    skew: Vec<[f64; 6]>,
+}
+
+const SYM: [(usize, usize); 10] = [
+    (0, 0),
+    (0, 1),
+    (0, 2),
+    (0, 3),
+    (1, 1),
+    (1, 2),
+    (1, 3),
+    (2, 2),
+    (2, 3),
+    (3, 3),
+];
+const SKEW: [(usize, usize); 6] = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
+
+fn dot(a: Point, b: Point) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn cross(a: Point, b: Point) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+fn sub(a: Point, b: Point) -> Point {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+/// Cubic Hermite basis on τ ∈ [0, 1] (values, then d/dτ) for the data (p_k, Δ·m_k, p_k+1, Δ·m_k+1).
+fn hermite(tau: f64) -> ([f64; 4], [f64; 4]) {
+    let t2 = tau * tau;
+    let t3 = t2 * tau;
+    (
+        [
+            2.0 * t3 - 3.0 * t2 + 1.0,
+            t3 - 2.0 * t2 + tau,
+            -2.0 * t3 + 3.0 * t2,
+            t3 - t2,
+        ],
+        [
+            6.0 * t2 - 6.0 * tau,
+            3.0 * t2 - 4.0 * tau + 1.0,
+            -6.0 * t2 + 6.0 * tau,
+            3.0 * t2 - 2.0 * tau,
+        ],
+    )
+}
+
+impl RollShape {
+    /// Prepares `table` for a body of `mass` (kg).
+    ///
+    /// Each segment (node i → i+1, and the last node → the first) keeps the mass it has in the
+    /// first shape (uniform line density there); a closing node that repeats the first is a
+    /// zero-length, massless segment.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for fewer than two times, times not strictly increasing, a shape count
+    /// that differs from the time count, shapes of differing node counts or fewer than three
+    /// nodes, non-finite coordinates, a first shape of zero length, or a mass that is not
+    /// positive and finite.
+    pub fn new(table: &ShapeTable, mass: f64) -> Result<Self> {
+        let t = &table.t;
+        let m = t.len();
+        if m < 2 || table.nodes.len() != m {
+            return Err(Error::Invalid(format!(
+                "rolling: the shape table needs ≥ 2 times and one shape per time (got {} times, {} shapes)",
+                m,
+                table.nodes.len()
+            )));
+        }
+        if let Some(w) = t.windows(2).find(|w| !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0])) {
+            return Err(Error::Invalid(format!(
+                "rolling: shape table times must be finite and increasing (found {} then {})",
+                w[0], w[1]
+            )));
+        }
+        if !(mass.is_finite() && mass > 0.0) {
+            return Err(Error::Invalid(format!("rolling: mass must be positive (got {mass} kg)")));
+        }
+        let n = table.nodes[0].len();
+        if n < 3 {
+            return Err(Error::Invalid(format!("rolling: a shape needs ≥ 3 nodes (got {n})")));
+        }
+        for (k, shape) in table.nodes.iter().enumerate() {
+            if shape.len() != n {
+                return Err(Error::Invalid(format!(
+                    "rolling: shape {k} (t = {} s) has {} nodes, shape 0 has {n}",
+                    t[k],
+                    shape.len()
+                )));
+            }
+            if let Some(i) = shape.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+                return Err(Error::Invalid(format!(
+                    "rolling: shape {k} (t = {} s) has a non-finite node {i}",
+                    t[k]
+                )));
+            }
+        }
+        let first = &table.nodes[0];
+        let lens: Vec<f64> = (0..n)
+            .map(|j| {
+                let d = sub(first[(j + 1) % n], first[j]);
+                d[0].hypot(d[1])
+            })
+            .collect();
+        let total: f64 = lens.iter().sum();
+        if !(total > 0.0) {
+            return Err(Error::Invalid("rolling: the first shape has zero length".into()));
+        }
+        let seg_mass: Vec<f64> = lens.iter().map(|l| mass * l / total).collect();
+        // The CoM of fixed segment masses is a fixed linear combination of the nodes.
+        let weight: Vec<f64> = (0..n)
+            .map(|i| (seg_mass[(i + n - 1) % n] + seg_mass[i]) / (2.0 * mass))
+            .collect();
+
+        let slope_at = |k: usize, i: usize| -> Point {
+            let p = |k: usize| table.nodes[k][i];
+            let secant = |k: usize| {
+                let h = t[k + 1] - t[k];
+                let d = sub(p(k + 1), p(k));
+                [d[0] / h, d[1] / h]
+            };
+            // Three-point (quadratic-exact) slopes, one-sided at the ends.
+            if m == 2 {
+                return secant(0);
+            }
+            let mix = |a: Point, wa: f64, b: Point, wb: f64| [wa * a[0] + wb * b[0], wa * a[1] + wb * b[1]];
+            if k == 0 {
+                let (h0, h1) = (t[1] - t[0], t[2] - t[1]);
+                mix(secant(0), (2.0 * h0 + h1) / (h0 + h1), secant(1), -h0 / (h0 + h1))
+            } else if k == m - 1 {
+                let (h0, h1) = (t[m - 2] - t[m - 3], t[m - 1] - t[m - 2]);
+                mix(secant(m - 2), (2.0 * h1 + h0) / (h0 + h1), secant(m - 3), -h1 / (h0 + h1))
+            } else {
+                let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
+                mix(secant(k - 1), h1 / (h0 + h1), secant(k), h0 / (h0 + h1))
+            }
+        };
+
+        let mut rel = Vec::with_capacity(m * n);
+        let mut rel_slope = Vec::with_capacity(m * n);
+        let mut slopes = vec![[0.0; 2]; n];
+        for k in 0..m {
+            let nodes = &table.nodes[k];
+            let (mut c, mut cd) = ([0.0; 2], [0.0; 2]);
+            for i in 0..n {
+                slopes[i] = slope_at(k, i);
+                for d in 0..2 {
+                    c[d] += weight[i] * nodes[i][d];
+                    cd[d] += weight[i] * slopes[i][d];
+                }
+            }
+            for i in 0..n {
+                rel.push(sub(nodes[i], c));
+                rel_slope.push(sub(slopes[i], cd));
+            }
+        }
+
+        let mut gram = Vec::with_capacity(m - 1);
+        let mut skew = Vec::with_capacity(m - 1);
+        for k in 0..m - 1 {
+            let dt = t[k + 1] - t[k];
+            let e = |i: usize| -> [Point; 4] {
+                let (a, b) = (k * n + i, (k + 1) * n + i);
+                let (sa, sb) = (rel_slope[a], rel_slope[b]);
+                [rel[a], [dt * sa[0], dt * sa[1]], rel[b], [dt * sb[0], dt * sb[1]]]
+            };
+            let mut g = [0.0; 10];
+            let mut h = [0.0; 6];
+            let mut ea = e(0);
+            for j in 0..n {
+                let eb = e((j + 1) % n);
+                let mj = seg_mass[j];
+                // Segment j: ρ(σ) = (1−σ)·a + σ·b, so ∫|ρ|² dm = mj/3·(a·a + a·b + b·b) and
+                // ∫ρ×ρ̇ dm = mj/6·(2a×ȧ + a×ḃ + b×ȧ + 2b×ḃ).
+                for (slot, &(q, r)) in g.iter_mut().zip(&SYM) {
+                    let v = dot(ea[q], ea[r])
+                        + 0.5 * (dot(ea[q], eb[r]) + dot(eb[q], ea[r]))
+                        + dot(eb[q], eb[r]);
+                    let twice = if q == r { 1.0 } else { 2.0 };
+                    *slot += twice * mj / 3.0 * v;
+                }
+                for (slot, &(q, r)) in h.iter_mut().zip(&SKEW) {
+                    let v = 2.0 * cross(ea[q], ea[r])
+                        + cross(ea[q], eb[r])
+                        + cross(eb[q], ea[r])
+                        + 2.0 * cross(eb[q], eb[r]);
+                    *slot += mj / 6.0 * v;
+                }
+                ea = eb;
+            }
+            gram.push(g);
+            skew.push(h);
+        }
+        Ok(RollShape {
+            t: t.clone(),
+            n,
+            mass,
+            rel,
+            rel_slope,
+            gram,
+            skew,
+        })
+    }
+
+    /// I(t) = m·r_p(t)² on interval `k` at basis values `b`.
+    fn inertia(&self, k: usize, b: &[f64; 4]) -> f64 {
+        self.gram[k]
+            .iter()
+            .zip(&SYM)
+            .map(|(g, &(q, r))| g * b[q] * b[r])
+            .sum()
+    }
+
+    /// h(t) = ∫ρ×ρ̇ dm on interval `k` at basis values `b`, `db` (d/dτ).
+    fn spin(&self, k: usize, b: &[f64; 4], db: &[f64; 4]) -> f64 {
+        let dt = self.t[k + 1] - self.t[k];
+        self.skew[k]
+            .iter()
+            .zip(&SKEW)
+            .map(|(c, &(q, r))| c * (b[q] * db[r] - b[r] * db[q]))
+            .sum::<f64>()
+            / dt
+    }
+
+    /// Runs the rolling stage from rest on the ground (see the module doc for the start).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for bad contact parameters or options (non-finite, |slope| ≥ 90°,
+    /// rtol outside (0, 0.1), sample_dt ≤ 0, more than [`MAX_SAMPLES`] samples);
+    /// [`Error::Integration`] when the integration fails.
+    pub fn roll(&self, contact: &Contact, opts: &RollOptions) -> Result<RollRun> {
+        contact.check()?;
+        if !(opts.slope.is_finite() && opts.slope.abs() < PI / 2.0 && opts.phi0.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "rolling: need a finite slope within ±90° and a finite phi0 (got {} rad, {} rad)",
+                opts.slope, opts.phi0
+            )));
+        }
+        let (sb, cb) = opts.slope.sin_cos();
+        let gravity = [-G * sb, -G * cb];
+        let yg = self.resting_height(opts.phi0, contact, self.mass * G * cb)?;
+        let setup = Setup {
+            gravity,
+            simplified: opts.simplified,
+            rtol: opts.rtol,
+            sample_dt: opts.sample_dt,
+        };
+        let mut run = RollRun {
+            t: Vec::new(),
+            x: Vec::new(),
+            y: Vec::new(),
+            phi: Vec::new(),
+            rhs_evals: 0,
+            max_penetration: 0.0,
+        };
+        let (evals, pen) = self.simulate(
+            contact,
+            &setup,
+            [opts.phi0, 0.0, yg, 0.0, 0.0, 0.0],
+            |t, s| {
+                run.t.push(t);
+                run.phi.push(s[0]);
+                run.x.push(s[1]);
+                run.y.push(s[2]);
+            },
+        )?;
+        run.rhs_evals = evals;
+        run.max_penetration = pen;
+        Ok(run)
+    }
+
+    /// CoM height that puts the first shape, turned by `phi`, in vertical static equilibrium
+    /// (normal force = `load`) on the ground line.
+    fn resting_height(&self, phi: f64, contact: &Contact, load: f64) -> Result<f64> {
+        let (s, c) = phi.sin_cos();
+        let qy: Vec<f64> = self.rel[..self.n].iter().map(|p| s * p[0] + c * p[1]).collect();
+        let qx: Vec<f64> = self.rel[..self.n].iter().map(|p| c * p[0] - s * p[1]).collect();
+        let lowest = qy.iter().copied().fold(f64::INFINITY, f64::min);
+        let n = self.n;
+        let mut total = 0.0;
+        for j in 0..n {
+            let jn = (j + 1) % n;
+            total += (qx[jn] - qx[j]).hypot(qy[jn] - qy[j]);
+        }
+        // Normal force with the lowest point at depth `depth`: exact for linear depth per segment.
+        let force = |depth: f64| -> f64 {
+            let yg = -lowest - depth;
+            let mut f = 0.0;
+            for j in 0..n {
+                let jn = (j + 1) % n;
+                let (da, db) = (-(yg + qy[j]), -(yg + qy[jn]));
+                if let Some((s0, s1)) = positive_part(da, db, 0.0, 1.0) {
+                    let len = (qx[jn] - qx[j]).hypot(qy[jn] - qy[j]);
+                    let d0 = da + s0 * (db - da);
+                    let d1 = da + s1 * (db - da);
+                    f += contact.kn * len * (s1 - s0) * 0.5 * (d0 + d1);
+                }
+            }
+            f
+        };
+        // The force never exceeds kn·depth·(whole length), so this depth is a lower bound.
+        let mut lo = 0.0;
+        let mut hi = load / (contact.kn * total);
+        let mut doublings = 0;
+        while force(hi) < load {
+            lo = hi;
+            hi *= 2.0;
+            doublings += 1;
+            if doublings > 200 || !hi.is_finite() {
+                return Err(Error::Invalid(format!(
+                    "rolling: no resting depth carries the weight {load} N"
+                )));
+            }
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if force(mid) < load {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Ok(-lowest - 0.5 * (lo + hi))
+    }
+
+    /// Integrates from the table's first time to its last from `start` = (φ, x_g, y_g, φ̇, ẋ_g,
+    /// ẏ_g), calling `on_sample(t, state)` at every sample; returns (rhs evaluations, deepest
+    /// penetration).
+    fn simulate(
+        &self,
+        contact: &Contact,
+        setup: &Setup,
+        start: [f64; 6],
+        mut on_sample: impl FnMut(f64, &[f64; 6]),
+    ) -> Result<(usize, f64)> {
+        if !(setup.rtol > 0.0 && setup.rtol < 0.1) {
+            return Err(Error::Invalid(format!(
+                "rolling: rtol must lie in (0, 0.1) (got {})",
+                setup.rtol
+            )));
+        }
+        let t0 = self.t[0];
+        let t_end = self.t[self.t.len() - 1];
+        let span = t_end - t0;
+        let dt = setup.sample_dt;
+        let count = span / dt;
+        if !(dt.is_finite() && dt > 0.0 && count < MAX_SAMPLES as f64) {
+            return Err(Error::Invalid(format!(
+                "rolling: sample_dt must be positive and give ≤ {MAX_SAMPLES} samples over {span} s (got {dt} s)"
+            )));
+        }
+        let mut samples: Vec<f64> = (0..=(count + 1e-9).floor() as usize)
+            .map(|i| t0 + i as f64 * dt)
+            .collect();
+        if samples.last().is_some_and(|&l| l < t_end - 1e-9 * dt) {
+            samples.push(t_end);
+        }
+
+        let (b, db) = hermite(0.0);
+        let i_ref = self.inertia(0, &b);
+        let mut sys = Rolling {
+            shape: self,
+            contact: *contact,
+            gravity: setup.gravity,
+            simplified: setup.simplified,
+            i_ref,
+            k: 0,
+            q: vec![[0.0; 2]; self.n],
+            max_depth: 0.0,
+        };
+        let mut y = start;
+        if !setup.simplified {
+            y[3] = (i_ref * start[3] + self.spin(0, &b, &db)) / i_ref;
+        }
+        let tol = Tolerances {
+            rtol: setup.rtol,
+            atol: setup.rtol * 1e-3,
+        };
+        let mut ode = Dopri5::new(6, tol, MAX_STEPS)?;
+        let mut t = t0;
+        let mut next = 0;
+        for k in 0..self.t.len() - 1 {
+            sys.k = k;
+            let tk1 = self.t[k + 1];
+            let last = k + 2 == self.t.len();
+            while let Some(&ts) = samples.get(next) {
+                if ts > tk1 && !last {
+                    break;
+                }
+                let target = ts.min(tk1);
+                if target > t {
+                    ode.integrate(&mut sys, t, target, &mut y)?;
+                    t = target;
+                }
+                on_sample(ts, &sys.physical(t, &y));
+                next += 1;
+            }
+            if tk1 > t {
+                ode.integrate(&mut sys, t, tk1, &mut y)?;
+                t = tk1;
+            }
+        }
+        Ok((ode.stats().rhs_evals, sys.max_depth))
+    }
+}
+
+/// Settings of one integration beyond the contact law.
+struct Setup {
+    gravity: Point,
+    simplified: bool,
+    rtol: f64,
+    sample_dt: f64,
+}
+
+/// The ODE: y = (φ, x_g, y_g, H/I₀, ẋ_g, ẏ_g) with H = I·φ̇ + h (or φ̇ itself when simplified).
+struct Rolling<'a> {
+    shape: &'a RollShape,
+    contact: Contact,
+    gravity: Point,
+    simplified: bool,
+    i_ref: f64,
+    // The table interval being integrated: the driver never lets a step straddle a knot.
+    k: usize,
+    // Node positions relative to the CoM, in world axes.
+    q: Vec<Point>,
+    max_depth: f64,
+}
+
+impl Rolling<'_> {
+    /// φ̇ from the state on interval `self.k` at basis values `b`, `db`.
+    fn phidot(&self, y: &[f64], b: &[f64; 4], db: &[f64; 4]) -> (f64, f64) {
+        let inertia = self.shape.inertia(self.k, b);
+        let w = if self.simplified {
+            y[3]
+        } else {
+            (y[3] * self.i_ref - self.shape.spin(self.k, b, db)) / inertia
+        };
+        (w, inertia)
+    }
+
+    fn basis(&self, t: f64) -> ([f64; 4], [f64; 4]) {
+        let sh = self.shape;
+        let (t0, t1) = (sh.t[self.k], sh.t[self.k + 1]);
+        hermite(((t - t0) / (t1 - t0)).clamp(0.0, 1.0))
+    }
+
+    /// The state with φ̇ in place of the angular momentum.
+    fn physical(&self, t: f64, y: &[f64]) -> [f64; 6] {
+        let (b, db) = self.basis(t);
+        let (w, _) = self.phidot(y, &b, &db);
+        [y[0], y[1], y[2], w, y[4], y[5]]
+    }
+}
+
+impl OdeSystem for Rolling<'_> {
+    fn dim(&self) -> usize {
+        6
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+        let sh = self.shape;
+        let n = sh.n;
+        let k = self.k;
+        let dt = sh.t[k + 1] - sh.t[k];
+        let (b, db) = self.basis(t);
+        let (w, inertia) = self.phidot(y, &b, &db);
+        let (s, c) = y[0].sin_cos();
+        let (yg, vg) = (y[2], [y[4], y[5]]);
+        let (r0, r1) = (&sh.rel[k * n..(k + 1) * n], &sh.rel[(k + 1) * n..(k + 2) * n]);
+        let (s0, s1) = (
+            &sh.rel_slope[k * n..(k + 1) * n],
+            &sh.rel_slope[(k + 1) * n..(k + 2) * n],
+        );
+        let (b1, b3) = (b[1] * dt, b[3] * dt);
+        for (i, q) in self.q.iter_mut().enumerate() {
+            let rx = b[0] * r0[i][0] + b1 * s0[i][0] + b[2] * r1[i][0] + b3 * s1[i][0];
+            let ry = b[0] * r0[i][1] + b1 * s0[i][1] + b[2] * r1[i][1] + b3 * s1[i][1];
+            *q = [c * rx - s * ry, s * rx + c * ry];
+        }
+        let (d0, d2) = (db[0] / dt, db[2] / dt);
+        // World velocity of node i: ṙ_g + ω×(Rρ) + R·ρ̇.
+        let velocity = |i: usize, q: Point| -> Point {
+            let vx = d0 * r0[i][0] + db[1] * s0[i][0] + d2 * r1[i][0] + db[3] * s1[i][0];
+            let vy = d0 * r0[i][1] + db[1] * s0[i][1] + d2 * r1[i][1] + db[3] * s1[i][1];
+            [
+                vg[0] - w * q[1] + c * vx - s * vy,
+                vg[1] + w * q[0] + s * vx + c * vy,
+            ]
+        };
+        let mut load = [0.0; 3];
+        let mut cached: Option<(usize, Point)> = None;
+        for j in 0..n {
+            let jn = if j + 1 == n { 0 } else { j + 1 };
+            let (qa, qb) = (self.q[j], self.q[jn]);
+            if yg + qa[1] >= 0.0 && yg + qb[1] >= 0.0 {
+                continue;
+            }
+            self.max_depth = self.max_depth.max(-(yg + qa[1].min(qb[1])));
+            let va = match cached {
+                Some((i, v)) if i == j => v,
+                _ => velocity(j, qa),
+            };
+            let vb = velocity(jn, qb);
+            cached = Some((jn, vb));
+            let l = segment_load(&self.contact, yg, qa, qb, va, vb);
+            for (acc, v) in load.iter_mut().zip(l) {
+                *acc += v;
+            }
+        }
+        let m = sh.mass;
+        dy[0] = w;
+        dy[1] = vg[0];
+        dy[2] = vg[1];
+        dy[3] = if self.simplified {
+            load[2] / inertia
+        } else {
+            load[2] / self.i_ref
+        };
+        dy[4] = load[0] / m + self.gravity[0];
+        dy[5] = load[1] / m + self.gravity[1];
+        Ok(())
+    }
+}
+
+/// The sub-interval of [lo, hi] where the linear function with values `fa` at 0 and `fb` at 1
+/// is positive.
+fn positive_part(fa: f64, fb: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
+    let (a, b) = match (fa > 0.0, fb > 0.0) {
+        (true, true) => (lo, hi),
+        (false, false) => return None,
+        (true, false) => (lo, hi.min(fa / (fa - fb))),
+        (false, true) => (lo.max(fa / (fa - fb)), hi),
+    };
+    (b > a).then_some((a, b))
+}
+
+/// Calls `f(s, weight)` at Gauss–Legendre points of a rule for ∫ₐᵇ p(s)·tanh(u(s)) ds with p a
+/// polynomial of degree ≤ 3 and u linear (u(a) = `ua`, u(b) = `ub`).
+///
+/// Pieces where |u| ≥ U_SAT are polynomial (tanh = ±1) and get 2 points (exact); the rest is cut
+/// into pieces over which u changes by ≤ 1, and each gets 2, 4 or 8 points as u changes by
+/// ≤ 0.02, 0.25 or 1. tanh's nearest poles lie π/2 off the real axis, so the Gauss–Legendre
+/// error bound (∝ ρ^(−2n), ρ the Bernstein ellipse through the pole) stays below ≈ 1e-12 of the
+/// integrand's size for each choice.
+fn tanh_quad(a: f64, b: f64, ua: f64, ub: f64, mut f: impl FnMut(f64, f64)) {
+    let mut cuts = [a, a, a, b];
+    let mut count = 1;
+    if ub != ua {
+        let mut inner = [(U_SAT - ua) / (ub - ua), (-U_SAT - ua) / (ub - ua)];
+        if inner[0] > inner[1] {
+            inner.swap(0, 1);
+        }
+        for x in inner {
+            let s = a + x * (b - a);
+            if s > a && s < b {
+                cuts[count] = s;
+                count += 1;
+            }
+        }
+    }
+    cuts[count] = b;
+    let u = |s: f64| ua + (s - a) / (b - a) * (ub - ua);
+    for w in cuts[..=count].windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        let (u_lo, u_hi) = (u(lo), u(hi));
+        if (0.5 * (u_lo + u_hi)).abs() >= U_SAT {
+            gauss(&GL2, lo, hi, &mut f);
+            continue;
+        }
+        let du = (u_hi - u_lo).abs();
+        let pieces = du.ceil().max(1.0) as usize;
+        let per = du / pieces as f64;
+        let rule: &[(f64, f64)] = if per <= 0.02 {
+            &GL2
+        } else if per <= 0.25 {
+            &GL4
+        } else {
+            &GL8
+        };
+        let h = (hi - lo) / pieces as f64;
+        for p in 0..pieces {
+            let x0 = lo + p as f64 * h;
+            gauss(rule, x0, x0 + h, &mut f);
+        }
+    }
+}
+
+/// Gauss–Legendre rule `rule` (positive half) on [lo, hi].
+fn gauss(rule: &[(f64, f64)], lo: f64, hi: f64, f: &mut impl FnMut(f64, f64)) {
+    let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+    for &(x, w) in rule {
+        f(mid - half * x, half * w);
+        f(mid + half * x, half * w);
+    }
+}
+
+/// Force (x, y) and torque about the CoM of the ground on one profile segment, whose end points
+/// lie at `qa`, `qb` from the CoM (world axes, CoM height `yg`) and move at `va`, `vb`.
+///
+/// Depth, normal pressure and velocity are linear along the segment. The part below ground and
+/// the part where the pressure kn·d − cn·v_y is positive are cut exactly; the normal force and
+/// its torque (polynomial) and the friction term (tanh) are integrated by [`tanh_quad`]'s rule,
+/// the tangential damping (polynomial, degree 2) by two-point Gauss–Legendre, which is exact.
+fn segment_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    let len = (qb[0] - qa[0]).hypot(qb[1] - qa[1]);
+    let (ya, yb) = (yg + qa[1], yg + qb[1]);
+    let Some((s0, s1)) = positive_part(-ya, -yb, 0.0, 1.0) else {
+        return out;
+    };
+    let lerp = |a: f64, b: f64, s: f64| a + s * (b - a);
+    let mut add = |s: f64, weight: f64, ft: f64, fnorm: f64| {
+        let (qx, qy) = (lerp(qa[0], qb[0], s), lerp(qa[1], qb[1], s));
+        let w = weight * len;
+        out[0] += w * ft;
+        out[1] += w * fnorm;
+        out[2] += w * (qx * fnorm - qy * ft);
+    };
+    let pa = -c.kn * ya - c.cn * va[1];
+    let pb = -c.kn * yb - c.cn * vb[1];
+    if let Some((n0, n1)) = positive_part(pa, pb, s0, s1) {
+        let (ua, ub) = (
+            lerp(va[0], vb[0], n0) / c.v_eps,
+            lerp(va[0], vb[0], n1) / c.v_eps,
+        );
+        tanh_quad(n0, n1, ua, ub, |s, weight| {
+            let p = lerp(pa, pb, s);
+            let ft = -c.mu * p * (lerp(va[0], vb[0], s) / c.v_eps).tanh();
+            add(s, weight, ft, p);
+        });
+    }
+    if c.ct > 0.0 {
+        gauss(&GL2, s0, s1, &mut |s, weight| {
+            add(s, weight, -c.ct * lerp(va[0], vb[0], s), 0.0);
+        });
+    }
+    out
+}
