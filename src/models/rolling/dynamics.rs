@@ -136,7 +136,12 @@ pub fn stride(run: &RollRun) -> f64 {
 /// # Errors
 /// [`Error::Invalid`] for a malformed table or bad parameters, [`Error::Integration`] when the
 /// integration fails.
-pub fn roll(table: &ShapeTable, mass: f64, contact: &Contact, opts: &RollOptions) -> Result<RollRun> {
+pub fn roll(
+    table: &ShapeTable,
+    mass: f64,
+    contact: &Contact,
+    opts: &RollOptions,
+) -> Result<RollRun> {
     RollShape::new(table, mass)?.roll(contact, opts)
 }
 
@@ -224,18 +229,25 @@ impl RollShape {
                 table.nodes.len()
             )));
         }
-        if let Some(w) = t.windows(2).find(|w| !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0])) {
+        if let Some(w) = t
+            .windows(2)
+            .find(|w| !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]))
+        {
             return Err(Error::Invalid(format!(
                 "rolling: shape table times must be finite and increasing (found {} then {})",
                 w[0], w[1]
             )));
         }
         if !(mass.is_finite() && mass > 0.0) {
-            return Err(Error::Invalid(format!("rolling: mass must be positive (got {mass} kg)")));
+            return Err(Error::Invalid(format!(
+                "rolling: mass must be positive (got {mass} kg)"
+            )));
         }
         let n = table.nodes[0].len();
         if n < 3 {
-            return Err(Error::Invalid(format!("rolling: a shape needs ≥ 3 nodes (got {n})")));
+            return Err(Error::Invalid(format!(
+                "rolling: a shape needs ≥ 3 nodes (got {n})"
+            )));
         }
         for (k, shape) in table.nodes.iter().enumerate() {
             if shape.len() != n {
@@ -245,7 +257,10 @@ impl RollShape {
                     shape.len()
                 )));
             }
-            if let Some(i) = shape.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            if let Some(i) = shape
+                .iter()
+                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+            {
                 return Err(Error::Invalid(format!(
                     "rolling: shape {k} (t = {} s) has a non-finite node {i}",
                     t[k]
@@ -261,7 +276,9 @@ impl RollShape {
             .collect();
         let total: f64 = lens.iter().sum();
         if !(total > 0.0) {
-            return Err(Error::Invalid("rolling: the first shape has zero length".into()));
+            return Err(Error::Invalid(
+                "rolling: the first shape has zero length".into(),
+            ));
         }
         let seg_mass: Vec<f64> = lens.iter().map(|l| mass * l / total).collect();
         // The CoM of fixed segment masses is a fixed linear combination of the nodes.
@@ -280,13 +297,25 @@ impl RollShape {
             if m == 2 {
                 return secant(0);
             }
-            let mix = |a: Point, wa: f64, b: Point, wb: f64| [wa * a[0] + wb * b[0], wa * a[1] + wb * b[1]];
+            let mix = |a: Point, wa: f64, b: Point, wb: f64| {
+                [wa * a[0] + wb * b[0], wa * a[1] + wb * b[1]]
+            };
             if k == 0 {
                 let (h0, h1) = (t[1] - t[0], t[2] - t[1]);
-                mix(secant(0), (2.0 * h0 + h1) / (h0 + h1), secant(1), -h0 / (h0 + h1))
+                mix(
+                    secant(0),
+                    (2.0 * h0 + h1) / (h0 + h1),
+                    secant(1),
+                    -h0 / (h0 + h1),
+                )
             } else if k == m - 1 {
                 let (h0, h1) = (t[m - 2] - t[m - 3], t[m - 1] - t[m - 2]);
-                mix(secant(m - 2), (2.0 * h1 + h0) / (h0 + h1), secant(m - 3), -h1 / (h0 + h1))
+                mix(
+                    secant(m - 2),
+                    (2.0 * h1 + h0) / (h0 + h1),
+                    secant(m - 3),
+                    -h1 / (h0 + h1),
+                )
             } else {
                 let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
                 mix(secant(k - 1), h1 / (h0 + h1), secant(k), h0 / (h0 + h1))
@@ -319,7 +348,12 @@ impl RollShape {
             let e = |i: usize| -> [Point; 4] {
                 let (a, b) = (k * n + i, (k + 1) * n + i);
                 let (sa, sb) = (rel_slope[a], rel_slope[b]);
-                [rel[a], [dt * sa[0], dt * sa[1]], rel[b], [dt * sb[0], dt * sb[1]]]
+                [
+                    rel[a],
+                    [dt * sa[0], dt * sa[1]],
+                    rel[b],
+                    [dt * sb[0], dt * sb[1]],
+                ]
             };
             let mut g = [0.0; 10];
             let mut h = [0.0; 6];
@@ -430,8 +464,14 @@ impl RollShape {
     /// (normal force = `load`) on the ground line.
     fn resting_height(&self, phi: f64, contact: &Contact, load: f64) -> Result<f64> {
         let (s, c) = phi.sin_cos();
-        let qy: Vec<f64> = self.rel[..self.n].iter().map(|p| s * p[0] + c * p[1]).collect();
-        let qx: Vec<f64> = self.rel[..self.n].iter().map(|p| c * p[0] - s * p[1]).collect();
+        let qy: Vec<f64> = self.rel[..self.n]
+            .iter()
+            .map(|p| s * p[0] + c * p[1])
+            .collect();
+        let qx: Vec<f64> = self.rel[..self.n]
+            .iter()
+            .map(|p| c * p[0] - s * p[1])
+            .collect();
         let lowest = qy.iter().copied().fold(f64::INFINITY, f64::min);
         let n = self.n;
         let mut total = 0.0;
@@ -543,22 +583,24 @@ impl RollShape {
             sys.k = k;
             let tk1 = self.t[k + 1];
             let last = k + 2 == self.t.len();
+            // Samples within round-off of a knot are taken at the knot.
+            let eps = 1e-9 * (tk1 - self.t[k]);
             while let Some(&ts) = samples.get(next) {
-                if ts > tk1 && !last {
+                if ts > tk1 + eps && !last {
                     break;
                 }
                 let target = ts.min(tk1);
-                if target > t {
+                if target > t + eps {
                     ode.integrate(&mut sys, t, target, &mut y)?;
                     t = target;
                 }
                 on_sample(ts, &sys.physical(t, &y));
                 next += 1;
             }
-            if tk1 > t {
+            if tk1 > t + eps {
                 ode.integrate(&mut sys, t, tk1, &mut y)?;
-                t = tk1;
             }
+            t = tk1;
         }
         Ok((ode.stats().rhs_evals, sys.max_depth))
     }
@@ -626,7 +668,10 @@ impl OdeSystem for Rolling<'_> {
         let (w, inertia) = self.phidot(y, &b, &db);
         let (s, c) = y[0].sin_cos();
         let (yg, vg) = (y[2], [y[4], y[5]]);
-        let (r0, r1) = (&sh.rel[k * n..(k + 1) * n], &sh.rel[(k + 1) * n..(k + 2) * n]);
+        let (r0, r1) = (
+            &sh.rel[k * n..(k + 1) * n],
+            &sh.rel[(k + 1) * n..(k + 2) * n],
+        );
         let (s0, s1) = (
             &sh.rel_slope[k * n..(k + 1) * n],
             &sh.rel_slope[(k + 1) * n..(k + 2) * n],
@@ -795,4 +840,477 @@ fn segment_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point
         });
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::mass_properties;
+    use super::*;
+
+    const L: f64 = 0.2;
+    const MASS: f64 = 0.11;
+
+    /// Equilateral triangle in the construction frame, `k` segments per edge, no repeated node.
+    fn triangle(k: usize) -> Vec<Point> {
+        let corners = [[0.0, 0.0], [L, 0.0], [L / 2.0, -L * 3f64.sqrt() / 2.0]];
+        let mut nodes = Vec::new();
+        for e in 0..3 {
+            let (a, b) = (corners[e], corners[(e + 1) % 3]);
+            for i in 0..k {
+                let s = i as f64 / k as f64;
+                nodes.push([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]);
+            }
+        }
+        nodes
+    }
+
+    fn table(times: Vec<f64>, shape: impl Fn(f64) -> Vec<Point>) -> ShapeTable {
+        let m = times.len();
+        ShapeTable {
+            nodes: times.iter().map(|&t| shape(t)).collect(),
+            feasible: vec![true; m],
+            pressures: vec![[0.0; 3]; m],
+            t: times,
+        }
+    }
+
+    fn rigid(duration: f64) -> ShapeTable {
+        table(vec![0.0, duration], |_| triangle(40))
+    }
+
+    fn grid(duration: f64, knots: usize) -> Vec<f64> {
+        (0..knots)
+            .map(|i| duration * i as f64 / (knots - 1) as f64)
+            .collect()
+    }
+
+    fn quiet(mu: f64, v_eps: f64) -> Contact {
+        Contact {
+            cn: 0.0,
+            ct: 0.0,
+            mu,
+            v_eps,
+            ..Contact::paper()
+        }
+    }
+
+    /// Brute-force midpoint sum of the contact law along one segment.
+    fn brute_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point) -> [f64; 3] {
+        let len = (qb[0] - qa[0]).hypot(qb[1] - qa[1]);
+        let n = 400_000;
+        let mut out = [0.0; 3];
+        for i in 0..n {
+            let s = (i as f64 + 0.5) / n as f64;
+            let q = [qa[0] + s * (qb[0] - qa[0]), qa[1] + s * (qb[1] - qa[1])];
+            let v = [va[0] + s * (vb[0] - va[0]), va[1] + s * (vb[1] - va[1])];
+            let d = -(yg + q[1]);
+            if d <= 0.0 {
+                continue;
+            }
+            let fnorm = (c.kn * d - c.cn * v[1]).max(0.0);
+            let ft = -c.mu * fnorm * (v[0] / c.v_eps).tanh() - c.ct * v[0];
+            let w = len / n as f64;
+            out[0] += w * ft;
+            out[1] += w * fnorm;
+            out[2] += w * (q[0] * fnorm - q[1] * ft);
+        }
+        out
+    }
+
+    #[test]
+    fn segment_integrals_match_a_brute_force_sum() {
+        let c = Contact {
+            v_eps: 1e-5,
+            ..Contact::paper()
+        };
+        // Crossing the ground line, friction changing sign sharply, damping clipping the
+        // pressure near the entry point; then a gently varying case.
+        let cases = [
+            (
+                [0.01, -0.001],
+                [0.015, 0.0005],
+                [-0.002, 0.004],
+                [0.003, -0.001],
+            ),
+            (
+                [0.01, -0.0004],
+                [0.012, -0.0002],
+                [0.01, 0.0],
+                [0.0102, 0.0],
+            ),
+            (
+                [-0.03, -0.0001],
+                [-0.02, 0.0003],
+                [-0.5, -0.01],
+                [0.4, 0.02],
+            ),
+        ];
+        for (qa, qb, va, vb) in cases {
+            let got = segment_load(&c, 0.0, qa, qb, va, vb);
+            let want = brute_load(&c, 0.0, qa, qb, va, vb);
+            let scale = want[1].abs() * (1.0 + c.mu);
+            for d in 0..2 {
+                assert!(
+                    (got[d] - want[d]).abs() < 1e-6 * scale,
+                    "{d}: {got:?} vs {want:?}"
+                );
+            }
+            assert!(
+                (got[2] - want[2]).abs() < 1e-6 * scale * 0.03,
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn mass_properties_of_the_prepared_table() {
+        let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
+        let (b, db) = hermite(0.3);
+        // L/√6 is the exact gyration radius of the equilateral triangle (MODELS.md §3).
+        let i_exact = MASS * L * L / 6.0;
+        assert!((shape.inertia(0, &b) - i_exact).abs() < 1e-12 * i_exact);
+        assert!(shape.spin(0, &b, &db).abs() < 1e-15);
+        let (c, rp) = mass_properties(&triangle(40));
+        assert!((c[0] - 0.1).abs() < 1e-12 && (c[1] + L / (2.0 * 3f64.sqrt())).abs() < 1e-12);
+        assert!((rp - L / 6f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rigid_triangle_at_rest_on_level_ground_stays() {
+        let run = roll(
+            &rigid(2.0),
+            MASS,
+            &Contact::paper(),
+            &RollOptions::default(),
+        )
+        .unwrap();
+        // The edge carries kn·D·L and the two flanks dipping in at 60° add kn·D²/sin 60°.
+        let (kn, sin60) = (Contact::paper().kn, 3f64.sqrt() / 2.0);
+        let (a, b, w) = (kn / sin60, kn * L, MASS * G);
+        let depth = 2.0 * w / (b + (b * b + 4.0 * a * w).sqrt());
+        let height = L / (2.0 * 3f64.sqrt()) - depth;
+        assert!(
+            (run.y[0] - height).abs() < 1e-9 * depth,
+            "{} vs {height}",
+            run.y[0]
+        );
+        assert!(
+            (run.max_penetration - depth).abs() < 1e-3 * depth,
+            "{:e} vs {depth:e}",
+            run.max_penetration
+        );
+        for i in 0..run.t.len() {
+            assert!(run.x[i].abs() < 1e-10, "x {}", run.x[i]);
+            assert!((run.y[i] - height).abs() < 1e-10);
+            assert!((run.phi[i] - PI).abs() < 1e-9);
+        }
+        assert_eq!(stride(&run), run.x[run.x.len() - 1] - run.x[0]);
+    }
+
+    fn on_slope(deg: f64, contact: &Contact, duration: f64) -> RollRun {
+        let opts = RollOptions {
+            slope: deg.to_radians(),
+            ..RollOptions::default()
+        };
+        roll(&rigid(duration), MASS, contact, &opts).unwrap()
+    }
+
+    #[test]
+    fn tips_over_its_corner_only_beyond_sixty_degrees() {
+        let c = Contact {
+            mu: 3.0,
+            ..Contact::paper()
+        };
+        let stays = on_slope(58.0, &c, 1.0);
+        let turn = |r: &RollRun| r.phi.iter().map(|p| (p - PI).abs()).fold(0.0, f64::max);
+        assert!(turn(&stays) < 1e-3, "58°: turned {}", turn(&stays));
+        let tips = on_slope(62.0, &c, 1.0);
+        assert!(turn(&tips) > 2.0, "62°: turned {}", turn(&tips));
+        // Rolling downhill: toward −x, counter-clockwise.
+        assert!(stride(&tips) < -0.05 && tips.phi[tips.phi.len() - 1] > PI + 2.0);
+        assert!(tips.max_penetration < 3e-2 * L, "{}", tips.max_penetration);
+    }
+
+    #[test]
+    fn creeps_at_the_regularised_friction_speed_on_a_shallow_slope() {
+        // μ·cos β·tanh(v/v_eps) = sin β on a flat edge: v = v_eps·atanh(tan β / μ).
+        let c = Contact {
+            ct: 0.0,
+            ..Contact::paper()
+        };
+        let beta = 20f64.to_radians();
+        let run = on_slope(20.0, &c, 1.5);
+        let v_exact = c.v_eps * (beta.tan() / c.mu).atanh();
+        let (i0, i1) = (50, 150);
+        let v = (run.x[i1] - run.x[i0]) / (run.t[i1] - run.t[i0]);
+        assert!((v + v_exact).abs() < 1e-3 * v_exact, "{v} vs −{v_exact}");
+    }
+
+    /// Kinetic + gravitational + contact-spring energy of a rigid (constant) shape.
+    fn energy(shape: &RollShape, c: &Contact, g: Point, s: &[f64; 6]) -> f64 {
+        let (b, _) = hermite(0.0);
+        let inertia = shape.inertia(0, &b);
+        let kinetic = 0.5 * MASS * (s[4] * s[4] + s[5] * s[5]) + 0.5 * inertia * s[3] * s[3];
+        let potential = -MASS * (g[0] * s[1] + g[1] * s[2]);
+        let (sn, cs) = s[0].sin_cos();
+        let y: Vec<f64> = shape.rel[..shape.n]
+            .iter()
+            .map(|p| s[2] + sn * p[0] + cs * p[1])
+            .collect();
+        let mut spring = 0.0;
+        for j in 0..shape.n {
+            let jn = (j + 1) % shape.n;
+            let d = sub(shape.rel[jn], shape.rel[j]);
+            let len = d[0].hypot(d[1]);
+            if let Some((s0, s1)) = positive_part(-y[j], -y[jn], 0.0, 1.0) {
+                let d0 = -(y[j] + s0 * (y[jn] - y[j]));
+                let d1 = -(y[j] + s1 * (y[jn] - y[j]));
+                spring += 0.5 * c.kn * len * (s1 - s0) * (d0 * d0 + d0 * d1 + d1 * d1) / 3.0;
+            }
+        }
+        kinetic + potential + spring
+    }
+
+    fn trace(
+        shape: &RollShape,
+        c: &Contact,
+        setup: &Setup,
+        start: [f64; 6],
+    ) -> (Vec<f64>, Vec<[f64; 6]>, f64) {
+        let (mut ts, mut states) = (Vec::new(), Vec::new());
+        let (_, pen) = shape
+            .simulate(c, setup, start, |t, s| {
+                ts.push(t);
+                states.push(*s);
+            })
+            .unwrap();
+        (ts, states, pen)
+    }
+
+    #[test]
+    fn frictionless_bouncing_conserves_energy() {
+        let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
+        let c = quiet(0.0, 1e-3);
+        let setup = Setup {
+            gravity: [0.0, -G],
+            simplified: false,
+            rtol: 1e-9,
+            sample_dt: 1e-3,
+        };
+        // Tilted 20° off an edge, lowest corner 5 mm up: it lands on the corner and rocks.
+        let phi = PI + 0.35;
+        let (sn, cs) = phi.sin_cos();
+        let lowest = shape.rel[..shape.n]
+            .iter()
+            .map(|p| sn * p[0] + cs * p[1])
+            .fold(f64::INFINITY, f64::min);
+        let start = [phi, 0.0, 0.005 - lowest, 0.0, 0.0, 0.0];
+        let (_, states, pen) = trace(&shape, &c, &setup, start);
+        let g = setup.gravity;
+        let e0 = energy(&shape, &c, g, &states[0]);
+        let drop = MASS * G * 0.005;
+        let worst = states
+            .iter()
+            .map(|s| (energy(&shape, &c, g, s) - e0).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-6 * drop * 100.0,
+            "energy error {worst:e} J of {drop:e}"
+        );
+        assert!(pen > 1e-4 && pen < 1e-2 * L, "penetration {pen:e}");
+    }
+
+    #[test]
+    fn tipping_with_sticking_friction_conserves_energy() {
+        let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
+        let c = quiet(3.0, 1e-4);
+        let beta = 62f64.to_radians();
+        let g = [-G * beta.sin(), -G * beta.cos()];
+        let setup = Setup {
+            gravity: g,
+            simplified: false,
+            rtol: 1e-9,
+            sample_dt: 1e-3,
+        };
+        let yg = shape.resting_height(PI, &c, MASS * G * beta.cos()).unwrap();
+        let (_, states, pen) = trace(&shape, &c, &setup, [PI, 0.0, yg, 0.0, 0.0, 0.0]);
+        let e0 = energy(&shape, &c, g, &states[0]);
+        // Until the next edge nears the ground (a turn of 120° about the corner).
+        let pivoting: Vec<_> = states.iter().take_while(|s| s[0] - PI < 1.7).collect();
+        let released = e0
+            - energy(&shape, &c, g, &{
+                let mut s = *pivoting[pivoting.len() - 1];
+                s[3] = 0.0;
+                s[4] = 0.0;
+                s[5] = 0.0;
+                s
+            });
+        let worst = pivoting
+            .iter()
+            .map(|s| (energy(&shape, &c, g, s) - e0).abs())
+            .fold(0.0, f64::max);
+        assert!(pivoting.len() < states.len(), "did not tip");
+        assert!(
+            worst < 1e-3 * released,
+            "energy error {worst:e} J of {released:e}"
+        );
+        assert!(pen < 1e-2 * L, "penetration {pen:e}");
+    }
+
+    fn free_setup(simplified: bool) -> Setup {
+        Setup {
+            gravity: [0.0, 0.0],
+            simplified,
+            rtol: 1e-10,
+            sample_dt: 0.01,
+        }
+    }
+
+    #[test]
+    fn scaling_about_the_com_spins_like_a_skater() {
+        // s(t) = 1 + αt about the CoM: I ∝ s², h = 0, so I·φ̇ is conserved and
+        // φ = φ0 + ω0·t/(1 + αt); the simplified model keeps φ̇ = ω0.
+        let alpha = 0.5;
+        let (c, _) = mass_properties(&triangle(20));
+        let tab = table(grid(1.0, 11), |t| {
+            let s = 1.0 + alpha * t;
+            triangle(20)
+                .iter()
+                .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
+                .collect()
+        });
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        let w0 = 2.0;
+        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+        let (ts, full, _) = trace(&shape, &Contact::paper(), &free_setup(false), start);
+        let (_, simple, _) = trace(&shape, &Contact::paper(), &free_setup(true), start);
+        for (i, &t) in ts.iter().enumerate() {
+            assert!((full[i][0] - (0.3 + w0 * t / (1.0 + alpha * t))).abs() < 1e-8);
+            assert!((simple[i][0] - (0.3 + w0 * t)).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn a_shape_spun_in_its_frame_leaves_a_free_body_still() {
+        // Zero total angular momentum: the world shape keeps its orientation, φ + Ωt = φ0.
+        let omega = 3.0;
+        let (c, _) = mass_properties(&triangle(20));
+        let tab = table(grid(1.0, 201), |t| {
+            let (s, co) = (omega * t).sin_cos();
+            triangle(20)
+                .iter()
+                .map(|p| {
+                    let d = sub(*p, c);
+                    [c[0] + co * d[0] - s * d[1], c[1] + s * d[0] + co * d[1]]
+                })
+                .collect()
+        });
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        // H = 0 exactly: the table's one-sided end slope misses Ω by ≈ (Ω·Δt)²/3.
+        let (b, db) = hermite(0.0);
+        let w0 = -shape.spin(0, &b, &db) / shape.inertia(0, &b);
+        assert!((w0 + omega).abs() < 1e-4 * omega);
+        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+        let (ts, full, _) = trace(&shape, &Contact::paper(), &free_setup(false), start);
+        for (i, &t) in ts.iter().enumerate() {
+            assert!(
+                (full[i][0] - (0.3 - omega * t)).abs() < 1e-7,
+                "{t}: {}",
+                full[i][0]
+            );
+        }
+    }
+
+    #[test]
+    fn an_asymmetric_shape_change_keeps_zero_world_angular_momentum() {
+        // Edge 1 bulges with an antisymmetric profile; the reaction rotation must keep the
+        // world angular momentum (from finite differences of world node positions) at zero.
+        let k = 20;
+        let shape_at = |t: f64| -> Vec<Point> {
+            let amp = 0.02 * (1.0 - (2.0 * PI * t).cos()) / 2.0;
+            let mut nodes = triangle(k);
+            for (i, p) in nodes.iter_mut().enumerate().take(k) {
+                p[1] -= amp * (2.0 * PI * i as f64 / k as f64).sin();
+            }
+            nodes
+        };
+        let dt = 1e-3;
+        let tab = table(grid(1.0, 201), shape_at);
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        let setup = Setup {
+            sample_dt: dt,
+            ..free_setup(false)
+        };
+        let (ts, states, _) = trace(
+            &shape,
+            &Contact::paper(),
+            &setup,
+            [0.0, 0.0, 10.0, 0.0, 0.0, 0.0],
+        );
+        let n = 3 * k;
+        let first = shape_at(0.0);
+        let seg_mass: Vec<f64> = {
+            let lens: Vec<f64> = (0..n)
+                .map(|j| {
+                    let d = sub(first[(j + 1) % n], first[j]);
+                    d[0].hypot(d[1])
+                })
+                .collect();
+            let total: f64 = lens.iter().sum();
+            lens.iter().map(|l| MASS * l / total).collect()
+        };
+        let world = |i: usize| -> Vec<Point> {
+            let nodes = shape_at(ts[i]);
+            let mut c = [0.0; 2];
+            for j in 0..n {
+                let b = nodes[(j + 1) % n];
+                for d in 0..2 {
+                    c[d] += seg_mass[j] * (nodes[j][d] + b[d]) / (2.0 * MASS);
+                }
+            }
+            let (s, co) = states[i][0].sin_cos();
+            nodes
+                .iter()
+                .map(|p| {
+                    let d = sub(*p, c);
+                    [
+                        states[i][1] + co * d[0] - s * d[1],
+                        states[i][2] + s * d[0] + co * d[1],
+                    ]
+                })
+                .collect()
+        };
+        let (mut worst, mut scale, mut turned) = (0.0f64, 0.0f64, 0.0f64);
+        let i_body = MASS * L * L / 6.0;
+        for i in 1..ts.len() - 1 {
+            let (wm, w0, wp) = (world(i - 1), world(i), world(i + 1));
+            let v: Vec<Point> = (0..n)
+                .map(|j| {
+                    [
+                        (wp[j][0] - wm[j][0]) / (2.0 * dt),
+                        (wp[j][1] - wm[j][1]) / (2.0 * dt),
+                    ]
+                })
+                .collect();
+            let rg = [states[i][1], states[i][2]];
+            let mut ang = 0.0;
+            for j in 0..n {
+                let jn = (j + 1) % n;
+                let (a, b) = (sub(w0[j], rg), sub(w0[jn], rg));
+                ang += seg_mass[j] / 6.0
+                    * (2.0 * cross(a, v[j])
+                        + cross(a, v[jn])
+                        + cross(b, v[j])
+                        + 2.0 * cross(b, v[jn]));
+            }
+            worst = worst.max(ang.abs());
+            scale = scale.max(i_body * states[i][3].abs());
+            turned = turned.max(states[i][0].abs());
+        }
+        assert!(turned > 0.01, "no reaction rotation ({turned})");
+        assert!(
+            worst < 1e-3 * scale,
+            "angular momentum {worst:e} vs {scale:e}"
+        );
+    }
 }
