@@ -23,8 +23,8 @@ const GL4: [(f64, f64); 2] = [
     (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
 ];
 const GL8: [(f64, f64); 4] = [
-    (0.183_434_642_495_649_8, 0.362_683_783_378_362_0),
-    (0.525_532_409_916_329_0, 0.313_706_645_877_887_3),
+    (0.183_434_642_495_649_8, 0.362_683_783_378_362),
+    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
     (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
     (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
 ];
@@ -275,7 +275,7 @@ impl RollShape {
             })
             .collect();
         let total: f64 = lens.iter().sum();
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return Err(Error::Invalid(
                 "rolling: the first shape has zero length".into(),
             ));
@@ -358,9 +358,8 @@ impl RollShape {
             let mut g = [0.0; 10];
             let mut h = [0.0; 6];
             let mut ea = e(0);
-            for j in 0..n {
+            for (j, &mj) in seg_mass.iter().enumerate() {
                 let eb = e((j + 1) % n);
-                let mj = seg_mass[j];
                 // Segment j: ρ(σ) = (1−σ)·a + σ·b, so ∫|ρ|² dm = mj/3·(a·a + a·b + b·b) and
                 // ∫ρ×ρ̇ dm = mj/6·(2a×ȧ + a×ḃ + b×ȧ + 2b×ḃ).
                 for (slot, &(q, r)) in g.iter_mut().zip(&SYM) {
@@ -677,9 +676,10 @@ impl OdeSystem for Rolling<'_> {
             &sh.rel_slope[(k + 1) * n..(k + 2) * n],
         );
         let (b1, b3) = (b[1] * dt, b[3] * dt);
-        for (i, q) in self.q.iter_mut().enumerate() {
-            let rx = b[0] * r0[i][0] + b1 * s0[i][0] + b[2] * r1[i][0] + b3 * s1[i][0];
-            let ry = b[0] * r0[i][1] + b1 * s0[i][1] + b[2] * r1[i][1] + b3 * s1[i][1];
+        let nodes = r0.iter().zip(s0).zip(r1.iter().zip(s1));
+        for (q, ((ra, sa), (rb, sb))) in self.q.iter_mut().zip(nodes) {
+            let rx = b[0] * ra[0] + b1 * sa[0] + b[2] * rb[0] + b3 * sb[0];
+            let ry = b[0] * ra[1] + b1 * sa[1] + b[2] * rb[1] + b3 * sb[1];
             *q = [c * rx - s * ry, s * rx + c * ry];
         }
         let (d0, d2) = (db[0] / dt, db[2] / dt);
@@ -790,6 +790,15 @@ fn tanh_quad(a: f64, b: f64, ua: f64, ub: f64, mut f: impl FnMut(f64, f64)) {
     }
 }
 
+/// tanh through one exponential (libm's tanh costs about twice as much); ±1 beyond U_SAT.
+fn tanh(u: f64) -> f64 {
+    if u.abs() >= U_SAT {
+        return u.signum();
+    }
+    let e = (2.0 * u).exp();
+    (e - 1.0) / (e + 1.0)
+}
+
 /// Gauss–Legendre rule `rule` (positive half) on [lo, hi].
 fn gauss(rule: &[(f64, f64)], lo: f64, hi: f64, f: &mut impl FnMut(f64, f64)) {
     let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
@@ -808,7 +817,8 @@ fn gauss(rule: &[(f64, f64)], lo: f64, hi: f64, f: &mut impl FnMut(f64, f64)) {
 /// the tangential damping (polynomial, degree 2) by two-point Gauss–Legendre, which is exact.
 fn segment_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point) -> [f64; 3] {
     let mut out = [0.0; 3];
-    let len = (qb[0] - qa[0]).hypot(qb[1] - qa[1]);
+    let (dx, dy) = (qb[0] - qa[0], qb[1] - qa[1]);
+    let len = (dx * dx + dy * dy).sqrt();
     let (ya, yb) = (yg + qa[1], yg + qb[1]);
     let Some((s0, s1)) = positive_part(-ya, -yb, 0.0, 1.0) else {
         return out;
@@ -830,7 +840,7 @@ fn segment_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point
         );
         tanh_quad(n0, n1, ua, ub, |s, weight| {
             let p = lerp(pa, pb, s);
-            let ft = -c.mu * p * (lerp(va[0], vb[0], s) / c.v_eps).tanh();
+            let ft = -c.mu * p * tanh(lerp(va[0], vb[0], s) / c.v_eps);
             add(s, weight, ft, p);
         });
     }
@@ -1282,7 +1292,7 @@ mod tests {
         };
         let (mut worst, mut scale, mut turned) = (0.0f64, 0.0f64, 0.0f64);
         let i_body = MASS * L * L / 6.0;
-        for i in 1..ts.len() - 1 {
+        for (i, st) in states.iter().enumerate().take(ts.len() - 1).skip(1) {
             let (wm, w0, wp) = (world(i - 1), world(i), world(i + 1));
             let v: Vec<Point> = (0..n)
                 .map(|j| {
@@ -1292,7 +1302,7 @@ mod tests {
                     ]
                 })
                 .collect();
-            let rg = [states[i][1], states[i][2]];
+            let rg = [st[1], st[2]];
             let mut ang = 0.0;
             for j in 0..n {
                 let jn = (j + 1) % n;
@@ -1304,8 +1314,8 @@ mod tests {
                         + 2.0 * cross(b, v[jn]));
             }
             worst = worst.max(ang.abs());
-            scale = scale.max(i_body * states[i][3].abs());
-            turned = turned.max(states[i][0].abs());
+            scale = scale.max(i_body * st[3].abs());
+            turned = turned.max(st[0].abs());
         }
         assert!(turned > 0.01, "no reaction rotation ({turned})");
         assert!(
