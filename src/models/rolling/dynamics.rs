@@ -1,4 +1,59 @@
-//! DOCS
+//! Rolling stage: the robot as one rigid-body frame at its CoM carrying a time-varying shape
+//! (MODELS.md §3 "Rolling stage"; paper eqs. 19–33).
+//!
+//! # Equations
+//! - State (φ, x_g, y_g, φ̇, ẋ_g, ẏ_g) of a body frame at the CoM, world frame x along the ground
+//!   (uphill on a slope), y up from the ground line. m·r̈_g = F_c + m·g with
+//!   g = 9.81·(−sin β, −cos β) m/s²; d/dt(I·φ̇ + h) = τ_c, I = m·r_p(t)², h = ∫ρ×ρ̇ dm the
+//!   angular momentum of the shape change in the body frame (ρ: node position relative to the CoM).
+//!   `simplified` is the paper's eq. 31, I(t)·φ̈ = τ_c (drops İ and h).
+//! - Integrated in momentum form: the fourth state component is H/I₀ with H = I·φ̇ + h (I₀ = I(t₀)),
+//!   so Ḣ = τ_c and φ̇ = (H − h)/I need only h and I, never ḣ or İ. This is the same equation, but
+//!   it needs no shape acceleration (the interpolant's second derivative jumps at every knot) and a
+//!   free body conserves H to round-off.
+//! - Shape: node-wise cubic Hermite interpolation of the [`ShapeTable`] in time, with three-point
+//!   (quadratic-exact) slopes, one-sided at the ends; node velocities in the body frame are the
+//!   interpolant's derivative. The driver integrates knot to knot, so no step straddles the
+//!   interpolant's breaks. Each segment keeps the mass it has in the first shape (uniform line
+//!   density there), so the material is conserved; the CoM is then a fixed linear combination of
+//!   the nodes, and I(t), h(t) are exact quadratic forms in the four Hermite basis values with one
+//!   4×4 Gram matrix per interval (precomputed in [`RollShape::new`]; ~16 ms for 1001 knots ×
+//!   120 nodes, so build a [`RollShape`] once per table in a fit). For inextensible edges
+//!   (constant segment lengths) this is exactly the paper's eqs. 11–12.
+//! - Contact (eqs. 24–28) per unit length of profile below the ground line:
+//!   f_n = max(0, kn·d − cn·v_y) (no adhesion), f_t = −μ·f_n·tanh(v_x/v_eps) − ct·v_x, on every
+//!   segment's part below ground, cut exactly at the ground line and where kn·d − cn·v_y changes
+//!   sign (depth and velocity are linear along a segment). The normal force, its torque and the
+//!   damping are polynomial there and integrated exactly; the tanh term by Gauss–Legendre with
+//!   2/4/8 points chosen from how much v_x/v_eps changes over the piece (pieces of change ≤ 1,
+//!   saturated parts |v_x/v_eps| ≥ 20 as polynomials); checked against a 4e5-point sum to 1e-6.
+//!   The torque about the CoM is summed from the same quadrature, with no equivalent contact point.
+//! - Start: the first shape turned by `phi0` (default π: the construction frame's x-axis side,
+//!   edge 1, down) at rest, its CoM at x = 0 and at the height where the normal force carries
+//!   m·g·cos β exactly (bisection on the exact penetration integral; the flanks dipping in at the
+//!   corners count). Torque and tangential balance are left to the dynamics.
+//!
+//! # Integration and cost
+//! [`crate::sim::Dopri5`], atol = 1e-3·rtol. The steps are set by stability, not accuracy: while
+//! an edge sticks the regularised friction has a slope μ·F_n/v_eps acting on the coupled
+//! slide-and-tilt mode (1/m + h_c²/I ≈ 13.6 1/kg), ≈ 7e3 1/s, so explicit steps are ≈ 0.4 ms.
+//! Measured on the synthetic bench table (`cargo bench --bench rolling`): 80.6k, 80.2k, 83.8k,
+//! 146.8k evaluations at rtol 1e-4, 1e-5, 1e-6, 1e-8; 185–245 ms per 5-s roll on this shared
+//! 2-core machine (SciPy prototype ≈ 7 s), above the 50-ms target. An implicit or Rosenbrock
+//! treatment of the contact's velocity terms is the way to fewer steps.
+//!
+//! # Parameters ([`Contact`], SI inside)
+//! | name | unit | default | range | meaning |
+//! |---|---|---|---|---|
+//! | mass | g | 110 | 10–1000 | total mass (argument of [`roll`]) |
+//! | kn | N/mm² | 10 | 0.1–1000 | ground normal stiffness per mm of profile |
+//! | cn | N·s/mm² | 2e-3 | 0–1 | ground normal damping per mm |
+//! | mu | – | 0.5 | 0.05–2 | Coulomb friction |
+//! | ct | N·s/mm² | 2e-6 | 0–1e-2 | tangential damping per mm |
+//! | v_eps | mm/s | 1 | 0.01–10 | friction regularisation |
+//!
+//! Hand-written because no crate integrates a distributed penalty contact along a moving
+//! polyline; the integrator is the crate's own.
 
 use std::f64::consts::PI;
 
