@@ -43,6 +43,7 @@
 //! Ranges marked – are unbounded (±∞).
 
 pub mod deform;
+pub mod dynamics;
 pub mod schedule;
 
 use crate::error::{Error, Result};
