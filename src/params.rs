@@ -28,6 +28,28 @@ pub struct ParamSpec {
     pub meaning: &'static str,
 }
 
+/// A [`ParamSpec`] by position, so a model's schema table reads as one row a parameter:
+/// `spec(name, unit, to_si, default, min, max, meaning)`.
+pub const fn spec(
+    name: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    default: f64,
+    min: f64,
+    max: f64,
+    meaning: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        unit,
+        to_si,
+        default,
+        min,
+        max,
+        meaning,
+    }
+}
+
 /// A parameter's value, bounds and whether a fit may vary it. Numbers are SI.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Param {

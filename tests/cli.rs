@@ -321,3 +321,39 @@ fn simulate_snake_and_frechet_between_tracks() {
     let bad = sorofit(&["frechet", "a.csv", "missing.csv"], d);
     assert_eq!(bad.status.code(), Some(2));
 }
+
+#[test]
+fn simulate_rolling_writes_the_contract_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sorofit(&["simulate", "rolling", "--out", "roll.csv"], dir.path());
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(out.contains("stride") && out.contains("mm"), "{out}");
+    let csv = std::fs::read_to_string(dir.path().join("roll.csv")).unwrap();
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]"
+    );
+    // The paper schedule lasts 5 s: the last row is at its end, with every edge vented again.
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!((last[0] - 5.0).abs() < 1e-9, "{last:?}");
+    assert!(last[4..].iter().all(|p| p.abs() < 1e-9), "{last:?}");
+    let bad = sorofit(
+        &[
+            "simulate",
+            "rolling",
+            "--ground-edge",
+            "4",
+            "--out",
+            "x.csv",
+        ],
+        dir.path(),
+    );
+    assert_eq!(bad.status.code(), Some(2));
+}

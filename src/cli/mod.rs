@@ -146,6 +146,19 @@ pub struct SimulateArgs {
     /// Snake: phase lag between segments [rad] (default: the model's `phase_lag`).
     #[arg(long)]
     pub phase_lag: Option<f64>,
+    /// Rolling: ground slope [deg] (x runs uphill).
+    #[arg(long, default_value_t = 0.0)]
+    pub slope: f64,
+    /// Rolling: pressure schedule CSV (`duration [s], p1 [MPa], p2 [MPa], p3 [MPa]`; default the
+    /// paper's 5-s schedule).
+    #[arg(long)]
+    pub schedule: Option<PathBuf>,
+    /// Rolling: the edge (1, 2 or 3) resting on the ground at the start.
+    #[arg(long, default_value_t = 2)]
+    pub ground_edge: u8,
+    /// Rolling: the paper's eq. 31 (drops the shape's own angular momentum).
+    #[arg(long)]
+    pub simplified: bool,
     /// Inchworm: fraction of each period the voltage is on.
     #[arg(long, default_value_t = 0.5)]
     pub duty: f64,
@@ -430,6 +443,95 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
             }
             io::write_atomic(&a.out, csv.as_bytes())?;
             say!("mean CoM speed {:.2} mm/s", run.mean_speed * 1e3);
+            Ok(ExitCode::SUCCESS)
+        }
+        "rolling" => {
+            use sorofit::models::rolling::{self, deform, dynamics, schedule::Schedule};
+            let model = rolling::Rolling::from_params(&params)?;
+            let sched = match &a.schedule {
+                Some(p) => Schedule::read(p)?,
+                None => Schedule::paper(),
+            };
+            // The construction frame has edge 1 on top of the triangle along +x; turning it by
+            // φ0 puts edge k's chord at the bottom, interior up.
+            let phi0 = match a.ground_edge {
+                1 => std::f64::consts::PI,
+                2 => -std::f64::consts::PI / 3.0,
+                3 => std::f64::consts::PI / 3.0,
+                k => bail!("--ground-edge {k}: expected 1, 2 or 3"),
+            };
+            if a.slope.is_nan() || a.slope.abs() >= 60.0 {
+                bail!("--slope {} deg: expected |slope| < 60 deg", a.slope);
+            }
+            let table = deform::deformation_table(&model, &sched, 5e-3)?;
+            let contact = dynamics::Contact {
+                kn: model.kn,
+                cn: model.cn,
+                mu: model.mu,
+                ct: model.ct,
+                v_eps: model.v_eps,
+            };
+            // The model rolls towards −x with edge 2 down; sorofit reports the mirror image (x → −x,
+            // φ → −φ), which rolls towards +x, so a slope given as uphill-positive is simulated
+            // as −slope and mirrored: the physics is symmetric under the reflection.
+            let opts = dynamics::RollOptions {
+                slope: -a.slope.to_radians(),
+                simplified: a.simplified,
+                sample_dt: a.dt.unwrap_or(1.0 / 30.0),
+                phi0,
+                ..dynamics::RollOptions::default()
+            };
+            let mut run = dynamics::roll(&table, model.mass, &contact, &opts)?;
+            run.x.iter_mut().for_each(|x| *x = -*x);
+            run.phi.iter_mut().for_each(|p| *p = -*p);
+            let mut csv =
+                String::from("t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]\n");
+            for i in 0..run.t.len() {
+                let p = sched.pressures(run.t[i]);
+                csv.push_str(&format!(
+                    "{:.6},{:.4},{:.4},{:.6},{:.5},{:.5},{:.5}\n",
+                    run.t[i],
+                    run.x[i] * 1e3,
+                    run.y[i] * 1e3,
+                    run.phi[i],
+                    p[0] / 1e6,
+                    p[1] / 1e6,
+                    p[2] / 1e6
+                ));
+            }
+            io::write_atomic(&a.out, csv.as_bytes())?;
+            let turn = run
+                .phi
+                .last()
+                .zip(run.phi.first())
+                .map_or(0.0, |(b, a)| b - a);
+            let infeasible = table.feasible.iter().filter(|f| !**f).count();
+            say!(
+                "cycle 1: stride {:.1} mm, turned {:.1} deg ({}), max penetration {:.2} mm{}",
+                dynamics::stride(&run) * 1e3,
+                turn.to_degrees(),
+                if turn.abs() > 100f64.to_radians() {
+                    "rolled"
+                } else {
+                    "did not roll"
+                },
+                run.max_penetration * 1e3,
+                if infeasible > 0 {
+                    format!(
+                        "; closure lost at {infeasible} of {} shape samples (shape frozen)",
+                        table.t.len()
+                    )
+                } else {
+                    String::new()
+                }
+            );
+            if run.max_penetration > 0.01 * model.edge_length {
+                eprintln!(
+                    "warning: the profile sank {:.1} mm into the ground (over 1 % of the edge): \
+                     the contact penalty is overwhelmed and the motion is not to be trusted",
+                    run.max_penetration * 1e3
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         other => bail!("simulate: model `{other}` is not implemented yet"),

@@ -17,6 +17,7 @@
 pub mod cubic;
 pub mod inchworm;
 pub mod lsq;
+mod noise;
 pub mod snake;
 pub mod uncertainty;
 

@@ -16,6 +16,7 @@
 use rayon::prelude::*;
 
 use super::lsq::EvalError;
+use super::noise::sweep_sigma;
 use super::{load_datasets, Block, Objective, SigmaSource};
 use crate::data::{Amplitude, Data, Kind};
 use crate::error::{Error, Result};
@@ -99,17 +100,7 @@ impl SnakeObjective {
                         .zip(&sw.frequency)
                         .map(|(p, f)| Gait::new(*p, *f, lag))
                         .collect::<Result<Vec<_>>>()?;
-                    let (sig, src) = match (&sw.speed_std, spec.sigma) {
-                        (_, Some(g)) => (vec![g; gaits.len()], SigmaSource::Given),
-                        (Some(sd), None) => {
-                            let n = sw.n.clone().unwrap_or_else(|| vec![1.0; sd.len()]);
-                            (
-                                super::inchworm::standard_errors(&sw.speed, sd, &n),
-                                SigmaSource::Data,
-                            )
-                        }
-                        (None, None) => (vec![1.0; gaits.len()], SigmaSource::Estimated),
-                    };
+                    let (sig, src) = sweep_sigma(sw, spec.sigma);
                     (
                         sw.speed.clone(),
                         sig,

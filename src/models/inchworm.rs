@@ -79,27 +79,7 @@
 //! 1.5 g / hind 3.5 g, and the spring sign of eq. 3.
 
 use crate::error::{Error, Result};
-use crate::params::{ParamSet, ParamSpec};
-
-const fn spec(
-    name: &'static str,
-    unit: &'static str,
-    to_si: f64,
-    default: f64,
-    min: f64,
-    max: f64,
-    meaning: &'static str,
-) -> ParamSpec {
-    ParamSpec {
-        name,
-        unit,
-        to_si,
-        default,
-        min,
-        max,
-        meaning,
-    }
-}
+use crate::params::{spec, ParamSet, ParamSpec};
 
 /// Parameters of the inchworm (MODELS.md §1 table).
 pub const SCHEMA: &[ParamSpec] = &[

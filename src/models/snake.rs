@@ -88,7 +88,7 @@
 //! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
 
 use crate::error::{Error, Result};
-use crate::params::{ParamSet, ParamSpec};
+use crate::params::{spec, ParamSet, ParamSpec};
 #[cfg(test)]
 use crate::sim::Dopri5;
 use crate::sim::{OdeSystem, Ros34pw2, Stats, Tolerances, WSystem};
@@ -101,26 +101,6 @@ pub const G: f64 = 9.81;
 pub const MAX_STEPS: usize = 2_000_000;
 /// At most this many output samples (or valve switches) in one run.
 pub const MAX_SAMPLES: usize = 10_000_000;
-
-const fn spec(
-    name: &'static str,
-    unit: &'static str,
-    to_si: f64,
-    default: f64,
-    min: f64,
-    max: f64,
-    meaning: &'static str,
-) -> ParamSpec {
-    ParamSpec {
-        name,
-        unit,
-        to_si,
-        default,
-        min,
-        max,
-        meaning,
-    }
-}
 
 /// Parameters of the snake (MODELS.md §2 table, plus `v_eps` and `tau_vent`).
 pub const SCHEMA: &[ParamSpec] = &[

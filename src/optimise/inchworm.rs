@@ -4,13 +4,12 @@
 //! `voltage_min` kV (default 1), `frequency = [lo, hi]` Hz (default [1, 40]), `duty` (default 0.5
 //! fixed; a range frees it), `power_max` mW (optional; P = C·V²·f with C the `capacitance`
 //! parameter). The predicted speed's standard error is propagated from the fit's covariance by
-//! the delta method ([`fit::propagate`]).
+//! the delta method ([`crate::fit::propagate`]).
 
 use serde::{Deserialize, Serialize};
 
 use super::{search, Problem, Quantity};
 use crate::error::{Error, Result};
-use crate::fit;
 use crate::models::inchworm::{Drive, Inchworm};
 
 /// The search box, SI.
@@ -201,25 +200,8 @@ pub fn optimise(
         })?;
     let (x, speed) = (found.x, found.value);
     let drive = Drive::new(x[0], x[1], x[2])?;
-    let mut warnings = Vec::new();
-    let mut params_source = "defaults".to_string();
-    let mut stderr = None;
-    if let Some((rel, fit)) = &problem.fit {
-        params_source = rel.clone();
-        match fit.covariance_si(&problem.params) {
-            Some((names, cov)) => {
-                let (_, se) = fit::propagate(&problem.params, &names, &cov, &|q| {
-                    Inchworm::from_params(q)?.steady_speed(&drive)
-                })?;
-                stderr = Some(se);
-            }
-            None => warnings.push(
-                "the fit has no covariance: the predicted speed carries no uncertainty".into(),
-            ),
-        }
-    } else {
-        warnings.push("parameters are the model defaults, not a fit: no uncertainty".into());
-    }
+    let (params_source, stderr, warnings) =
+        problem.propagate(&|q| Inchworm::from_params(q)?.steady_speed(&drive))?;
     let mut active = Vec::new();
     let tol = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b.abs().max(1e-12);
     if tol(x[0], hi[0]) {

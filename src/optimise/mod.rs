@@ -189,6 +189,35 @@ impl Problem {
         Ok(r)
     }
 
+    /// Where the parameters came from, the standard error of `prediction` at them propagated
+    /// from the fit's covariance ([`crate::fit::propagate`]), and the warnings when there is none.
+    ///
+    /// # Errors
+    /// The errors of `prediction`.
+    pub fn propagate(
+        &self,
+        prediction: &(dyn Fn(&ParamSet) -> Result<f64> + Sync),
+    ) -> Result<(String, Option<f64>, Vec<String>)> {
+        let Some((rel, fit)) = &self.fit else {
+            return Ok((
+                "defaults".into(),
+                None,
+                vec!["parameters are the model defaults, not a fit: no uncertainty".into()],
+            ));
+        };
+        match fit.covariance_si(&self.params) {
+            Some((names, cov)) => {
+                let (_, se) = crate::fit::propagate(&self.params, &names, &cov, prediction)?;
+                Ok((rel.clone(), Some(se), Vec::new()))
+            }
+            None => Ok((
+                rel.clone(),
+                None,
+                vec!["the fit has no covariance: the prediction carries no uncertainty".into()],
+            )),
+        }
+    }
+
     /// Checks that `[limits]` holds only `allowed` keys.
     ///
     /// # Errors

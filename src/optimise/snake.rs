@@ -7,13 +7,12 @@
 //! `heading_drift_max` rad (default 0.15: the mean link angle at the end of the run, so the gait
 //! goes straight). The grid over frequency × pressure is the speed map of the report (20 × 20 at
 //! each of 5 phase lags, in parallel); the speed's standard error comes from the fit's covariance
-//! ([`fit::propagate`]).
+//! ([`crate::fit::propagate`]).
 
 use serde::{Deserialize, Serialize};
 
 use super::{search, Problem, Quantity};
 use crate::error::{Error, Result};
-use crate::fit;
 use crate::models::snake::{Gait, Snake, PSI};
 
 /// The search box (SI) and the run.
@@ -191,25 +190,8 @@ pub fn optimise(
     let x = found.x;
     let best = Gait::new(x[1], x[0], x[2])?;
     let (speed, drift) = run(x)?;
-    let mut warnings = Vec::new();
-    let mut params_source = "defaults".to_string();
-    let mut stderr = None;
-    if let Some((rel, fit)) = &problem.fit {
-        params_source = rel.clone();
-        match fit.covariance_si(&problem.params) {
-            Some((names, cov)) => {
-                let (_, se) = fit::propagate(&problem.params, &names, &cov, &|q| {
-                    Snake::from_params(q)?.mean_speed(&best, limits.duration)
-                })?;
-                stderr = Some(se);
-            }
-            None => warnings.push(
-                "the fit has no covariance: the predicted speed carries no uncertainty".into(),
-            ),
-        }
-    } else {
-        warnings.push("parameters are the model defaults, not a fit: no uncertainty".into());
-    }
+    let (params_source, stderr, warnings) =
+        problem.propagate(&|q| Snake::from_params(q)?.mean_speed(&best, limits.duration))?;
     let mut active = Vec::new();
     let near = |a: f64, b: f64, span: f64| (a - b).abs() <= 1e-3 * span.max(1e-12);
     for (i, name) in ["frequency", "pressure", "phase_lag"].iter().enumerate() {

@@ -10,9 +10,10 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::parts::{
-    band, chart, fit_summary, param_table, residual_chart, series, t975, write_svg, H, W,
+    band, chart, fit_summary, optimum_page, param_table, residual_chart, series, t975, write_svg,
+    H, W,
 };
-use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind, Summary, Table};
+use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind};
 use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -380,21 +381,12 @@ pub fn optimum_report(
         vec!["active limits".into(), opt.active_limits.join(", ")],
         vec!["parameters".into(), opt.params_source.clone()],
     ];
-    let table = Table {
-        title: format!("{}: fastest drive within the limits", problem.name),
-        header: vec!["quantity".into(), "value".into()],
-        rows: rows.clone(),
-        notes: opt.warnings.clone(),
-    };
-    write_svg(dir, "optimum.svg", &table_svg(&table), &mut figures)?;
-    Summary {
-        name: problem.name.clone(),
-        model: problem.model.to_string(),
-        job: "optimise".into(),
-        header: table.header,
+    optimum_page(
+        problem,
+        "fastest drive within the limits",
         rows,
+        &opt.warnings,
         figures,
-        warnings: opt.warnings.clone(),
-    }
-    .write(dir)
+        dir,
+    )
 }

@@ -123,6 +123,37 @@ pub(crate) fn param_table(result: &FitResult) -> Table {
     }
 }
 
+/// The answer of an optimisation as a table (`optimum.svg`) and its index summary.
+///
+/// # Errors
+/// [`crate::Error::Io`].
+pub(crate) fn optimum_page(
+    problem: &crate::optimise::Problem,
+    what: &str,
+    rows: Vec<Vec<String>>,
+    warnings: &[String],
+    mut figures: Vec<String>,
+    dir: &Path,
+) -> Result<()> {
+    let table = Table {
+        title: format!("{}: {what}", problem.name),
+        header: vec!["quantity".into(), "value".into()],
+        rows,
+        notes: warnings.to_vec(),
+    };
+    write_svg(dir, "optimum.svg", &super::table_svg(&table), &mut figures)?;
+    Summary {
+        name: problem.name.clone(),
+        model: problem.model.to_string(),
+        job: "optimise".into(),
+        header: table.header,
+        rows: table.rows,
+        figures,
+        warnings: warnings.to_vec(),
+    }
+    .write(dir)
+}
+
 /// Normalised residuals `(model − data)/σ` of every block against the data point's index.
 pub(crate) fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &[f64]) -> Chart {
     let mut c = chart(

@@ -48,30 +48,10 @@ pub mod schedule;
 
 use crate::error::{Error, Result};
 use crate::fit::cubic::{slope_minimum, CubicFit};
-use crate::params::{ParamSet, ParamSpec};
+use crate::params::{spec, ParamSet, ParamSpec};
 
 /// Constant-curvature segments per edge (K): nodes per edge in a shape, corners included once.
 pub const NODES_PER_EDGE: usize = 40;
-
-const fn spec(
-    name: &'static str,
-    unit: &'static str,
-    to_si: f64,
-    default: f64,
-    min: f64,
-    max: f64,
-    meaning: &'static str,
-) -> ParamSpec {
-    ParamSpec {
-        name,
-        unit,
-        to_si,
-        default,
-        min,
-        max,
-        meaning,
-    }
-}
 
 const INF: f64 = f64::INFINITY;
 
