@@ -1,5 +1,8 @@
-//! Snake benchmark: one 12-s run from rest (N = 5, defaults) at 4.5 psi, 1/4 Hz.
+//! Snake benchmarks: one 12-s run from rest (N = 5, defaults) at 4.5 psi, 1/4 Hz, and the full
+//! fit of the shipped experiment `fits/snake.toml` (nine CoM tracks, a sweep, two priors).
 use criterion::{criterion_group, criterion_main, Criterion};
+use sorofit::experiment::Experiment;
+use sorofit::fit::{self, snake::SnakeObjective};
 use sorofit::models::{defaults, snake};
 
 fn simulate_12s(c: &mut Criterion) {
@@ -10,9 +13,21 @@ fn simulate_12s(c: &mut Criterion) {
     });
 }
 
+fn fit_shipped(c: &mut Criterion) {
+    let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
+    let exp = Experiment::read(&toml).expect("experiment");
+    let obj = SnakeObjective::new(&exp).expect("datasets");
+    let mut g = c.benchmark_group("snake/fit");
+    g.sample_size(10);
+    g.bench_function("shipped_9_tracks_sweep_4_free", |b| {
+        b.iter(|| fit::run(std::hint::black_box(&exp), &obj, &|_| {}).expect("fit"))
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = simulate_12s
+    targets = simulate_12s, fit_shipped
 }
 criterion_main!(benches);

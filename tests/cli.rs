@@ -148,7 +148,7 @@ fn simulate_writes_the_contract_columns_and_prints_the_speed() {
     let csv = std::fs::read_to_string(dir.path().join("sim.csv")).unwrap();
     assert_eq!(
         csv.lines().next().unwrap(),
-        "t [s],x_front [mm],x_hind [mm],voltage [kV]"
+        "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]"
     );
     assert!(csv.lines().count() > 1900, "2 s at 1 ms");
     let speed: f64 = out
@@ -159,7 +159,14 @@ fn simulate_writes_the_contract_columns_and_prints_the_speed() {
     assert!(speed > 100.0 && speed < 250.0, "{out}");
     // The written file is itself a valid com-track-like table: sorofit reads its own output.
     let last = csv.lines().last().unwrap();
-    assert_eq!(last.split(',').count(), 4);
+    let v: Vec<f64> = last.split(',').map(|c| c.parse().unwrap()).collect();
+    assert_eq!(v.len(), 5);
+    // The CoM lies between the feet, nearer the heavier hind feet (3.5 g against 1.5 g).
+    assert!(v[2] < v[4] && v[4] < v[1], "{v:?}");
+    assert!(
+        (v[4] - (1.5 * v[1] + 3.5 * v[2]) / 5.0).abs() < 1e-5,
+        "{v:?}"
+    );
 }
 
 /// Synthetic data, fit, optimise: the whole chain through the binary, with the JSON contract.

@@ -395,14 +395,17 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
             let model = inchworm::Inchworm::from_params(&params)?;
             let drive = inchworm::Drive::new(v * 1e3, f, a.duty)?;
             let run = model.simulate(&drive, d, dt)?;
-            let mut csv = String::from("t [s],x_front [mm],x_hind [mm],voltage [kV]\n");
+            let mut csv = String::from("t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]\n");
+            let (mf, mh) = (model.m_front, model.m_hind);
             for i in 0..run.t.len() {
+                let com = (mf * run.x_front[i] + mh * run.x_hind[i]) / (mf + mh);
                 csv.push_str(&format!(
-                    "{:.6},{:.6},{:.6},{}\n",
+                    "{:.6},{:.6},{:.6},{},{:.6}\n",
                     run.t[i],
                     run.x_front[i] * 1e3,
                     run.x_hind[i] * 1e3,
-                    run.voltage[i] / 1e3
+                    run.voltage[i] / 1e3,
+                    com * 1e3
                 ));
             }
             io::write_atomic(&a.out, csv.as_bytes())?;

@@ -41,10 +41,32 @@ pub fn fit_report(
         "y displacement [mm]",
     );
     let mut first_gait: Option<Gait> = None;
+    // (frequency, pressure, measured speed, fitted speed) of each track, m/s.
+    let mut track_speeds: Vec<(f64, f64, f64, f64)> = Vec::new();
     for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
         match (&b.dataset.data, obj.track_gait(bi)) {
             (Data::ComTrack(_), Some(g)) => {
                 first_gait.get_or_insert(*g);
+                // Mean speed of the first trial: its displacement over its duration, as in
+                // the paper's protocol (and `Snake::mean_speed`).
+                if let Data::ComTrack(ct) = &b.dataset.data {
+                    if let Some(tr) = ct.trials.first() {
+                        let n = tr.t.len();
+                        let dur = tr.t[n - 1] - tr.t[0];
+                        let speed = |v: &[f64]| match (
+                            v.first(),
+                            v.get(1),
+                            v.get(2 * n - 2),
+                            v.get(2 * n - 1),
+                        ) {
+                            (Some(x0), Some(y0), Some(x1), Some(y1)) if dur > 0.0 => {
+                                (x1 - x0).hypot(y1 - y0) / dur
+                            }
+                            _ => f64::NAN,
+                        };
+                        track_speeds.push((g.frequency, g.pressure, speed(&b.observed), speed(pr)));
+                    }
+                }
                 let label = format!("{:.2} psi, {:.3} Hz", g.pressure / PSI, g.frequency);
                 let every = (b.observed.len() / 2 / 40).max(1);
                 let pts: Vec<(f64, f64)> = b
@@ -148,6 +170,49 @@ pub fn fit_report(
             dir,
             "com_paths.svg",
             &chart_svg(&paths, W, H)?,
+            &mut figures,
+        )?;
+    }
+    if !track_speeds.is_empty() {
+        let mut c = chart(
+            "Mean CoM speed of each track against pressure, one series per frequency",
+            "pressure [psi]",
+            "speed [mm/s]",
+        );
+        let mut freqs: Vec<f64> = track_speeds.iter().map(|t| t.0).collect();
+        freqs.sort_by(f64::total_cmp);
+        freqs.dedup();
+        for (fi, f) in freqs.iter().enumerate() {
+            let mut pts: Vec<&(f64, f64, f64, f64)> =
+                track_speeds.iter().filter(|t| t.0 == *f).collect();
+            pts.sort_by(|a, b| a.1.total_cmp(&b.1));
+            let x: Vec<f64> = pts.iter().map(|t| t.1 / PSI).collect();
+            c.series.push(series(
+                format!("measured, {f:.3} Hz"),
+                fi,
+                SeriesKind::Points {
+                    x: x.clone(),
+                    y: pts.iter().map(|t| t.2 * 1e3).collect(),
+                    yerr: None,
+                },
+            ));
+            c.series.push(series(
+                format!("fitted, {f:.3} Hz"),
+                fi,
+                SeriesKind::Line {
+                    x,
+                    y: pts.iter().map(|t| t.3 * 1e3).collect(),
+                    dashed: true,
+                },
+            ));
+        }
+        c.note = Some(
+            "Displacement of the first trial over its duration (the paper's protocol).".into(),
+        );
+        write_svg(
+            dir,
+            "speed_vs_pressure.svg",
+            &chart_svg(&c, W, H)?,
             &mut figures,
         )?;
     }
