@@ -110,6 +110,19 @@ pub struct Prior {
     pub sd: f64,
 }
 
+/// How CoM tracks are compared with the model (`[fit] objective`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrackObjective {
+    /// Frame by frame: two residuals (x, y) a frame, in mm (`"lsq"`, the default).
+    #[default]
+    LeastSquares,
+    /// One residual a trial: the discrete Fréchet distance between the simulated and measured
+    /// paths, normalised by the measured path's bounding-box diagonal (`"frechet"`). Insensitive
+    /// to timing, as a comparison of path shapes should be; its intervals rest on a linearisation
+    /// of a min–max, so they are indicative only.
+    Frechet,
+}
+
 /// Solver settings of an experiment (`[fit]` table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FitSettings {
@@ -120,6 +133,8 @@ pub struct FitSettings {
     /// refined by least squares and the best goes on to the profile search. `None` = the
     /// model's choice (8 when it has gating parameters, else 1).
     pub starts: Option<usize>,
+    /// How CoM tracks are compared.
+    pub objective: TrackObjective,
     /// Scan points of the profile that searches and bounds a parameter the residuals are locally
     /// flat in (a zero Jacobian column, as the inchworm's static friction ratio is).
     pub profile_points: usize,
@@ -131,6 +146,7 @@ impl Default for FitSettings {
             max_evals: 2000,
             profile_points: 21,
             starts: None,
+            objective: TrackObjective::LeastSquares,
         }
     }
 }
@@ -361,7 +377,25 @@ impl Experiment {
             let f = f
                 .as_table()
                 .ok_or_else(|| cfg(path, "fit", "expected a table"))?;
-            only_keys(path, "fit.", f, &["max_evals", "profile_points", "starts"])?;
+            only_keys(
+                path,
+                "fit.",
+                f,
+                &["max_evals", "profile_points", "starts", "objective"],
+            )?;
+            if let Some(v) = f.get("objective") {
+                fit.objective = match string(path, "fit.objective", v)? {
+                    "lsq" => TrackObjective::LeastSquares,
+                    "frechet" => TrackObjective::Frechet,
+                    other => {
+                        return Err(cfg(
+                            path,
+                            "fit.objective",
+                            format!("`{other}`: expected \"lsq\" or \"frechet\""),
+                        ))
+                    }
+                };
+            }
             let count = |k: &str, max: i64| -> Result<Option<usize>> {
                 f.get(k)
                     .map(|v| {
@@ -524,6 +558,16 @@ rest_span = 41
         assert!((e.params.get("rest_span").unwrap() - 0.041).abs() < 1e-15);
         assert_eq!(e.data[0].path, d.path().join("fs.csv"));
         assert_eq!(e.sha256.len(), 64);
+        assert_eq!(e.fit.objective, TrackObjective::LeastSquares);
+        let f = Experiment::read(&write(
+            d.path(),
+            &format!("{GOOD}[fit]\nobjective = \"frechet\"\nstarts = 3\n"),
+        ))
+        .unwrap();
+        assert_eq!(
+            (f.fit.objective, f.fit.starts),
+            (TrackObjective::Frechet, Some(3))
+        );
     }
 
     fn err_of(text: &str) -> String {
@@ -541,6 +585,7 @@ rest_span = 41
                 .contains("`data[0].duty`: expected a number")
         );
         assert!(err_of(&GOOD.replace("k = {", "k = { prior = [20.0, -1.0],")).contains("sd > 0"));
+        assert!(err_of(&format!("{GOOD}[fit]\nobjective = \"l2\"\n")).contains("`fit.objective`"));
         assert!(
             err_of(&GOOD.replace("vary = false", "vary = false, prior = [0.1, 0.01]"))
                 .contains("fixed parameter")

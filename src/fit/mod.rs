@@ -72,6 +72,10 @@ pub trait Objective: Sync {
     /// # Errors
     /// [`EvalError`] when the model cannot be evaluated at `p` (the fitter rejects the step).
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError>;
+    /// Caveats the model's objective adds to every fit's warnings.
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
     /// Parameters the residuals are only piecewise constant in (they gate discrete events): the
     /// fitter searches them by profiles instead of finite differences.
     fn gating(&self) -> &'static [&'static str] {
@@ -419,7 +423,14 @@ pub fn run(
                 let mean = b.observed.iter().sum::<f64>() / n;
                 let sd = (b.observed.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / n).sqrt();
                 let rms = (b.observed.iter().map(|o| o * o).sum::<f64>() / n).sqrt();
-                (0.05 * sd).max(1e-6 * rms).max(f64::MIN_POSITIVE)
+                // A block whose targets are all zero (distances to minimise) has no spread to
+                // scale by: its values are already dimensionless, so it starts unscaled.
+                let s = (0.05 * sd).max(1e-6 * rms);
+                if s > 0.0 {
+                    s
+                } else {
+                    1.0
+                }
             }
         })
         .collect();
@@ -576,7 +587,8 @@ pub fn run(
         &sub,
         &report.residuals,
     );
-    let mut warnings = unc.warnings.clone();
+    let mut warnings = objective.notes();
+    warnings.extend(unc.warnings.iter().cloned());
     for &c in &rough {
         warnings.push(format!(
             "the residuals are not smooth in `{}` at the optimum (derivatives over √ε and over 0.1 % \

@@ -20,7 +20,8 @@ use super::noise::sweep_sigma;
 use super::{load_datasets, Block, Objective, SigmaSource};
 use crate::data::{Amplitude, Data, Kind};
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, TrackObjective};
+use crate::metrics::{normalised_frechet, Normalise};
 use crate::models::snake::{Gait, Snake, PSI};
 use crate::params::ParamSet;
 
@@ -32,8 +33,13 @@ const SIM_DT: f64 = 5e-3;
 /// What one block compares.
 #[derive(Debug, Clone)]
 enum Target {
-    /// Trials of one gait: for each, sample times from its start (s).
-    Track { gait: Gait, times: Vec<Vec<f64>> },
+    /// Trials of one gait: for each, sample times from its start (s) and the measured
+    /// displacements from its first sample, interleaved x, y (m).
+    Track {
+        gait: Gait,
+        times: Vec<Vec<f64>>,
+        measured: Vec<Vec<f64>>,
+    },
     /// Gaits of a speed sweep and the run duration (s).
     Sweep { gaits: Vec<Gait>, duration: f64 },
 }
@@ -43,6 +49,8 @@ enum Target {
 pub struct SnakeObjective {
     blocks: Vec<Block>,
     targets: Vec<Target>,
+    /// Tracks compared by normalised Fréchet distance instead of frame by frame.
+    frechet: bool,
 }
 
 impl SnakeObjective {
@@ -53,6 +61,7 @@ impl SnakeObjective {
     pub fn new(exp: &Experiment) -> Result<Self> {
         let sets = load_datasets(exp, &[Kind::ComTrack, Kind::SpeedSweep])?;
         let default_lag = exp.params.get("phase_lag")?;
+        let frechet = exp.fit.objective == TrackObjective::Frechet;
         let mut blocks = Vec::new();
         let mut targets = Vec::new();
         for (spec, ds) in exp.data.iter().zip(sets) {
@@ -64,22 +73,39 @@ impl SnakeObjective {
                     let f = spec.require(&exp.path, "frequency", "the gait's frequency [Hz]")?;
                     let gait = Gait::new(p * PSI, f, lag)?;
                     ds.require_rows(3, "a CoM-track fit")?;
-                    let mut observed = Vec::new();
                     let mut times = Vec::new();
+                    let mut measured = Vec::new();
                     for tr in &ct.trials {
                         let (t0, x0, y0) = (tr.t[0], tr.x[0], tr.y[0]);
                         times.push(tr.t.iter().map(|t| t - t0).collect());
-                        for i in 0..tr.t.len() {
-                            observed.push(tr.x[i] - x0);
-                            observed.push(tr.y[i] - y0);
-                        }
+                        measured.push(
+                            (0..tr.t.len())
+                                .flat_map(|i| [tr.x[i] - x0, tr.y[i] - y0])
+                                .collect::<Vec<f64>>(),
+                        );
                     }
-                    let n = observed.len();
-                    let (sig, src) = match spec.sigma {
-                        Some(g) => (g, SigmaSource::Given),
-                        None => (1.0, SigmaSource::Estimated),
+                    // Least squares compares every frame; the Fréchet objective one distance
+                    // per trial, whose target is 0.
+                    let observed: Vec<f64> = if frechet {
+                        vec![0.0; measured.len()]
+                    } else {
+                        measured.concat()
                     };
-                    (observed, vec![sig; n], src, Target::Track { gait, times })
+                    let n = observed.len();
+                    let (sig, src) = match (spec.sigma, frechet) {
+                        (Some(g), false) => (g, SigmaSource::Given),
+                        _ => (1.0, SigmaSource::Estimated),
+                    };
+                    (
+                        observed,
+                        vec![sig; n],
+                        src,
+                        Target::Track {
+                            gait,
+                            times,
+                            measured,
+                        },
+                    )
                 }
                 Data::SpeedSweep(sw) => {
                     spec.check_keys(&exp.path, &["phase_lag", "duration"])?;
@@ -120,16 +146,20 @@ impl SnakeObjective {
                 dataset: ds,
                 point_sigma,
                 source,
-                unit: if matches!(target, Target::Track { .. }) {
-                    ("mm", 1e-3)
-                } else {
-                    ("mm/s", 1e-3)
+                unit: match (&target, frechet) {
+                    (Target::Track { .. }, false) => ("mm", 1e-3),
+                    (Target::Track { .. }, true) => ("% of the track's diagonal", 1e-2),
+                    _ => ("mm/s", 1e-3),
                 },
                 observed,
             });
             targets.push(target);
         }
-        Ok(SnakeObjective { blocks, targets })
+        Ok(SnakeObjective {
+            blocks,
+            targets,
+            frechet,
+        })
     }
 }
 
@@ -168,11 +198,23 @@ impl Objective for SnakeObjective {
         &self.blocks
     }
 
+    fn notes(&self) -> Vec<String> {
+        if self.frechet {
+            vec![
+                "tracks are compared by normalised Fréchet distance (one residual a trial): the \
+                 intervals linearise a min–max and are indicative only"
+                    .into(),
+            ]
+        } else {
+            Vec::new()
+        }
+    }
+
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
         let model = Snake::from_params(p).map_err(|e| EvalError(e.to_string()))?;
         // One simulation per trial or sweep point, all in parallel.
         enum Job<'a> {
-            Trial(&'a Gait, &'a [f64]),
+            Trial(&'a Gait, &'a [f64], &'a [f64]),
             Speed(&'a Gait, f64),
         }
         let jobs: Vec<Job> = self
@@ -180,9 +222,15 @@ impl Objective for SnakeObjective {
             .iter()
             .flat_map(|t| -> Vec<Job> {
                 match t {
-                    Target::Track { gait, times } => {
-                        times.iter().map(|ts| Job::Trial(gait, ts)).collect()
-                    }
+                    Target::Track {
+                        gait,
+                        times,
+                        measured,
+                    } => times
+                        .iter()
+                        .zip(measured)
+                        .map(|(ts, m)| Job::Trial(gait, ts, m))
+                        .collect(),
                     Target::Sweep { gaits, duration } => {
                         gaits.iter().map(|g| Job::Speed(g, *duration)).collect()
                     }
@@ -192,21 +240,16 @@ impl Objective for SnakeObjective {
         let results: Vec<std::result::Result<Vec<f64>, EvalError>> = jobs
             .par_iter()
             .map(|job| match job {
-                Job::Trial(gait, ts) => {
-                    let end = ts.last().copied().unwrap_or(0.0);
-                    let run = model
-                        .simulate(gait, end.max(SIM_DT), SIM_DT)
-                        .map_err(|e| EvalError(e.to_string()))?;
-                    let (x0, y0) = (run.x[0], run.y[0]);
-                    Ok(ts
-                        .iter()
-                        .flat_map(|t| {
-                            [
-                                interp(&run.x, SIM_DT, *t) - x0,
-                                interp(&run.y, SIM_DT, *t) - y0,
-                            ]
-                        })
-                        .collect())
+                Job::Trial(gait, ts, m) => {
+                    let sim = aligned_path(&model, gait, ts, m)?;
+                    if self.frechet {
+                        let pts = |v: &[f64]| v.chunks(2).map(|c| [c[0], c[1]]).collect::<Vec<_>>();
+                        normalised_frechet(&pts(&sim), &pts(m), Normalise::Diagonal, None)
+                            .map(|d| vec![d])
+                            .map_err(|e| EvalError(e.to_string()))
+                    } else {
+                        Ok(sim.iter().zip(*m).map(|(p, o)| p - o).collect())
+                    }
                 }
                 Job::Speed(gait, duration) => model
                     .mean_speed(gait, *duration)
@@ -221,40 +264,87 @@ impl Objective for SnakeObjective {
             .collect();
         let mut i = 0;
         for (job, r) in jobs.iter().zip(results) {
-            let pred = r?;
-            let m = pred.len();
-            let obs = observed
-                .get(i..i + m)
-                .ok_or_else(|| EvalError("more predictions than data".into()))?;
-            // A track's origin is a nuisance: the first frame is as noisy as any other, so
-            // anchoring on it would shift every residual of the track by that frame's error.
-            // The least-squares offset (mean of data − model, per coordinate) is profiled out
-            // in closed form instead; it costs two of a track's hundreds of residuals.
-            let (mut cx, mut cy) = (0.0, 0.0);
-            if let Job::Trial(..) = job {
-                let k = (m / 2).max(1) as f64;
-                for (j, (p, o)) in pred.iter().zip(obs).enumerate() {
-                    if j % 2 == 0 {
-                        cx += (o - p) / k;
-                    } else {
-                        cy += (o - p) / k;
-                    }
-                }
-            }
-            for (j, (p, o)) in pred.iter().zip(obs).enumerate() {
-                let c = if j % 2 == 0 { cx } else { cy };
-                out[i + j] = if matches!(job, Job::Trial(..)) {
-                    p + c - o
-                } else {
-                    p - o
+            let r = r?;
+            for (j, v) in r.iter().enumerate() {
+                let slot = out
+                    .get_mut(i + j)
+                    .ok_or_else(|| EvalError("more predictions than data".into()))?;
+                // Trials already return residuals (least squares) or distances whose target is
+                // 0; a sweep point returns its speed.
+                *slot = match job {
+                    Job::Trial(..) => *v,
+                    Job::Speed(..) => v - observed.get(i + j).copied().unwrap_or(f64::NAN),
                 };
             }
-            i += m;
+            i += r.len();
         }
         if i != out.len() {
             return Err(EvalError("fewer predictions than data".into()));
         }
         Ok(())
+    }
+}
+
+/// The simulated CoM displacements of a trial at its frame times (interleaved x, y; m), shifted
+/// onto the measured ones `m` by the least-squares translation. A track's origin is a nuisance:
+/// the first frame is as noisy as any other, so anchoring on it would shift every residual of the
+/// track by that frame's error; the offset (mean of data − model, per coordinate) is profiled out
+/// in closed form instead, at the cost of two of a track's hundreds of residuals.
+fn aligned_path(
+    model: &Snake,
+    gait: &Gait,
+    ts: &[f64],
+    m: &[f64],
+) -> std::result::Result<Vec<f64>, EvalError> {
+    let end = ts.last().copied().unwrap_or(0.0);
+    let run = model
+        .simulate(gait, end.max(SIM_DT), SIM_DT)
+        .map_err(|e| EvalError(e.to_string()))?;
+    let (x0, y0) = (run.x[0], run.y[0]);
+    let mut sim: Vec<f64> = ts
+        .iter()
+        .flat_map(|t| {
+            [
+                interp(&run.x, SIM_DT, *t) - x0,
+                interp(&run.y, SIM_DT, *t) - y0,
+            ]
+        })
+        .collect();
+    let k = (sim.len() / 2).max(1) as f64;
+    let mut c = [0.0, 0.0];
+    for (j, (p, o)) in sim.iter().zip(m).enumerate() {
+        c[j % 2] += (o - p) / k;
+    }
+    for (j, p) in sim.iter_mut().enumerate() {
+        *p += c[j % 2];
+    }
+    Ok(sim)
+}
+
+/// A trial's measured and fitted paths (mm), for plots.
+pub type TrackPaths = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
+impl SnakeObjective {
+    /// The measured and the fitted (aligned) path of block `i`'s first trial, in mm, for plots.
+    ///
+    /// # Errors
+    /// Model errors at `p`.
+    pub fn track_paths(&self, p: &ParamSet, i: usize) -> Result<Option<TrackPaths>> {
+        let Some(Target::Track {
+            gait,
+            times,
+            measured,
+        }) = self.targets.get(i)
+        else {
+            return Ok(None);
+        };
+        let (Some(ts), Some(m)) = (times.first(), measured.first()) else {
+            return Ok(None);
+        };
+        let model = Snake::from_params(p)?;
+        let sim = aligned_path(&model, gait, ts, m).map_err(|e| Error::Invalid(e.0))?;
+        let pts = |v: &[f64]| v.chunks(2).map(|c| [c[0] * 1e3, c[1] * 1e3]).collect();
+        Ok(Some((pts(m), pts(&sim))))
     }
 }
 

@@ -36,51 +36,46 @@ pub fn fit_report(
     let mut figures = Vec::new();
 
     let mut paths = chart(
-        "CoM paths from the start: measured (points) and fitted (lines)",
+        "CoM paths of each gait's first trial: measured (points) and fitted (lines)",
         "x displacement [mm]",
         "y displacement [mm]",
     );
     let mut first_gait: Option<Gait> = None;
     // (frequency, pressure, measured speed, fitted speed) of each track, m/s.
     let mut track_speeds: Vec<(f64, f64, f64, f64)> = Vec::new();
-    for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
+    for (bi, b) in obj.blocks().iter().enumerate() {
         match (&b.dataset.data, obj.track_gait(bi)) {
-            (Data::ComTrack(_), Some(g)) => {
+            (Data::ComTrack(ct), Some(g)) => {
                 first_gait.get_or_insert(*g);
-                // Mean speed of the first trial: its displacement over its duration, as in
-                // the paper's protocol (and `Snake::mean_speed`).
-                if let Data::ComTrack(ct) = &b.dataset.data {
-                    if let Some(tr) = ct.trials.first() {
-                        let n = tr.t.len();
-                        let dur = tr.t[n - 1] - tr.t[0];
-                        let speed = |v: &[f64]| match (
-                            v.first(),
-                            v.get(1),
-                            v.get(2 * n - 2),
-                            v.get(2 * n - 1),
-                        ) {
-                            (Some(x0), Some(y0), Some(x1), Some(y1)) if dur > 0.0 => {
-                                (x1 - x0).hypot(y1 - y0) / dur
-                            }
-                            _ => f64::NAN,
-                        };
-                        track_speeds.push((g.frequency, g.pressure, speed(&b.observed), speed(pr)));
-                    }
-                }
+                let Some((meas, sim)) = obj.track_paths(params, bi)? else {
+                    continue;
+                };
+                // Mean speed of the first trial: its displacement over its duration, as in the
+                // paper's protocol (and `Snake::mean_speed`).
+                let dur = ct
+                    .trials
+                    .first()
+                    .and_then(|t| Some(t.t.last()? - t.t.first()?))
+                    .unwrap_or(0.0);
+                let speed = |v: &[[f64; 2]]| match (v.first(), v.last()) {
+                    (Some(a), Some(b)) if dur > 0.0 => (b[0] - a[0]).hypot(b[1] - a[1]) / dur,
+                    _ => f64::NAN,
+                };
+                // Paths are in mm; speeds are kept in m/s like the rest.
+                track_speeds.push((
+                    g.frequency,
+                    g.pressure,
+                    speed(&meas) * 1e-3,
+                    speed(&sim) * 1e-3,
+                ));
                 let label = format!("{:.2} psi, {:.3} Hz", g.pressure / PSI, g.frequency);
-                let every = (b.observed.len() / 2 / 40).max(1);
-                let pts: Vec<(f64, f64)> = b
-                    .observed
-                    .chunks(2)
-                    .step_by(every)
-                    .map(|c| (c[0] * 1e3, c.get(1).copied().unwrap_or(0.0) * 1e3))
-                    .collect();
+                let every = (meas.len() / 40).max(1);
                 paths.series.push(series(
                     format!("measured {label}"),
                     bi,
                     SeriesKind::Points {
-                        x: pts.iter().map(|p| p.0).collect(),
-                        y: pts.iter().map(|p| p.1).collect(),
+                        x: meas.iter().step_by(every).map(|p| p[0]).collect(),
+                        y: meas.iter().step_by(every).map(|p| p[1]).collect(),
                         yerr: None,
                     },
                 ));
@@ -88,8 +83,8 @@ pub fn fit_report(
                     "",
                     bi,
                     SeriesKind::Line {
-                        x: pr.iter().step_by(2).map(|v| v * 1e3).collect(),
-                        y: pr.iter().skip(1).step_by(2).map(|v| v * 1e3).collect(),
+                        x: sim.iter().map(|p| p[0]).collect(),
+                        y: sim.iter().map(|p| p[1]).collect(),
                         dashed: false,
                     },
                 ));
@@ -163,7 +158,8 @@ pub fn fit_report(
     }
     if !paths.series.is_empty() {
         paths.note = Some(
-            "Displacements from each track's first sample; y is exaggerated against x (not to scale)."
+            "Displacements from each track's first frame; the fitted path is translated onto the \
+             measured one by least squares; y is exaggerated against x (not to scale)."
                 .into(),
         );
         write_svg(
