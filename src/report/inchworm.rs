@@ -10,8 +10,8 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::parts::{
-    band, chart, fit_summary, optimum_page, param_table, residual_chart, series, t975, write_svg,
-    H, W,
+    band, chart, fit_summary, optimum_marker, optimum_page, param_table, residual_chart, series,
+    t975, write_svg, H, W,
 };
 use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind};
 use crate::data::Data;
@@ -333,23 +333,8 @@ pub fn optimum_report(
             pm / (search.model.capacitance * best.voltage * best.voltage)
         ));
     }
-    c.series.push(series(
-        "",
-        2,
-        SeriesKind::Marker {
-            x: best.frequency,
-            y: opt.predicted.speed.value,
-            text: format!(
-                "{:.1}{} mm/s at {:.2} Hz",
-                opt.predicted.speed.value,
-                opt.predicted
-                    .speed
-                    .stderr
-                    .map_or(String::new(), |e| format!(" ± {e:.1}")),
-                best.frequency
-            ),
-        },
-    ));
+    c.series
+        .push(optimum_marker(&opt.predicted.speed, best.frequency, 2, 2));
     write_svg(
         dir,
         "speed_at_optimum.svg",

@@ -123,6 +123,29 @@ pub(crate) fn param_table(result: &FitResult) -> Table {
     }
 }
 
+/// The optimum's marker on a speed-against-frequency chart: speed (± its standard error) at the
+/// optimum's frequency, labelled with `decimals` digits of frequency.
+pub(crate) fn optimum_marker(
+    speed: &crate::optimise::Quantity,
+    frequency: f64,
+    decimals: usize,
+    color: usize,
+) -> Series {
+    series(
+        "",
+        color,
+        SeriesKind::Marker {
+            x: frequency,
+            y: speed.value,
+            text: format!(
+                "{:.1}{} mm/s at {frequency:.decimals$} Hz",
+                speed.value,
+                speed.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+            ),
+        },
+    )
+}
+
 /// The answer of an optimisation as a table (`optimum.svg`) and its index summary.
 ///
 /// # Errors

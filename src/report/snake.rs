@@ -6,7 +6,8 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::parts::{
-    chart, fit_summary, optimum_page, param_table, residual_chart, series, write_svg, H, W,
+    chart, fit_summary, optimum_marker, optimum_page, param_table, residual_chart, series,
+    write_svg, H, W,
 };
 use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind};
 use crate::data::Data;
@@ -331,23 +332,8 @@ pub fn optimum_report(
             dashed: false,
         },
     ));
-    c.series.push(series(
-        "",
-        1,
-        SeriesKind::Marker {
-            x: best.frequency,
-            y: opt.predicted.speed.value,
-            text: format!(
-                "{:.1}{} mm/s at {:.3} Hz",
-                opt.predicted.speed.value,
-                opt.predicted
-                    .speed
-                    .stderr
-                    .map_or(String::new(), |e| format!(" ± {e:.1}")),
-                best.frequency
-            ),
-        },
-    ));
+    c.series
+        .push(optimum_marker(&opt.predicted.speed, best.frequency, 3, 1));
     write_svg(
         dir,
         "speed_at_optimum.svg",
