@@ -68,6 +68,18 @@ pub fn fit_file(
             };
             (outcome.result, rep)
         }
+        "rolling" => {
+            let (result, cubic, sets) = fit::bending::fit(&exp)?;
+            fit::write_json(&result, &json)?;
+            let rep = match report_dir {
+                Some(dir) => {
+                    report::rolling::bending_report(&exp, &result, &cubic, &sets, dir)?;
+                    Some(dir.to_path_buf())
+                }
+                None => None,
+            };
+            (result, rep)
+        }
         other => {
             return Err(Error::Config {
                 path: path.to_path_buf(),

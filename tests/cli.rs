@@ -364,3 +364,40 @@ fn simulate_rolling_writes_the_contract_columns() {
     );
     assert_eq!(bad.status.code(), Some(2));
 }
+
+/// The free-bending fit of the rolling model on the real Marchese et al. (2015) data: a monotone
+/// cubic with intervals, a report with the knee, and the JSON every fit writes.
+#[test]
+fn free_bending_fit_on_real_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = shared_data().join("free_bending_marchese2015_pleated.csv");
+    std::fs::write(
+        dir.path().join("b.toml"),
+        format!(
+            "name = \"bend\"\nmodel = \"rolling\"\n[[data]]\nkind = \"free-bending\"\npath = \"{}\"\n[params]\nc0 = {{ value = 0.0 }}\nc1 = {{ value = 3.0 }}\nc2 = {{ value = -50.0 }}\nc3 = {{ value = 1000.0 }}\n",
+            data.display()
+        ),
+    )
+    .unwrap();
+    let o = sorofit(&["--quiet", "fit", "b.toml"], dir.path());
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}\n{err}");
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("bend.json")).unwrap())
+            .unwrap();
+    let c: Vec<f64> = ["c0", "c1", "c2", "c3"]
+        .iter()
+        .map(|k| fit["params"][k]["value"].as_f64().unwrap())
+        .collect();
+    // MPa with κ in 1/mm: f′(κ) = c1 + 2c2κ + 3c3κ² must stay positive on the data range
+    // (0 .. 17.91 1/m = 0.01791 1/mm).
+    for i in 0..=100 {
+        let k = 0.01791 * f64::from(i) / 100.0;
+        assert!(
+            c[1] + 2.0 * c[2] * k + 3.0 * c[3] * k * k > 0.0,
+            "f′ ≤ 0 at κ = {k} 1/mm: {c:?}"
+        );
+    }
+    assert!(fit["params"]["c1"]["ci95"].is_array());
+    assert!(dir.path().join("reports/bend/free_bending.svg").is_file());
+}

@@ -14,6 +14,7 @@
 //!
 //! Model-specific residuals live beside this module (`inchworm.rs`); this file is generic.
 
+pub mod bending;
 pub mod cubic;
 pub mod inchworm;
 pub mod lsq;

@@ -25,6 +25,7 @@ mod heatmap;
 mod html;
 pub mod inchworm;
 mod parts;
+pub mod rolling;
 pub mod snake;
 mod summary;
 mod table;
