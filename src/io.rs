@@ -25,6 +25,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Writes `value` as pretty JSON (with a final newline) to `path`, atomically.
+///
+/// # Errors
+/// [`Error::Io`] naming the file; [`Error::Invalid`] if `value` cannot be serialised.
+pub fn write_json<T: serde::Serialize>(value: &T, path: &Path) -> Result<()> {
+    let mut text =
+        serde_json::to_string_pretty(value).map_err(|e| Error::Invalid(e.to_string()))?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

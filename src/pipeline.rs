@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::fit::{self, FitResult};
-use crate::io::write_atomic;
+use crate::io::write_json;
 use crate::optimise::{self, Problem};
 use crate::report;
 
@@ -18,8 +18,8 @@ pub struct FitRun {
     pub result: FitResult,
     /// The fit JSON.
     pub json: PathBuf,
-    /// The report folder, when one was written.
-    pub report: Option<PathBuf>,
+    /// The report folder.
+    pub report: PathBuf,
 }
 
 /// `fits/NAME.json` beside the experiment file.
@@ -29,56 +29,61 @@ pub fn default_json(toml: &Path, name: &str) -> PathBuf {
         .join(format!("{name}.json"))
 }
 
-/// Fits one experiment file, writes its JSON and (unless `report_dir` is `None`) its report.
+/// Where a job writes: its JSON (default `NAME.json` beside the TOML) and its report folder
+/// (default `root/NAME`). The defaults need the name inside the file, so the job, which reads
+/// the file anyway, resolves them.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs<'a> {
+    /// `--out`.
+    pub json: Option<&'a Path>,
+    /// `--report`.
+    pub report: Option<&'a Path>,
+    /// The folder of reports (and of `index.html`).
+    pub root: &'a Path,
+}
+
+impl Outputs<'_> {
+    fn resolve(&self, toml: &Path, name: &str) -> (PathBuf, PathBuf) {
+        (
+            self.json
+                .map_or_else(|| default_json(toml, name), Path::to_path_buf),
+            self.report
+                .map_or_else(|| self.root.join(name), Path::to_path_buf),
+        )
+    }
+}
+
+/// Fits one experiment file and writes its JSON and its report.
 ///
 /// # Errors
 /// Any input error of the experiment or its datasets; output errors.
 pub fn fit_file(
     path: &Path,
-    out: Option<&Path>,
-    report_dir: Option<&Path>,
+    outputs: Outputs,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<FitRun> {
     let exp = Experiment::read(path)?;
-    let json = out.map_or_else(|| default_json(path, &exp.name), Path::to_path_buf);
-    let (result, report) = match exp.model {
+    let (json, report) = outputs.resolve(path, &exp.name);
+    let result = match exp.model {
         "inchworm" => {
             let obj = fit::inchworm::InchwormObjective::new(&exp)?;
             let outcome = fit::run(&exp, &obj, progress)?;
-            fit::write_json(&outcome.result, &json)?;
-            let rep = match report_dir {
-                Some(dir) => {
-                    report::inchworm::fit_report(&exp, &obj, &outcome, dir)?;
-                    Some(dir.to_path_buf())
-                }
-                None => None,
-            };
-            (outcome.result, rep)
+            write_json(&outcome.result, &json)?;
+            report::inchworm::fit_report(&exp, &obj, &outcome, &report)?;
+            outcome.result
         }
         "snake" => {
             let obj = fit::snake::SnakeObjective::new(&exp)?;
             let outcome = fit::run(&exp, &obj, progress)?;
-            fit::write_json(&outcome.result, &json)?;
-            let rep = match report_dir {
-                Some(dir) => {
-                    report::snake::fit_report(&exp, &obj, &outcome, dir)?;
-                    Some(dir.to_path_buf())
-                }
-                None => None,
-            };
-            (outcome.result, rep)
+            write_json(&outcome.result, &json)?;
+            report::snake::fit_report(&exp, &obj, &outcome, &report)?;
+            outcome.result
         }
         "rolling" => {
             let (result, cubic, sets) = fit::bending::fit(&exp)?;
-            fit::write_json(&result, &json)?;
-            let rep = match report_dir {
-                Some(dir) => {
-                    report::rolling::bending_report(&exp, &result, &cubic, &sets, dir)?;
-                    Some(dir.to_path_buf())
-                }
-                None => None,
-            };
-            (result, rep)
+            write_json(&result, &json)?;
+            report::rolling::bending_report(&exp, &result, &cubic, &sets, &report)?;
+            result
         }
         other => {
             return Err(Error::Config {
@@ -98,40 +103,38 @@ pub fn fit_file(
 /// Where an optimisation wrote its outputs, and a one-line summary of its answer.
 #[derive(Debug, Clone)]
 pub struct OptRun {
+    /// The problem's name.
+    pub name: String,
     /// The JSON written.
     pub json: PathBuf,
-    /// The report folder, when written.
-    pub report: Option<PathBuf>,
+    /// The report folder.
+    pub report: PathBuf,
     /// Human summary of the optimum.
     pub summary: String,
 }
 
-/// Optimises one problem file and writes its JSON (and report).
+/// Optimises one problem file and writes its JSON and its report.
 ///
 /// # Errors
 /// Problem-file and model errors; output errors.
 pub fn optimise_file(
     path: &Path,
-    out: Option<&Path>,
-    report_dir: Option<&Path>,
+    outputs: Outputs,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<OptRun> {
     let problem = Problem::read(path)?;
-    let json = out.map_or_else(|| default_json(path, &problem.name), Path::to_path_buf);
+    let (json, report) = outputs.resolve(path, &problem.name);
+    let name = problem.name.clone();
     match problem.model {
         "inchworm" => {
             let (opt, search) = optimise::inchworm::optimise(&problem, progress)?;
-            let mut text =
-                serde_json::to_string_pretty(&opt).map_err(|e| Error::Invalid(e.to_string()))?;
-            text.push('\n');
-            write_atomic(&json, text.as_bytes())?;
-            if let Some(dir) = report_dir {
-                report::inchworm::optimum_report(&problem, &opt, &search, dir)?;
-            }
+            write_json(&opt, &json)?;
+            report::inchworm::optimum_report(&problem, &opt, &search, &report)?;
             let s = &opt.predicted.speed;
             Ok(OptRun {
+                name,
                 json,
-                report: report_dir.map(Path::to_path_buf),
+                report,
                 summary: format!(
                     "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
                     opt.schedule.voltage.value,
@@ -145,17 +148,13 @@ pub fn optimise_file(
         }
         "snake" => {
             let (opt, search) = optimise::snake::optimise(&problem, progress)?;
-            let mut text =
-                serde_json::to_string_pretty(&opt).map_err(|e| Error::Invalid(e.to_string()))?;
-            text.push('\n');
-            write_atomic(&json, text.as_bytes())?;
-            if let Some(dir) = report_dir {
-                report::snake::optimum_report(&problem, &opt, &search, dir)?;
-            }
+            write_json(&opt, &json)?;
+            report::snake::optimum_report(&problem, &opt, &search, &report)?;
             let s = &opt.predicted.speed;
             Ok(OptRun {
+                name,
                 json,
-                report: report_dir.map(Path::to_path_buf),
+                report,
                 summary: format!(
                     "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
                     opt.schedule.frequency.value,

@@ -207,10 +207,6 @@ fn apply_sets(params: &mut ParamSet, sets: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn report_dir(given: Option<PathBuf>, name: &str) -> PathBuf {
-    given.unwrap_or_else(|| Path::new("reports").join(name))
-}
-
 /// Runs the parsed command.
 ///
 /// # Errors
@@ -232,18 +228,19 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             out,
             report,
         } => {
-            let name = sorofit::experiment::Experiment::read(&experiment)?.name;
-            let dir = report_dir(report, &name);
-            let pb = bar(quiet, 0, &format!("fitting {name}"));
-            let run = pipeline::fit_file(&experiment, out.as_deref(), Some(&dir), &|n| {
-                pb.set_position(n as u64)
-            })?;
+            let pb = bar(quiet, 0, &format!("fitting {}", experiment.display()));
+            let outputs = pipeline::Outputs {
+                json: out.as_deref(),
+                report: report.as_deref(),
+                root: Path::new("reports"),
+            };
+            let run = pipeline::fit_file(&experiment, outputs, &|n| pb.set_position(n as u64))?;
             pb.finish_and_clear();
-            if let Some(parent) = dir.parent() {
+            if let Some(parent) = run.report.parent() {
                 report::write_index(parent)?;
             }
             print_fit(&run.result);
-            say!("wrote {} and {}/", run.json.display(), dir.display());
+            say!("wrote {} and {}/", run.json.display(), run.report.display());
             Ok(if run.result.converged {
                 ExitCode::SUCCESS
             } else {
@@ -256,18 +253,19 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             out,
             report,
         } => {
-            let name = sorofit::optimise::Problem::read(&problem)?.name;
-            let dir = report_dir(report, &name);
-            let pb = bar(quiet, 0, &format!("optimising {name}"));
-            let run = pipeline::optimise_file(&problem, out.as_deref(), Some(&dir), &|n| {
-                pb.set_position(n)
-            })?;
+            let pb = bar(quiet, 0, &format!("optimising {}", problem.display()));
+            let outputs = pipeline::Outputs {
+                json: out.as_deref(),
+                report: report.as_deref(),
+                root: Path::new("reports"),
+            };
+            let run = pipeline::optimise_file(&problem, outputs, &|n| pb.set_position(n))?;
             pb.finish_and_clear();
-            if let Some(parent) = dir.parent() {
+            if let Some(parent) = run.report.parent() {
                 report::write_index(parent)?;
             }
-            say!("{name}: {}", run.summary);
-            say!("wrote {} and {}/", run.json.display(), dir.display());
+            say!("{}: {}", run.name, run.summary);
+            say!("wrote {} and {}/", run.json.display(), run.report.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Models { json } => {
@@ -611,17 +609,20 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
     let pb = bar(quiet, (exps.len() + problems.len()) as u64, "sorofit all");
     let mut rows = Vec::new();
     let mut code = ExitCode::SUCCESS;
+    let outputs = pipeline::Outputs {
+        json: None,
+        report: None,
+        root: reports,
+    };
     for e in &exps {
-        let name = sorofit::experiment::Experiment::read(e)?.name;
-        pb.set_message(format!("fitting {name}"));
-        let dir = reports.join(&name);
-        let run = pipeline::fit_file(e, None, Some(&dir), &|_| {})?;
+        pb.set_message(format!("fitting {}", e.display()));
+        let run = pipeline::fit_file(e, outputs, &|_| {})?;
         if !run.result.converged {
             code = ExitCode::from(1);
         }
         rows.push(format!(
             "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
-            name,
+            run.result.name,
             run.result.model,
             run.result.termination,
             run.result.rmse,
@@ -630,11 +631,12 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
         pb.inc(1);
     }
     for p in &problems {
-        let name = sorofit::optimise::Problem::read(p)?.name;
-        pb.set_message(format!("optimising {name}"));
-        let dir = reports.join(&name);
-        let run = pipeline::optimise_file(p, None, Some(&dir), &|_| {})?;
-        rows.push(format!("{name:<24} {:<9} optimise  {}", "", run.summary));
+        pb.set_message(format!("optimising {}", p.display()));
+        let run = pipeline::optimise_file(p, outputs, &|_| {})?;
+        rows.push(format!(
+            "{:<24} {:<9} optimise  {}",
+            run.name, "", run.summary
+        ));
         pb.inc(1);
     }
     report::write_index(reports)?;

@@ -341,10 +341,6 @@ pub struct FitOutcome {
     pub result: FitResult,
     /// Fitted parameters.
     pub params: ParamSet,
-    /// Covariance of the free parameters (SI), if it exists.
-    pub covariance: Option<nalgebra::DMatrix<f64>>,
-    /// Names of the free parameters the covariance is over (those the data constrain locally).
-    pub free: Vec<&'static str>,
     /// The noise scale of each block (SI).
     pub block_sigma: Vec<f64>,
 }
@@ -750,8 +746,6 @@ pub fn run(
     Ok(FitOutcome {
         result,
         params: fitted,
-        covariance: unc.covariance,
-        free: kept_names,
         block_sigma,
     })
 }
@@ -1100,17 +1094,6 @@ impl Residuals for Counted<'_> {
         (self.progress)(n + 1);
         self.inner.eval(x, out)
     }
-}
-
-/// Writes a fit result as pretty JSON, atomically.
-///
-/// # Errors
-/// [`Error::Io`] naming the file.
-pub fn write_json(result: &FitResult, path: &Path) -> Result<()> {
-    let mut text =
-        serde_json::to_string_pretty(result).map_err(|e| Error::Invalid(e.to_string()))?;
-    text.push('\n');
-    crate::io::write_atomic(path, text.as_bytes())
 }
 
 /// Propagates the covariance `cov` (SI, of the parameters `names`) to a scalar prediction
