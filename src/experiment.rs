@@ -20,13 +20,12 @@
 //! unknown parameter, a wrong type, min > max or a value outside its bounds is an error that names
 //! the key (`params.k.min`), so a typo never silently falls back to a default.
 //!
-//! The file is parsed into a `toml::Table` and walked by hand rather than through serde derive,
-//! because serde's untagged enums (number *or* table) lose the key name in their errors.
+//! The file is read and walked by the helpers of the private `config` module, shared with the
+//! optimisation problem files.
 
 use std::path::{Path, PathBuf};
 
-use sha2::{Digest, Sha256};
-
+use crate::config::{boolean, cfg, number, only_keys, read_table, string};
 use crate::data::{Kind, LoadOptions};
 use crate::error::{Error, Result};
 use crate::models;
@@ -174,68 +173,6 @@ pub struct Experiment {
     pub sha256: String,
 }
 
-fn cfg(path: &Path, key: impl Into<String>, message: impl Into<String>) -> Error {
-    Error::Config {
-        path: path.to_path_buf(),
-        key: key.into(),
-        message: message.into(),
-    }
-}
-
-fn number(path: &Path, key: &str, v: &toml::Value) -> Result<f64> {
-    match v {
-        toml::Value::Float(f) => Ok(*f),
-        toml::Value::Integer(i) => Ok(*i as f64),
-        other => Err(cfg(
-            path,
-            key,
-            format!("expected a number, found {}", other.type_str()),
-        )),
-    }
-}
-
-fn string<'a>(path: &Path, key: &str, v: &'a toml::Value) -> Result<&'a str> {
-    v.as_str().ok_or_else(|| {
-        cfg(
-            path,
-            key,
-            format!("expected a string, found {}", v.type_str()),
-        )
-    })
-}
-
-fn boolean(path: &Path, key: &str, v: &toml::Value) -> Result<bool> {
-    v.as_bool().ok_or_else(|| {
-        cfg(
-            path,
-            key,
-            format!("expected true or false, found {}", v.type_str()),
-        )
-    })
-}
-
-/// Checks that `table` holds only `allowed` keys.
-fn only_keys(path: &Path, prefix: &str, table: &toml::Table, allowed: &[&str]) -> Result<()> {
-    for k in table.keys() {
-        if !allowed.contains(&k.as_str()) {
-            return Err(cfg(
-                path,
-                format!("{prefix}{k}"),
-                format!("unknown key (expected one of: {})", allowed.join(", ")),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// SHA-256 of `bytes` as lower-case hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 impl Experiment {
     /// Reads and checks an experiment file. Datasets are not loaded here (see
     /// [`crate::data::load`]); their paths are resolved against the file's folder.
@@ -245,12 +182,7 @@ impl Experiment {
     /// [`Error::UnknownModel`], and the parameter errors of [`ParamSet::configure`] wrapped in
     /// [`Error::Config`] with the key `params.NAME`.
     pub fn read(path: &Path) -> Result<Experiment> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        let text = String::from_utf8(bytes.clone())
-            .map_err(|_| cfg(path, "(file)", "the file is not valid UTF-8"))?;
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| cfg(path, "(syntax)", e.to_string()))?;
+        let (table, sha256) = read_table(path)?;
         only_keys(
             path,
             "",
@@ -431,7 +363,7 @@ impl Experiment {
             params,
             priors,
             fit,
-            sha256: sha256_hex(&bytes),
+            sha256,
         })
     }
 

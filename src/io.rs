@@ -36,6 +36,12 @@ pub fn write_json<T: serde::Serialize>(value: &T, path: &Path) -> Result<()> {
     write_atomic(path, text.as_bytes())
 }
 
+/// SHA-256 of `bytes` as lower-case hex (provenance of every input file).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    format!("{:x}", Sha256::digest(bytes))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

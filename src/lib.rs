@@ -19,6 +19,7 @@
 //!
 //! Every output file is written atomically ([`io::write_atomic`]).
 
+mod config;
 pub mod data;
 pub mod error;
 pub mod experiment;

@@ -33,8 +33,6 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use sha2::{Digest, Sha256};
-
 pub use com_track::{ComTrack, ComTrial};
 pub use force_span::ForceSpan;
 pub use free_bending::FreeBending;
@@ -203,7 +201,7 @@ pub fn load_bytes(path: &Path, bytes: &[u8], kind: Kind, opts: &LoadOptions) -> 
         path: path.to_path_buf(),
         kind,
         rows: table.rows.len(),
-        sha256: format!("{:x}", Sha256::digest(bytes)),
+        sha256: crate::io::sha256_hex(bytes),
         columns,
         data,
     })

@@ -26,8 +26,8 @@ pub mod snake;
 
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
-use crate::experiment::sha256_hex;
+use crate::config::{cfg, number, only_keys, read_table, string};
+use crate::error::Result;
 use crate::fit::FitResult;
 use crate::models;
 use crate::params::ParamSet;
@@ -53,42 +53,23 @@ pub struct Problem {
     pub sha256: String,
 }
 
-fn cfg(path: &Path, key: &str, message: impl Into<String>) -> Error {
-    Error::Config {
-        path: path.to_path_buf(),
-        key: key.to_string(),
-        message: message.into(),
-    }
-}
-
 impl Problem {
     /// Reads and checks a problem file (the model's optimiser checks `[limits]`).
     ///
     /// # Errors
     /// [`Error::Io`], [`Error::Config`] naming the key, errors reading the fit JSON.
     pub fn read(path: &Path) -> Result<Problem> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        let text = String::from_utf8(bytes.clone())
-            .map_err(|_| cfg(path, "(file)", "the file is not valid UTF-8"))?;
-        let table: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| cfg(path, "(syntax)", e.to_string()))?;
-        let allowed = ["name", "model", "fit", "objective", "limits", "set"];
-        if let Some(k) = table.keys().find(|k| !allowed.contains(&k.as_str())) {
-            return Err(cfg(
-                path,
-                k,
-                format!("unknown key (expected one of: {})", allowed.join(", ")),
-            ));
-        }
+        let (table, sha256) = read_table(path)?;
+        only_keys(
+            path,
+            "",
+            &table,
+            &["name", "model", "fit", "objective", "limits", "set"],
+        )?;
         let s = |k: &str| -> Result<Option<String>> {
             table
                 .get(k)
-                .map(|v| {
-                    v.as_str()
-                        .map(str::to_string)
-                        .ok_or_else(|| cfg(path, k, "expected a string"))
-                })
+                .map(|v| string(path, k, v).map(str::to_string))
                 .transpose()
         };
         let name = s("name")?.ok_or_else(|| cfg(path, "name", "missing (required)"))?;
@@ -113,10 +94,7 @@ impl Problem {
                 .ok_or_else(|| cfg(path, "set", "expected a table of NAME = VALUE"))?;
             for (k, v) in set {
                 let key = format!("set.{k}");
-                let x = v
-                    .as_float()
-                    .or_else(|| v.as_integer().map(|i| i as f64))
-                    .ok_or_else(|| cfg(path, &key, "expected a number"))?;
+                let x = number(path, &key, v)?;
                 params
                     .set_display(k, x)
                     .map_err(|e| cfg(path, &key, e.to_string()))?;
@@ -137,7 +115,7 @@ impl Problem {
             params,
             fit,
             limits,
-            sha256: sha256_hex(&bytes),
+            sha256,
         })
     }
 
@@ -146,14 +124,17 @@ impl Problem {
     /// # Errors
     /// [`Error::Config`] for a non-number.
     pub fn limit(&self, key: &str, default: Option<f64>) -> Result<Option<f64>> {
+        let k = format!("limits.{key}");
         match self.limits.get(key) {
             None => Ok(default),
-            Some(v) => v
-                .as_float()
-                .or_else(|| v.as_integer().map(|i| i as f64))
-                .filter(|x| x.is_finite())
-                .map(Some)
-                .ok_or_else(|| cfg(&self.path, &format!("limits.{key}"), "expected a number")),
+            Some(v) => match number(&self.path, &k, v)? {
+                x if x.is_finite() => Ok(Some(x)),
+                x => Err(cfg(
+                    &self.path,
+                    &k,
+                    format!("{x}: expected a finite number"),
+                )),
+            },
         }
     }
 
@@ -226,7 +207,7 @@ impl Problem {
         match self.limits.keys().find(|k| !allowed.contains(&k.as_str())) {
             Some(k) => Err(cfg(
                 &self.path,
-                &format!("limits.{k}"),
+                format!("limits.{k}"),
                 format!("unknown limit (expected one of: {})", allowed.join(", ")),
             )),
             None => Ok(()),
