@@ -77,8 +77,8 @@ pub fn fit(exp: &Experiment) -> Result<(FitResult, CubicFit, Vec<Dataset>)> {
             ),
             None => (p.display_value(), None, None),
         };
-        if k.is_some() && p.vary {
-            free.push((k.unwrap_or(0), p.name, p.to_si));
+        if let (Some(k), true) = (k, p.vary) {
+            free.push((k, p.name, p.to_si));
         }
         let r = ParamResult {
             value,

@@ -10,10 +10,10 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::parts::{
-    band, chart, fit_summary, optimum_marker, optimum_page, param_table, residual_chart, series,
-    t975, write_svg, H, W,
+    band, chart, finish_fit_report, optimum_marker, optimum_page, residual_chart, series, t975,
+    write_svg, H, W,
 };
-use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind};
+use super::{chart_svg, heatmap_svg, Heatmap, SeriesKind};
 use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -181,24 +181,11 @@ pub fn fit_report(
     let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
     write_svg(
         dir,
-        "residuals.svg",
-        &chart_svg(&resid, W, H)?,
-        &mut figures,
-    )?;
-    write_svg(
-        dir,
-        "params.svg",
-        &table_svg(&param_table(result)),
-        &mut figures,
-    )?;
-    write_svg(
-        dir,
         "feet.svg",
         &feet_chart(params, 9e3, 16.0, 0.5)?,
         &mut figures,
     )?;
-
-    fit_summary(exp, result, figures).write(dir)
+    finish_fit_report(exp, result, &resid, figures, dir)
 }
 
 /// Foot positions over two periods in the periodic steady state.

@@ -86,7 +86,7 @@ pub(crate) fn sig(v: f64) -> String {
     }
 }
 
-pub(crate) fn param_table(result: &FitResult) -> Table {
+fn param_table(result: &FitResult) -> Table {
     let rows = result
         .params
         .keys()
@@ -208,8 +208,34 @@ pub(crate) fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &
     c
 }
 
+/// The end of every fit report: the residual chart, the parameter table, and the index summary.
+///
+/// # Errors
+/// Chart errors; [`crate::Error::Io`].
+pub(crate) fn finish_fit_report(
+    exp: &Experiment,
+    result: &FitResult,
+    residuals: &Chart,
+    mut figures: Vec<String>,
+    dir: &Path,
+) -> Result<()> {
+    write_svg(
+        dir,
+        "residuals.svg",
+        &super::chart_svg(residuals, W, H)?,
+        &mut figures,
+    )?;
+    write_svg(
+        dir,
+        "params.svg",
+        &super::table_svg(&param_table(result)),
+        &mut figures,
+    )?;
+    fit_summary(exp, result, figures).write(dir)
+}
+
 /// The index entry of a fit: fitted parameters with units and intervals, and the fit's quality.
-pub(crate) fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Summary {
+fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Summary {
     let mut rows: Vec<Vec<String>> = result
         .params
         .keys()

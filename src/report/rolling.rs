@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use super::parts::{chart, fit_summary, param_table, series, write_svg, H, W};
-use super::{chart_svg, table_svg, SeriesKind};
+use super::parts::{chart, finish_fit_report, series, write_svg, H, W};
+use super::{chart_svg, SeriesKind};
 use crate::data::{Data, Dataset};
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -94,17 +94,5 @@ pub fn bending_report(
         cubic.n_knee
     ));
     write_svg(dir, "free_bending.svg", &chart_svg(&c, W, H)?, &mut figures)?;
-    write_svg(
-        dir,
-        "residuals.svg",
-        &chart_svg(&resid, W, H)?,
-        &mut figures,
-    )?;
-    write_svg(
-        dir,
-        "params.svg",
-        &table_svg(&param_table(result)),
-        &mut figures,
-    )?;
-    fit_summary(exp, result, figures).write(dir)
+    finish_fit_report(exp, result, &resid, figures, dir)
 }

@@ -6,10 +6,9 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use super::parts::{
-    chart, fit_summary, optimum_marker, optimum_page, param_table, residual_chart, series,
-    write_svg, H, W,
+    chart, finish_fit_report, optimum_marker, optimum_page, residual_chart, series, write_svg, H, W,
 };
-use super::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind};
+use super::{chart_svg, heatmap_svg, Heatmap, SeriesKind};
 use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
@@ -217,19 +216,7 @@ pub fn fit_report(
         write_svg(dir, "body.svg", &body_chart(&model, &g)?, &mut figures)?;
     }
     let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
-    write_svg(
-        dir,
-        "residuals.svg",
-        &chart_svg(&resid, W, H)?,
-        &mut figures,
-    )?;
-    write_svg(
-        dir,
-        "params.svg",
-        &table_svg(&param_table(&outcome.result)),
-        &mut figures,
-    )?;
-    fit_summary(exp, &outcome.result, figures).write(dir)
+    finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }
 
 /// The body (link centres joined tail to head) at five instants over the first 12 s, to scale.
