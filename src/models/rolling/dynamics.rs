@@ -171,7 +171,8 @@ pub struct RollRun {
     pub phi: Vec<f64>,
     /// Right-hand-side evaluations spent.
     pub rhs_evals: usize,
-    /// Deepest penetration of the profile into the ground seen at any evaluation (m).
+    /// Deepest penetration of the profile into the ground at the output samples (m). Trial
+    /// stages of rejected steps are not counted: they are not states the motion passes through.
     pub max_penetration: f64,
 }
 
@@ -620,8 +621,10 @@ impl RollShape {
             i_ref,
             k: 0,
             q: vec![[0.0; 2]; self.n],
-            max_depth: 0.0,
+            depth: 0.0,
         };
+        let mut deepest: f64 = 0.0;
+        let mut scratch = [0.0; 6];
         let mut y = start;
         if !setup.simplified {
             y[3] = (i_ref * start[3] + self.spin(0, &b, &db)) / i_ref;
@@ -648,6 +651,8 @@ impl RollShape {
                     ode.integrate(&mut sys, t, target, &mut y)?;
                     t = target;
                 }
+                sys.rhs(t, &y, &mut scratch)?;
+                deepest = deepest.max(sys.depth);
                 on_sample(ts, &sys.physical(t, &y));
                 next += 1;
             }
@@ -656,7 +661,7 @@ impl RollShape {
             }
             t = tk1;
         }
-        Ok((ode.stats().rhs_evals, sys.max_depth))
+        Ok((ode.stats().rhs_evals, deepest))
     }
 }
 
@@ -679,7 +684,8 @@ struct Rolling<'a> {
     k: usize,
     // Node positions relative to the CoM, in world axes.
     q: Vec<Point>,
-    max_depth: f64,
+    // Deepest penetration (m) at the last evaluation.
+    depth: f64,
 }
 
 impl Rolling<'_> {
@@ -749,13 +755,14 @@ impl OdeSystem for Rolling<'_> {
         };
         let mut load = [0.0; 3];
         let mut cached: Option<(usize, Point)> = None;
+        self.depth = 0.0;
         for j in 0..n {
             let jn = if j + 1 == n { 0 } else { j + 1 };
             let (qa, qb) = (self.q[j], self.q[jn]);
             if yg + qa[1] >= 0.0 && yg + qb[1] >= 0.0 {
                 continue;
             }
-            self.max_depth = self.max_depth.max(-(yg + qa[1].min(qb[1])));
+            self.depth = self.depth.max(-(yg + qa[1].min(qb[1])));
             let va = match cached {
                 Some((i, v)) if i == j => v,
                 _ => velocity(j, qa),
