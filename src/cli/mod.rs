@@ -159,6 +159,9 @@ pub struct SimulateArgs {
     /// Rolling: the paper's eq. 31 (drops the shape's own angular momentum).
     #[arg(long)]
     pub simplified: bool,
+    /// Rolling: number of schedule cycles (each cycle moves the edges' roles on by one).
+    #[arg(long, default_value_t = 1)]
+    pub cycles: usize,
     /// Inchworm: fraction of each period the voltage is on.
     #[arg(long, default_value_t = 0.5)]
     pub duty: f64,
@@ -186,6 +189,20 @@ fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
     };
     if let Ok(s) = style {
         pb.set_style(s.progress_chars("=> "));
+    }
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(Duration::from_millis(200));
+    pb
+}
+
+/// A spinner on stderr for a step with no count to show.
+fn spinner(quiet: bool, msg: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+    if let Ok(s) = ProgressStyle::with_template("{spinner} {msg} [{elapsed}]") {
+        pb.set_style(s);
     }
     pb.set_message(msg.to_string());
     pb.enable_steady_tick(Duration::from_millis(200));
@@ -247,7 +264,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
-        Command::Simulate(args) => simulate(args),
+        Command::Simulate(args) => simulate(args, quiet),
         Command::Optimise {
             problem,
             out,
@@ -377,7 +394,7 @@ fn print_fit(r: &FitResult) {
     }
 }
 
-fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
+fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let mut params = models::defaults(&a.model)?;
     if let Some(p) = &a.params {
         FitResult::read(p)?.apply(&mut params)?;
@@ -447,48 +464,30 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         "rolling" => {
-            use sorofit::models::rolling::{self, deform, dynamics, schedule::Schedule};
+            use sorofit::models::rolling::{self, schedule::Schedule, simulate};
             let model = rolling::Rolling::from_params(&params)?;
             let sched = match &a.schedule {
                 Some(p) => Schedule::read(p)?,
                 None => Schedule::paper(),
             };
-            // The construction frame has edge 1 on top of the triangle along +x; turning it by
-            // φ0 puts edge k's chord at the bottom, interior up.
-            let phi0 = match a.ground_edge {
-                1 => std::f64::consts::PI,
-                2 => -std::f64::consts::PI / 3.0,
-                3 => std::f64::consts::PI / 3.0,
-                k => bail!("--ground-edge {k}: expected 1, 2 or 3"),
-            };
             if a.slope.is_nan() || a.slope.abs() >= 60.0 {
                 bail!("--slope {} deg: expected |slope| < 60 deg", a.slope);
             }
-            let table = deform::deformation_table(&model, &sched, 5e-3)?;
-            let contact = dynamics::Contact {
-                kn: model.kn,
-                cn: model.cn,
-                mu: model.mu,
-                ct: model.ct,
-                v_eps: model.v_eps,
-            };
-            // The model rolls towards −x with edge 2 down; sorofit reports the mirror image (x → −x,
-            // φ → −φ), which rolls towards +x, so a slope given as uphill-positive is simulated
-            // as −slope and mirrored: the physics is symmetric under the reflection.
-            let opts = dynamics::RollOptions {
-                slope: -a.slope.to_radians(),
+            let pb = spinner(quiet, "solving the deformation table");
+            let prep = simulate::Prepared::new(&model, &sched, a.cycles)?;
+            pb.finish_and_clear();
+            let setup = simulate::Setup {
+                slope: a.slope.to_radians(),
+                ground_edge: usize::from(a.ground_edge),
                 simplified: a.simplified,
                 sample_dt: a.dt.unwrap_or(1.0 / 30.0),
-                phi0,
-                ..dynamics::RollOptions::default()
+                ..simulate::Setup::default()
             };
-            let mut run = dynamics::roll(&table, model.mass, &contact, &opts)?;
-            run.x.iter_mut().for_each(|x| *x = -*x);
-            run.phi.iter_mut().for_each(|p| *p = -*p);
+            let run = prep.run(&simulate::contact(&model), &setup)?;
             let mut csv =
                 String::from("t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]\n");
             for i in 0..run.t.len() {
-                let p = sched.pressures(run.t[i]);
+                let p = run.pressures[i];
                 csv.push_str(&format!(
                     "{:.6},{:.4},{:.4},{:.6},{:.5},{:.5},{:.5}\n",
                     run.t[i],
@@ -501,26 +500,23 @@ fn simulate(a: SimulateArgs) -> anyhow::Result<ExitCode> {
                 ));
             }
             io::write_atomic(&a.out, csv.as_bytes())?;
-            let turn = run
-                .phi
-                .last()
-                .zip(run.phi.first())
-                .map_or(0.0, |(b, a)| b - a);
-            let infeasible = table.feasible.iter().filter(|f| !**f).count();
+            for (k, c) in run.cycles.iter().enumerate() {
+                say!(
+                    "cycle {}: stride {:.1} mm, turned {:.1} deg ({})",
+                    k + 1,
+                    c.stride * 1e3,
+                    c.turn.to_degrees(),
+                    if c.rolled { "rolled" } else { "did not roll" }
+                );
+            }
+            let lost = prep.closure_lost();
             say!(
-                "cycle 1: stride {:.1} mm, turned {:.1} deg ({}), max penetration {:.2} mm{}",
-                dynamics::stride(&run) * 1e3,
-                turn.to_degrees(),
-                if turn.abs() > 100f64.to_radians() {
-                    "rolled"
-                } else {
-                    "did not roll"
-                },
+                "max penetration {:.2} mm{}",
                 run.max_penetration * 1e3,
-                if infeasible > 0 {
+                if lost > 0 {
                     format!(
-                        "; closure lost at {infeasible} of {} shape samples (shape frozen)",
-                        table.t.len()
+                        "; closure lost at {lost} of {} shape samples per cycle (shape held)",
+                        prep.table.t.len()
                     )
                 } else {
                     String::new()

@@ -45,6 +45,7 @@
 pub mod deform;
 pub mod dynamics;
 pub mod schedule;
+pub mod simulate;
 
 use crate::error::{Error, Result};
 use crate::fit::cubic::{slope_minimum, CubicFit};
