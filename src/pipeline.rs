@@ -166,6 +166,39 @@ pub fn optimise_file(
                 ),
             })
         }
+        "rolling" => {
+            let (opt, search) = optimise::rolling::optimise(&problem, progress)?;
+            let csv = json.with_file_name(&opt.schedule_csv);
+            let comment = format!(
+                "{}: best schedule for objective `{}` (sorofit optimise {})",
+                opt.name,
+                opt.objective,
+                path.display()
+            );
+            crate::io::write_atomic(
+                &csv,
+                optimise::rolling::schedule_csv(&search.best.schedule()?, &comment).as_bytes(),
+            )?;
+            write_json(&opt, &json)?;
+            report::rolling_sim::optimum_report(&problem, &opt, &search, &report)?;
+            let (s, p) = (&opt.schedule, &opt.predicted);
+            Ok(OptRun {
+                name,
+                json,
+                report,
+                summary: format!(
+                    "{:.2} s cycle, p1 {:.3} MPa, p2 {:.3} MPa: {:.1} mm/s level ({:.1} mm stride){}",
+                    s.period.value,
+                    s.p1.value,
+                    s.p2.value,
+                    p.speed.value,
+                    p.level_stride.value,
+                    p.max_slope
+                        .as_ref()
+                        .map_or(String::new(), |m| format!(", rolls up to {:.2}°", m.value))
+                ),
+            })
+        }
         other => Err(Error::Config {
             path: path.to_path_buf(),
             key: "model".into(),

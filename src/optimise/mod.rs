@@ -21,6 +21,7 @@
 //! variables, then Nelder–Mead refinement from the best grid points.
 
 pub mod inchworm;
+pub mod rolling;
 pub mod search;
 pub mod snake;
 

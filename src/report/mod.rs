@@ -26,6 +26,7 @@ mod html;
 pub mod inchworm;
 mod parts;
 pub mod rolling;
+pub mod rolling_sim;
 pub mod snake;
 mod summary;
 mod table;
