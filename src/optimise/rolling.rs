@@ -927,6 +927,32 @@ pub fn optimise(
             found.failed, found.evaluations
         ));
     }
+    if let (Some(a), Some(b)) = (found.eval.max_slope, paper_eval.max_slope) {
+        if (a - b).abs() < limits.slope_resolution {
+            warnings.push(format!(
+                "the optimum's maximum slope {:.2}° equals the paper schedule's {:.2}° within \
+                 the bisection's resolution: it wins only on the stride tie-break",
+                a.to_degrees(),
+                b.to_degrees()
+            ));
+        }
+    }
+    let gap = |sweep: &[SweepPoint]| {
+        let first_fail = sweep.iter().position(|p| !p.rolled)?;
+        sweep[first_fail..]
+            .iter()
+            .find(|p| p.rolled)
+            .map(|p| (sweep[first_fail].slope_deg, p.slope_deg))
+    };
+    for (what, sweep) in [("optimum", &sweep_best), ("paper schedule", &sweep_paper)] {
+        if let Some((fail, again)) = gap(sweep) {
+            warnings.push(format!(
+                "{what}: the sweep fails at {fail:.0}° but rolls again at {again:.0}°: the \
+                 roll/no-roll outcome near roll-over is not monotone in the slope (sensitive \
+                 rocking), so single maximum slopes are fragile"
+            ));
+        }
+    }
     if found.eval.value <= paper_eval.value {
         warnings.push("the search found nothing better than the paper schedule".into());
     }

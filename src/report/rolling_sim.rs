@@ -86,7 +86,8 @@ fn snapshots(prep: &Prepared, run: &Trajectory, which: &str) -> Result<String> {
                 k + 1,
                 p[0] / 1e6,
                 p[1] / 1e6,
-                com[0]
+                // + 0.0 turns a rounded −0 into 0.
+                com[0].round() + 0.0
             ),
             k,
             SeriesKind::Polygon {
@@ -240,12 +241,16 @@ fn sweep_chart(opt: &RollingOptimum) -> Chart {
     {
         let (rolled, failed): (Vec<&SweepPoint>, Vec<&SweepPoint>) =
             p.sweep.iter().partition(|s| s.rolled);
+        // NaN where a slope does not roll, so the line breaks there instead of bridging it.
         c.series.push(series(
             format!("{what} (this model): rolls"),
             i,
             SeriesKind::Line {
-                x: rolled.iter().map(|s| s.slope_deg).collect(),
-                y: rolled.iter().map(|s| s.stride_mm).collect(),
+                x: p.sweep.iter().map(|s| s.slope_deg).collect(),
+                y: p.sweep
+                    .iter()
+                    .map(|s| if s.rolled { s.stride_mm } else { f64::NAN })
+                    .collect(),
                 dashed: i == 1,
             },
         ));
