@@ -259,6 +259,25 @@ body_damping = { value = 0.08 }
     };
     assert_eq!(strip("worm.json"), strip("again.json"));
 
+    // A bare `--report NAME` (no folder) writes the report and lists it in ./index.html.
+    let o = sorofit(
+        &[
+            "--quiet",
+            "fit",
+            "e.toml",
+            "--out",
+            "bare.json",
+            "--report",
+            "bare",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o).1);
+    assert!(d.join("bare/summary.json").is_file());
+    assert!(std::fs::read_to_string(d.join("index.html"))
+        .unwrap()
+        .contains("bare"));
+
     std::fs::write(
         d.join("p.toml"),
         "name = \"fast\"\nmodel = \"inchworm\"\nfit = \"worm.json\"\n[limits]\nvoltage_max = 8.0\nfrequency = [2.0, 30.0]\n",

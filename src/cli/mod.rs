@@ -195,6 +195,15 @@ fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
     pb
 }
 
+/// The folder whose `index.html` lists the report folder `report`: its parent, or the current
+/// folder for a bare name such as `--report rep` (whose parent is the empty path).
+fn index_folder(report: &Path) -> &Path {
+    match report.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
 /// A spinner on stderr for a step with no count to show.
 fn spinner(quiet: bool, msg: &str) -> ProgressBar {
     if quiet {
@@ -253,9 +262,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let run = pipeline::fit_file(&experiment, outputs, &|n| pb.set_position(n as u64))?;
             pb.finish_and_clear();
-            if let Some(parent) = run.report.parent() {
-                report::write_index(parent)?;
-            }
+            report::write_index(index_folder(&run.report))?;
             print_fit(&run.result);
             say!("wrote {} and {}/", run.json.display(), run.report.display());
             Ok(if run.result.converged {
@@ -278,9 +285,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let run = pipeline::optimise_file(&problem, outputs, &|n| pb.set_position(n))?;
             pb.finish_and_clear();
-            if let Some(parent) = run.report.parent() {
-                report::write_index(parent)?;
-            }
+            report::write_index(index_folder(&run.report))?;
             say!("{}: {}", run.name, run.summary);
             say!("wrote {} and {}/", run.json.display(), run.report.display());
             Ok(ExitCode::SUCCESS)
