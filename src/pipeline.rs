@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::data::Kind;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::fit::{self, FitResult};
@@ -77,6 +78,14 @@ pub fn fit_file(
             let outcome = fit::run(&exp, &obj, progress)?;
             write_json(&outcome.result, &json)?;
             report::snake::fit_report(&exp, &obj, &outcome, &report)?;
+            outcome.result
+        }
+        // Free-bending data fit the bending law; CoM tracks fit the contact law.
+        "rolling" if exp.data.iter().any(|d| d.kind == Kind::ComTrack) => {
+            let obj = fit::rolling::ContactObjective::new(&exp)?;
+            let outcome = fit::rolling::fit(&exp, &obj, progress)?;
+            write_json(&outcome.json()?, &json)?;
+            report::rolling::contact_report(&exp, &obj, &outcome, &report)?;
             outcome.result
         }
         "rolling" => {

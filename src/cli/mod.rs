@@ -109,7 +109,7 @@ pub enum Command {
     },
     /// Generate a labelled synthetic dataset from stated true parameters.
     Synth {
-        /// The model (inchworm, snake).
+        /// The model (inchworm, snake, rolling).
         model: String,
         /// Seed of the noise.
         #[arg(long, default_value_t = 1)]
@@ -354,8 +354,14 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?
                 }
                 "snake" => synth::snake(&params, &synth::SnakeCampaign::default(), seed, &out_dir)?,
+                "rolling" => {
+                    synth::rolling(&params, &synth::RollingCampaign::default(), seed, &out_dir)?
+                }
                 other => {
-                    bail!("synth: model `{other}` has no generator yet (known: inchworm, snake)")
+                    bail!(
+                        "synth: model `{other}` has no generator yet (known: inchworm, snake, \
+                         rolling)"
+                    )
                 }
             };
             for f in files {

@@ -19,6 +19,7 @@ pub mod cubic;
 pub mod inchworm;
 pub mod lsq;
 mod noise;
+pub mod rolling;
 pub mod snake;
 pub mod uncertainty;
 

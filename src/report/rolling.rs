@@ -1,15 +1,23 @@
-//! The rolling robot's free-bending report: measured curvature against pressure with the fitted
-//! monotone cubic's inverse and its knee, the parameter table and residuals in kPa.
+//! The rolling robot's fit reports.
+//!
+//! - Free bending ([`bending_report`]): measured curvature against pressure with the fitted
+//!   monotone cubic's inverse and its knee, the parameter table and residuals in kPa.
+//! - Contact law from CoM tracks ([`contact_report`]): per track the measured and simulated CoM
+//!   paths with the optimal Fréchet coupling drawn between them (its normalised distance in the
+//!   title), a stride/speed table per cycle, each free parameter's objective profile with its
+//!   indifference range, and the coupling distances along each track in place of residuals.
 
 use std::path::Path;
 
 use super::parts::{chart, finish_fit_report, series, write_svg, H, W};
-use super::{chart_svg, SeriesKind};
+use super::{chart_svg, table_svg, SeriesKind, Table};
 use crate::data::{Data, Dataset};
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::cubic::CubicFit;
+use crate::fit::rolling::{ContactObjective, ContactOutcome};
 use crate::fit::FitResult;
+use crate::metrics::frechet_coupling;
 
 /// Writes the free-bending report into `dir`.
 ///
@@ -95,4 +103,294 @@ pub fn bending_report(
     ));
     write_svg(dir, "free_bending.svg", &chart_svg(&c, W, H)?, &mut figures)?;
     finish_fit_report(exp, result, &resid, figures, dir)
+}
+
+/// Coupling segments drawn per track at most (the rest are thinned evenly; the longest is always
+/// drawn).
+const MAX_SEGMENTS: usize = 120;
+
+/// Writes the contact-fit report into `dir`.
+///
+/// # Errors
+/// Chart and metric errors; [`crate::Error::Io`] for the files.
+pub fn contact_report(
+    exp: &Experiment,
+    objective: &ContactObjective,
+    outcome: &ContactOutcome,
+    dir: &Path,
+) -> Result<()> {
+    let mut figures = Vec::new();
+    let mut resid = chart(
+        "Fréchet coupling: distance of each measured sample to its coupled simulated sample",
+        "time [s]",
+        "distance [mm]",
+    );
+    for (k, ((track, cmp), tr)) in objective
+        .tracks
+        .iter()
+        .zip(&outcome.comparisons)
+        .zip(&outcome.tracks)
+        .enumerate()
+    {
+        let (d, pairs) = frechet_coupling(&cmp.path, &track.path)?;
+        let gap = |&(i, j): &(usize, usize)| {
+            let (a, b) = (cmp.path[i], track.path[j]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        };
+        let longest = pairs
+            .iter()
+            .copied()
+            .max_by(|a, b| gap(a).total_cmp(&gap(b)))
+            .unwrap_or((0, 0));
+        let step = pairs.len().div_ceil(MAX_SEGMENTS).max(1);
+        let seg = |&(i, j): &(usize, usize)| {
+            let (a, b) = (cmp.path[i], track.path[j]);
+            ((a[0], a[1]), (b[0], b[1]))
+        };
+        let what = if tr.slope_deg == 0.0 {
+            "level ground".to_string()
+        } else {
+            format!("{}° slope", tr.slope_deg)
+        };
+        let mut c = chart(
+            &format!(
+                "{} ({what}): normalised Fréchet distance {:.2} % (diag)",
+                track.spec.path_as_written, tr.frechet_pct
+            ),
+            "x along the ground [mm]",
+            "CoM height y [mm]",
+        );
+        c.series.push(series(
+            format!("coupling (every {step}th pair)"),
+            7,
+            SeriesKind::Segments {
+                pairs: pairs.iter().step_by(step).map(seg).collect(),
+            },
+        ));
+        c.series.push(series(
+            "measured",
+            0,
+            SeriesKind::Points {
+                x: track.path.iter().map(|p| p[0]).collect(),
+                y: track.path.iter().map(|p| p[1]).collect(),
+                yerr: None,
+            },
+        ));
+        c.series.push(series(
+            "simulated (fitted)",
+            1,
+            SeriesKind::Line {
+                x: cmp.path.iter().map(|p| p[0]).collect(),
+                y: cmp.path.iter().map(|p| p[1]).collect(),
+                dashed: false,
+            },
+        ));
+        c.series.push(series(
+            "longest coupling pair",
+            3,
+            SeriesKind::Segments {
+                pairs: vec![seg(&longest)],
+            },
+        ));
+        let j = longest.1;
+        c.series.push(series(
+            "",
+            3,
+            SeriesKind::Marker {
+                x: track.path[j][0],
+                y: track.path[j][1],
+                text: format!("{d:.2} mm at t = {:.2} s", track.t[j]),
+            },
+        ));
+        c.note = Some(format!(
+            "{} cycles, {} fps; the simulated x is shifted by {:.2} mm (first-sample alignment, \
+             then the offset profiled); y not shifted. Tracker σ {:.2} mm ({}); noise floor of \
+             this track {:.2} %. Axes not to scale (y stretched).",
+            tr.cycles,
+            (1.0 / track.dt).round(),
+            tr.shift_mm,
+            tr.sigma_mm,
+            match tr.sigma_source {
+                crate::fit::SigmaSource::Given => "given",
+                _ => "estimated from the track's second differences",
+            },
+            tr.noise_floor_pct
+        ));
+        write_svg(
+            dir,
+            &format!("track_{}.svg", k + 1),
+            &chart_svg(&c, W, H)?,
+            &mut figures,
+        )?;
+        let mut by_sample = vec![f64::NAN; track.path.len()];
+        for p in &pairs {
+            let g = gap(p);
+            if by_sample[p.1].is_nan() || g < by_sample[p.1] {
+                by_sample[p.1] = g;
+            }
+        }
+        resid.series.push(series(
+            track.spec.path_as_written.clone(),
+            k,
+            SeriesKind::Points {
+                x: track.t.clone(),
+                y: by_sample,
+                yerr: None,
+            },
+        ));
+    }
+
+    let period = objective.period();
+    let mut rows = Vec::new();
+    for tr in &outcome.tracks {
+        for (c, (m, s)) in tr
+            .measured_stride_mm
+            .iter()
+            .zip(&tr.simulated_stride_mm)
+            .enumerate()
+        {
+            rows.push(vec![
+                tr.path.clone(),
+                format!("{}", tr.slope_deg),
+                format!("{}", c + 1),
+                format!("{m:.1}"),
+                format!("{s:.1}"),
+                format!("{:+.1} %", 100.0 * (s - m) / m),
+                format!("{:.1}", m / period),
+                format!("{:.1}", s / period),
+                if tr.rolled.get(c).copied().unwrap_or(false) {
+                    "yes"
+                } else {
+                    "no"
+                }
+                .into(),
+            ]);
+        }
+    }
+    let table = Table {
+        title: format!(
+            "{}: stride and mean speed per {period}-s cycle, measured and simulated",
+            exp.name
+        ),
+        header: [
+            "track",
+            "slope [°]",
+            "cycle",
+            "measured stride [mm]",
+            "simulated [mm]",
+            "error",
+            "measured speed [mm/s]",
+            "simulated [mm/s]",
+            "rolled",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows,
+        notes: vec![
+            "Measured strides from the mean x within 0.1 s of each cycle boundary (the robot is at \
+             rest there), so the tracker noise averages down."
+                .into(),
+        ],
+    };
+    write_svg(dir, "strides.svg", &table_svg(&table), &mut figures)?;
+
+    let s = &outcome.summary;
+    for (prof, axis) in outcome.profiles.iter().zip(&objective.axes) {
+        let unit = outcome
+            .result
+            .param(&prof.name)
+            .map(|p| p.unit)
+            .unwrap_or_default();
+        let tx = |v: f64| if axis.log { v.log10() } else { v };
+        let x: Vec<f64> = prof.values.iter().map(|v| tx(*v)).collect();
+        let label = if axis.log {
+            format!("log₁₀ {} [{unit}]", prof.name)
+        } else {
+            format!("{} [{unit}]", prof.name)
+        };
+        let ymin = prof
+            .objective
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let mut c = chart(
+            &format!(
+                "Profile of {}: {}",
+                prof.name,
+                if prof.poorly_determined {
+                    "poorly determined (flat within the noise floor)"
+                } else {
+                    "determined"
+                }
+            ),
+            &label,
+            "Σ normalised Fréchet distance [%]",
+        );
+        let (lo, hi) = (tx(prof.indifference[0]), tx(prof.indifference[1]));
+        c.series.push(series(
+            format!(
+                "indifference range [{}, {}] ({:.0} % of the bounds)",
+                super::parts::sig(prof.indifference[0]),
+                super::parts::sig(prof.indifference[1]),
+                100.0 * prof.coverage
+            ),
+            2,
+            SeriesKind::Band {
+                x: vec![lo, hi],
+                lo: vec![ymin.min(s.threshold_pct); 2],
+                hi: vec![s.threshold_pct; 2],
+            },
+        ));
+        c.series.push(series(
+            format!("threshold {:.2} %", s.threshold_pct),
+            1,
+            SeriesKind::Line {
+                x: vec![x[0], x[x.len() - 1]],
+                y: vec![s.threshold_pct; 2],
+                dashed: true,
+            },
+        ));
+        c.series.push(series(
+            "objective, others held at the optimum",
+            0,
+            SeriesKind::Line {
+                x: x.clone(),
+                y: prof.objective.clone(),
+                dashed: false,
+            },
+        ));
+        c.series.push(series(
+            "",
+            0,
+            SeriesKind::Points {
+                x,
+                y: prof.objective.clone(),
+                yerr: None,
+            },
+        ));
+        if let Some(p) = outcome.result.param(&prof.name) {
+            c.series.push(series(
+                "",
+                7,
+                SeriesKind::Marker {
+                    x: tx(p.value),
+                    y: s.optimum_pct,
+                    text: format!("fit {}", super::parts::sig(p.value)),
+                },
+            ));
+        }
+        c.note = Some(format!(
+            "Threshold = max(optimum {:.2} %, noise floor {:.2} %) + 2 × its spread {:.2} %. Not a \
+             confidence interval: a Fréchet objective has no likelihood.",
+            s.optimum_pct, s.noise_floor_pct, s.noise_floor_sd_pct
+        ));
+        write_svg(
+            dir,
+            &format!("profile_{}.svg", prof.name),
+            &chart_svg(&c, W, H)?,
+            &mut figures,
+        )?;
+    }
+    finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }
