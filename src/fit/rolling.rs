@@ -198,7 +198,7 @@ fn track_settings(
         ));
     }
     let cycles = match spec.get("cycles") {
-        Some(c) if c >= 1.0 && c <= 1000.0 && c.fract() == 0.0 => c as usize,
+        Some(c) if (1.0..=1000.0).contains(&c) && c.fract() == 0.0 => c as usize,
         Some(c) => {
             return Err(cfg(
                 "cycles",
@@ -1072,4 +1072,178 @@ pub fn fit(
         tracks,
         summary,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::fmt::Write as _;
+    use std::path::Path;
+
+    /// Writes a one-cycle level track of `p` (x shifted by `dx` mm) and an experiment for it.
+    fn experiment(dir: &Path, p: &ParamSet, dx: f64, extra: &str, params: &str) -> Experiment {
+        let model = Rolling::from_params(p).unwrap();
+        let prep = Prepared::new(&model, &Schedule::paper(), 1).unwrap();
+        let run = prep
+            .run(
+                &contact(&model),
+                &Setup {
+                    sample_dt: 1.0 / 30.0,
+                    ..Setup::default()
+                },
+            )
+            .unwrap();
+        let mut csv = String::from("t [s],x [mm],y [mm]\n");
+        for i in 0..run.t.len() {
+            let _ = writeln!(
+                csv,
+                "{},{},{}",
+                run.t[i],
+                run.x[i] * 1e3 + dx,
+                run.y[i] * 1e3
+            );
+        }
+        std::fs::write(dir.join("track.csv"), csv).unwrap();
+        let toml = format!(
+            "name = \"t\"\nmodel = \"rolling\"\n[[data]]\nkind = \"com-track\"\npath = \
+             \"track.csv\"\n{extra}\n[params]\n{params}\n"
+        );
+        std::fs::write(dir.join("e.toml"), toml).unwrap();
+        Experiment::read(&dir.join("e.toml")).unwrap()
+    }
+
+    #[test]
+    fn zero_at_the_truth_without_noise_and_large_for_low_friction() {
+        let d = tempfile::tempdir().unwrap();
+        let truth = crate::models::defaults("rolling").unwrap();
+        // The measured track starts 37 mm along: the first-sample alignment absorbs it.
+        let exp = experiment(
+            d.path(),
+            &truth,
+            37.0,
+            "slope = 0",
+            "mu = { value = 0.5, min = 0.2, max = 1.2 }",
+        );
+        let obj = ContactObjective::new(&exp).unwrap();
+        assert_eq!(obj.tracks[0].cycles, 1);
+        // Not bit-exact: the fit samples at the track's median frame interval, which differs
+        // from 1/30 s in the last digits, so the integrator's steps differ (≈ 0.1 µm here).
+        let c0 = obj.cost(&truth).unwrap();
+        assert!(c0 < 1e-5, "{c0}");
+        // μ = 0.35 shortens the level stride by ≈ 14 mm (MODELS.md: 93.6 against 107.7 mm);
+        // the track's box is ≈ 110 × 30 mm, so the normalised distance is several per cent.
+        let mut low = truth.clone();
+        low.set("mu", 0.35).unwrap();
+        let c = obj.cost(&low).unwrap();
+        assert!(c > 0.05 && c < 0.2, "{c}");
+    }
+
+    #[test]
+    fn unknown_keys_and_unfittable_parameters_are_named() {
+        let d = tempfile::tempdir().unwrap();
+        let truth = crate::models::defaults("rolling").unwrap();
+        let exp = experiment(d.path(), &truth, 0.0, "slop = 8", "mu = { value = 0.5 }");
+        let e = ContactObjective::new(&exp).err().unwrap().to_string();
+        assert!(e.contains("data[0].slop"), "{e}");
+        let exp = experiment(
+            d.path(),
+            &truth,
+            0.0,
+            "cycles = 1.5",
+            "mu = { value = 0.5 }",
+        );
+        let e = ContactObjective::new(&exp).err().unwrap().to_string();
+        assert!(e.contains("data[0].cycles"), "{e}");
+        let exp = experiment(
+            d.path(),
+            &truth,
+            0.0,
+            "",
+            "c1 = { value = 3.0, min = 1, max = 5 }",
+        );
+        let e = ContactObjective::new(&exp).err().unwrap().to_string();
+        assert!(e.contains("params.c1"), "{e}");
+    }
+
+    #[test]
+    fn the_profiled_shift_beats_a_displaced_first_sample() {
+        // A V-shaped path and its copy 3 mm along x, except that the copy's first sample is
+        // where the original's is: first-sample alignment alone leaves a 3 mm gap.
+        let sim: Vec<Point> = (0..=40)
+            .map(|i| {
+                let x = f64::from(i) * 2.5;
+                [x, (x - 50.0).abs() * 0.4]
+            })
+            .collect();
+        let mut measured: Vec<Point> = sim.iter().map(|p| [p[0] + 3.0, p[1]]).collect();
+        measured[0] = sim[0];
+        let (d, shift) = aligned_distance(&sim, &measured).unwrap();
+        // Shifting by ≈ 1.5 mm splits the 3 mm between the first pair and the rest.
+        assert!((shift - 1.5).abs() < 0.05, "{shift}");
+        assert!((d - 1.5).abs() < 0.05, "{d}");
+    }
+
+    #[test]
+    fn noise_estimate_of_white_noise_on_a_smooth_track() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let n = Normal::new(0.0, 1e-3).unwrap();
+        let t: Vec<f64> = (0..2000).map(|i| f64::from(i) / 30.0).collect();
+        let x: Vec<f64> = t.iter().map(|t| 0.02 * t + n.sample(&mut rng)).collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|t| 0.05 + 0.01 * t.sin() + n.sample(&mut rng))
+            .collect();
+        let s = noise_sigma(&x, &y);
+        assert!((s - 1e-3).abs() < 0.08e-3, "{s}");
+    }
+
+    #[test]
+    fn indifference_interpolates_the_crossings_and_runs_to_a_flat_bound() {
+        let u = [0.0, 0.25, 0.5, 0.75, 1.0];
+        // Crossings of 2.0 at u = 0.125 (between 3 and 1) and none on the right.
+        let f = [3.0, 1.0, 0.5, 1.5, 1.9];
+        assert_eq!(indifference(&u, &f, 2, 2.0), (0.125, 1.0));
+        // A failed point bounds the range at the last good one.
+        let f = [0.9, 1.0, 0.5, f64::NAN, 1.9];
+        assert_eq!(indifference(&u, &f, 2, 2.0), (0.0, 0.5));
+    }
+
+    #[test]
+    fn axes_map_the_bounds_and_back() {
+        let a = Axis {
+            name: "cn",
+            lo: 1e-4,
+            hi: 1e-1,
+            log: true,
+        };
+        assert_eq!(a.value(0.0), 1e-4);
+        assert!((a.value(1.0) - 1e-1).abs() < 1e-15);
+        assert!((a.value(1.0 / 3.0) - 1e-3).abs() < 1e-14);
+        assert!((a.coord(1e-2) - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(a.value(-0.5), 1e-4);
+        let b = Axis {
+            name: "mu",
+            lo: 0.2,
+            hi: 1.2,
+            log: false,
+        };
+        assert!((b.value(0.3) - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn latin_hypercube_has_one_point_per_cell_and_axis() {
+        let mut rng = StdRng::seed_from_u64(1);
+        let pts = latin_hypercube(7, 3, &mut rng);
+        for d in 0..3 {
+            let mut cells: Vec<usize> = pts.iter().map(|p| (p[d] * 7.0) as usize).collect();
+            cells.sort_unstable();
+            assert_eq!(cells, (0..7).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn golden_section_finds_a_parabola_minimum() {
+        let (x, f) = golden(&|x| Ok((x - 0.3).powi(2) + 1.0), -2.0, 2.0, 40).unwrap();
+        assert!((x - 0.3).abs() < 1e-6 && (f - 1.0).abs() < 1e-10);
+    }
 }

@@ -1,0 +1,69 @@
+//! Contact-law recovery for the rolling robot: synthetic CoM tracks (level and 8°, one cycle
+//! each, 1 mm tracker noise, a seed other than the shipped one) from known μ and ct, fitted from
+//! other starting values by the summed normalised Fréchet distance. μ must come back close to the
+//! truth inside its indifference range; ct, which barely moves a track (MODELS.md §3), must be
+//! flagged as poorly determined. cn is held at its true value to keep the test's cost modest.
+
+use sorofit::experiment::Experiment;
+use sorofit::fit::rolling::{self, ContactObjective};
+use sorofit::models;
+use sorofit::synth::{self, RollingCampaign};
+
+#[test]
+fn recovers_friction_and_flags_the_tangential_damping() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut truth = models::defaults("rolling").unwrap();
+    truth.set_display("mu", 0.6).unwrap();
+    truth.set_display("cn", 3e-3).unwrap();
+    truth.set_display("ct", 5e-6).unwrap();
+    let campaign = RollingCampaign {
+        cycles: 1,
+        ..RollingCampaign::default()
+    };
+    synth::rolling(&truth, &campaign, 11, dir.path()).unwrap();
+    let mut toml = String::from("name = \"rolling_recovery\"\nmodel = \"rolling\"\nseed = 2\n");
+    for s in &campaign.slopes {
+        toml.push_str(&format!(
+            "[[data]]\nkind = \"com-track\"\npath = \"{}\"\nslope = {}\n",
+            synth::rolling_track_name(*s),
+            s.to_degrees()
+        ));
+    }
+    toml.push_str(
+        "[params]\ncn = 3e-3\nmu = { value = 0.45, min = 0.2, max = 1.2 }\n\
+         ct = { value = 1e-6, min = 1e-7, max = 1e-4 }\n\
+         [fit]\nstarts = 2\nmax_evals = 15\nprofile_points = 5\n",
+    );
+    let path = dir.path().join("e.toml");
+    std::fs::write(&path, toml).unwrap();
+    let exp = Experiment::read(&path).unwrap();
+    let obj = ContactObjective::new(&exp).unwrap();
+    assert_eq!(obj.tracks.len(), 2);
+    assert!(obj.tracks.iter().all(|t| t.cycles == 1));
+    // The tracker noise is estimated from the tracks (no `sigma` given): within 25 % of 1 mm.
+    for t in &obj.tracks {
+        assert!((t.sigma - 1.0).abs() < 0.25, "σ = {} mm", t.sigma);
+    }
+    let out = rolling::fit(&exp, &obj, &|_| {}).unwrap();
+    let mu = out.profiles.iter().find(|p| p.name == "mu").unwrap();
+    let mu_fit = out.params.get("mu").unwrap();
+    assert!((mu_fit - 0.6).abs() < 0.1, "μ = {mu_fit}");
+    assert!(
+        mu.indifference[0] <= 0.6 && 0.6 <= mu.indifference[1],
+        "{:?}",
+        mu.indifference
+    );
+    assert!(!mu.poorly_determined, "{mu:?}");
+    let ct = out.profiles.iter().find(|p| p.name == "ct").unwrap();
+    assert!(ct.poorly_determined, "{ct:?}");
+    assert!(out
+        .result
+        .warnings
+        .iter()
+        .any(|w| w.contains("`ct` is poorly determined")));
+    // The optimum is no worse than the truth would be: within the noise floor's reach.
+    assert!(out.summary.optimum_pct <= out.summary.threshold_pct);
+    let json = out.json().unwrap();
+    assert!(json["params"]["mu"]["indifference"].is_array());
+    assert_eq!(json["tracks"].as_array().unwrap().len(), 2);
+}
