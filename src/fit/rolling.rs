@@ -1216,11 +1216,11 @@ mod tests {
             hi: 1e-1,
             log: true,
         };
-        assert_eq!(a.value(0.0), 1e-4);
+        assert!((a.value(0.0) - 1e-4).abs() < 1e-17);
         assert!((a.value(1.0) - 1e-1).abs() < 1e-15);
         assert!((a.value(1.0 / 3.0) - 1e-3).abs() < 1e-14);
         assert!((a.coord(1e-2) - 2.0 / 3.0).abs() < 1e-12);
-        assert_eq!(a.value(-0.5), 1e-4);
+        assert!((a.value(-0.5) - 1e-4).abs() < 1e-17);
         let b = Axis {
             name: "mu",
             lo: 0.2,

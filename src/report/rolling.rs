@@ -161,7 +161,7 @@ pub fn contact_report(
             "CoM height y [mm]",
         );
         c.series.push(series(
-            format!("coupling (every {step}th pair)"),
+            format!("coupling (1 pair in {step})"),
             7,
             SeriesKind::Segments {
                 pairs: pairs.iter().step_by(step).map(seg).collect(),
@@ -327,6 +327,9 @@ pub fn contact_report(
             &label,
             "Σ normalised Fréchet distance [%]",
         );
+        // Far-off values (hundreds of %) would flatten the part that matters: show up to four
+        // times the threshold; the chart clips the rest.
+        c.y_range = Some((0.0, 4.0 * s.threshold_pct));
         let (lo, hi) = (tx(prof.indifference[0]), tx(prof.indifference[1]));
         c.series.push(series(
             format!(
@@ -382,7 +385,8 @@ pub fn contact_report(
         }
         c.note = Some(format!(
             "Threshold = max(optimum {:.2} %, noise floor {:.2} %) + 2 × its spread {:.2} %. Not a \
-             confidence interval: a Fréchet objective has no likelihood.",
+             confidence interval: a Fréchet objective has no likelihood. y clipped at 4 × the \
+             threshold.",
             s.optimum_pct, s.noise_floor_pct, s.noise_floor_sd_pct
         ));
         write_svg(
