@@ -34,13 +34,31 @@
 //!   corners count). Torque and tangential balance are left to the dynamics.
 //!
 //! # Integration and cost
-//! [`crate::sim::Dopri5`], atol = 1e-3·rtol. The steps are set by stability, not accuracy: while
-//! an edge sticks the regularised friction has a slope μ·F_n/v_eps acting on the coupled
-//! slide-and-tilt mode (1/m + h_c²/I ≈ 13.6 1/kg), ≈ 7e3 1/s, so explicit steps are ≈ 0.4 ms.
-//! Measured on the synthetic bench table (`cargo bench --bench rolling`): 80.6k, 80.2k, 83.8k,
-//! 146.8k evaluations at rtol 1e-4, 1e-5, 1e-6, 1e-8; 185–245 ms per 5-s roll on this shared
-//! 2-core machine (SciPy prototype ≈ 7 s), above the 50-ms target. An implicit or Rosenbrock
-//! treatment of the contact's velocity terms is the way to fewer steps.
+//! Two integrators, atol = 1e-3·rtol for both ([`Integrator`]):
+//! - [`crate::sim::Dopri5`]. Its steps are set by stability: while an edge sticks the
+//!   regularised friction has a slope μ·F_n/v_eps acting on the coupled slide-and-tilt mode
+//!   (1/m + h_c²/I ≈ 13.6 1/kg), ≈ 7e3 1/s (the 6×6 Jacobian on a resting edge has eigenvalues
+//!   −7.5e3, −1.8e3 ± 3.9e3i, −0.8e3 ± 2.3e3i), so explicit steps are ≈ 0.4 ms and the cost
+//!   grows as 1/v_eps.
+//! - [`crate::sim::Ros34pw2`] with a forward-difference Jacobian of f (5 extra evaluations per
+//!   step; f(t, y) is shared with the first stage). It steps through resting phases in 2–3 steps
+//!   per 5-ms knot, but while the shape morphs on a sticking edge, and while rolling, the motion
+//!   itself carries kHz content (the penalty contact's modes above, kept excited; a single step
+//!   of 24 µs from the state at 0.7 s has a true local error ≈ 4× the tolerance, measured against
+//!   Dopri5 at rtol 1e-13): the order-3 method then needs ≈ 24-µs steps where Dopri5's order 5
+//!   gets by with ≈ 0.14 ms.
+//!
+//! Measured on the paper schedule (default contact, level, rtol 1e-6, 5-ms table; evaluations
+//! include the Jacobian's): v_eps = 1 mm/s, Dopri5 98k vs W 509k (W 175k at rtol 1e-4);
+//! v_eps = 0.1 mm/s, 559k vs 657k; v_eps = 0.01 mm/s, 3.9M vs 743k. Hence
+//! [`Integrator::Auto`] (the default): Dopri5 up to μ·g/v_eps = [`W_STIFFNESS`], the W-method
+//! beyond, so the defaults are integrated exactly as before. Both give the same strides to
+//! 0.06 mm at rtol 1e-6 and 0.01 mm at 1e-7…1e-9 (level 106.21, 2°…10°: 66.59, 42.83, 27.94,
+//! 23.09, 11.41 mm, simplified 111.10 mm). Bench (`cargo bench --bench rolling`, synthetic table,
+//! Dopri5): 83.8k evaluations, 127–137 ms per 5-s roll on this shared 2-core machine (SciPy
+//! prototype ≈ 7 s); the W-method needs 97k there. The 50-ms target is not reached at the
+//! defaults: ≈ 77% of Dopri5's evaluations are spent at its stability limit in resting phases,
+//! where a per-interval switch to the W-method would save ≈ 20%.
 //!
 //! # Parameters ([`Contact`], SI inside)
 //! | name | unit | default | range | meaning |
@@ -57,9 +75,11 @@
 
 use std::f64::consts::PI;
 
+use nalgebra::{Matrix6, Vector6, LU, U6};
+
 use super::{Point, ShapeTable};
 use crate::error::{Error, Result};
-use crate::sim::{Dopri5, OdeSystem, Tolerances};
+use crate::sim::{Dopri5, OdeSystem, Ros34pw2, Tolerances, WSystem};
 
 /// Gravitational acceleration (m/s²).
 pub const G: f64 = 9.81;
@@ -130,6 +150,25 @@ impl Contact {
     }
 }
 
+/// The time integrator of the rolling stage (see the module doc for when each wins).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// [`Integrator::RosenbrockW`] when the friction's stiffness μ·g/v_eps exceeds
+    /// [`W_STIFFNESS`], else [`Integrator::Dopri5`] (the default).
+    #[default]
+    Auto,
+    /// Explicit Dormand–Prince 5(4); steps limited by the friction's stiffness (≈ 0.4 ms at the
+    /// defaults), so its cost grows as 1/v_eps.
+    Dopri5,
+    /// Rosenbrock–W ROS34PW2 with a finite-difference 6×6 Jacobian refreshed every step; steps
+    /// follow accuracy alone, so its cost hardly depends on v_eps.
+    RosenbrockW,
+}
+
+/// Friction stiffness μ·g/v_eps (1/s) above which [`Integrator::Auto`] takes the W-method: the
+/// measured break-even lies near v_eps = 0.1 mm/s at μ = 0.5 (μ·g/v_eps ≈ 5e4 1/s).
+pub const W_STIFFNESS: f64 = 5e4;
+
 /// How to run the rolling stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RollOptions {
@@ -144,6 +183,8 @@ pub struct RollOptions {
     /// Body angle at the start (rad): the rotation from the construction frame to the world;
     /// π (the default) turns the construction x axis side (edge 1) down onto the ground.
     pub phi0: f64,
+    /// The time integrator (default [`Integrator::RosenbrockW`]).
+    pub integrator: Integrator,
 }
 
 impl Default for RollOptions {
@@ -154,6 +195,7 @@ impl Default for RollOptions {
             rtol: 1e-6,
             sample_dt: 0.01,
             phi0: PI,
+            integrator: Integrator::default(),
         }
     }
 }
@@ -490,6 +532,13 @@ impl RollShape {
             simplified: opts.simplified,
             rtol: opts.rtol,
             sample_dt: opts.sample_dt,
+            integrator: match opts.integrator {
+                Integrator::Auto if contact.mu * G / contact.v_eps > W_STIFFNESS => {
+                    Integrator::RosenbrockW
+                }
+                Integrator::Auto => Integrator::Dopri5,
+                chosen => chosen,
+            },
         };
         let mut run = RollRun {
             t: Vec::new(),
@@ -622,6 +671,11 @@ impl RollShape {
             k: 0,
             q: vec![[0.0; 2]; self.n],
             depth: 0.0,
+            jac: Matrix6::zeros(),
+            lu: None,
+            jac_evals: 0,
+            t_jac: t0,
+            cached: None,
         };
         let mut deepest: f64 = 0.0;
         let mut scratch = [0.0; 6];
@@ -633,7 +687,7 @@ impl RollShape {
             rtol: setup.rtol,
             atol: setup.rtol * 1e-3,
         };
-        let mut ode = Dopri5::new(6, tol, MAX_STEPS)?;
+        let mut ode = Stepper::new(setup.integrator, tol)?;
         let mut t = t0;
         let mut next = 0;
         for k in 0..self.t.len() - 1 {
@@ -661,7 +715,7 @@ impl RollShape {
             }
             t = tk1;
         }
-        Ok((ode.stats().rhs_evals, deepest))
+        Ok((ode.rhs_evals() + sys.jac_evals, deepest))
     }
 }
 
@@ -671,6 +725,39 @@ struct Setup {
     simplified: bool,
     rtol: f64,
     sample_dt: f64,
+    integrator: Integrator,
+}
+
+/// One of the two integrators, behind the driver's single call.
+enum Stepper {
+    Explicit(Box<Dopri5>),
+    W(Box<Ros34pw2>),
+}
+
+impl Stepper {
+    fn new(integrator: Integrator, tol: Tolerances) -> Result<Self> {
+        Ok(match integrator {
+            Integrator::Dopri5 | Integrator::Auto => {
+                Stepper::Explicit(Box::new(Dopri5::new(6, tol, MAX_STEPS)?))
+            }
+            Integrator::RosenbrockW => Stepper::W(Box::new(Ros34pw2::new(6, tol, MAX_STEPS)?)),
+        })
+    }
+
+    fn integrate(&mut self, sys: &mut Rolling, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
+        match self {
+            Stepper::Explicit(ode) => ode.integrate(sys, t0, t1, y),
+            Stepper::W(ode) => ode.integrate(sys, t0, t1, y),
+        }
+    }
+
+    /// Evaluations of f by the integrator's stages (the Jacobian's are counted by the system).
+    fn rhs_evals(&self) -> usize {
+        match self {
+            Stepper::Explicit(ode) => ode.stats().rhs_evals,
+            Stepper::W(ode) => ode.stats().rhs_evals,
+        }
+    }
 }
 
 /// The ODE: y = (φ, x_g, y_g, H/I₀, ẋ_g, ẏ_g) with H = I·φ̇ + h (or φ̇ itself when simplified).
@@ -685,6 +772,22 @@ struct Rolling<'a> {
     // Node positions relative to the CoM, in world axes.
     q: Vec<Point>,
     // Deepest penetration (m) at the last evaluation.
+    depth: f64,
+    // J̃ = ∂f/∂y from the last `set_jacobian`, and the LU of I − g·J̃ for the last g.
+    jac: Matrix6<f64>,
+    lu: Option<(f64, LU<f64, U6, U6>)>,
+    // Evaluations of f spent on Jacobians, the time of the last one, and f(t, y) there.
+    jac_evals: usize,
+    t_jac: f64,
+    cached: Option<Cached>,
+}
+
+/// f at one (t, y), with the penetration depth it found.
+#[derive(Clone, Copy)]
+struct Cached {
+    t: f64,
+    y: [f64; 6],
+    f: [f64; 6],
     depth: f64,
 }
 
@@ -720,6 +823,13 @@ impl OdeSystem for Rolling<'_> {
     }
 
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+        if let Some(c) = self.cached.take() {
+            if c.t == t && c.y[..] == y[..] {
+                dy.copy_from_slice(&c.f);
+                self.depth = c.depth;
+                return Ok(());
+            }
+        }
         let sh = self.shape;
         let n = sh.n;
         let k = self.k;
@@ -785,6 +895,68 @@ impl OdeSystem for Rolling<'_> {
         };
         dy[4] = load[0] / m + self.gravity[0];
         dy[5] = load[1] / m + self.gravity[1];
+        Ok(())
+    }
+}
+
+/// Forward-difference J̃: the contact loads do not depend on x_g, so five evaluations of f
+/// beyond f(t, y) give the whole matrix; f(t, y) itself is kept for the first stage, which
+/// evaluates it next.
+impl WSystem for Rolling<'_> {
+    fn set_jacobian(&mut self, t: f64, y: &[f64]) -> Result<()> {
+        let mut f0 = [0.0; 6];
+        let mut f1 = [0.0; 6];
+        self.rhs(t, y, &mut f0)?;
+        let base = Cached {
+            t,
+            y: [y[0], y[1], y[2], y[3], y[4], y[5]],
+            f: f0,
+            depth: self.depth,
+        };
+        let mut yp = [0.0; 6];
+        yp.copy_from_slice(y);
+        self.jac = Matrix6::zeros();
+        // Scales below which a state is "zero": 1 rad, the CoM height's order (0.1 m), and the
+        // friction's velocity scale v_eps (over 0.1 m for the angular rate).
+        let v_eps = self.contact.v_eps;
+        let scale = [1.0, 0.0, 0.1, 10.0 * v_eps, v_eps, v_eps];
+        for j in [0, 2, 3, 4, 5] {
+            let h = 1e-7 * (y[j].abs() + scale[j]);
+            yp[j] = y[j] + h;
+            self.rhs(t, &yp, &mut f1)?;
+            yp[j] = y[j];
+            for i in 0..6 {
+                self.jac[(i, j)] = (f1[i] - f0[i]) / h;
+            }
+        }
+        // Nothing depends on x_g; d(x_g)/dt = ẋ_g exactly.
+        self.jac[(1, 4)] = 1.0;
+        // Five of the six evaluations are the Jacobian's; f(t, y) is the first stage's.
+        self.jac_evals += 5;
+        self.depth = base.depth;
+        self.cached = Some(base);
+        self.t_jac = t;
+
+        self.lu = None;
+        Ok(())
+    }
+
+    fn solve_shifted(&mut self, g: f64, b: &mut [f64]) -> Result<()> {
+        if self.lu.as_ref().is_none_or(|(gl, _)| *gl != g) {
+            let m = Matrix6::identity() - self.jac * g;
+            self.lu = Some((g, m.lu()));
+        }
+        let Some((_, lu)) = &self.lu else {
+            return Err(Error::Invalid("rolling: no factorisation".into()));
+        };
+        let mut v = Vector6::from_column_slice(b);
+        if !lu.solve_mut(&mut v) {
+            return Err(Error::Integration {
+                t: self.t_jac,
+                reason: format!("rolling: I − g·J̃ is singular (g = {g:e} s)"),
+            });
+        }
+        b.copy_from_slice(v.as_slice());
         Ok(())
     }
 }
@@ -921,6 +1093,7 @@ mod tests {
 
     const L: f64 = 0.2;
     const MASS: f64 = 0.11;
+    const BOTH: [Integrator; 2] = [Integrator::Dopri5, Integrator::RosenbrockW];
 
     /// Equilateral triangle in the construction frame, `k` segments per edge, no repeated node.
     fn triangle(k: usize) -> Vec<Point> {
@@ -1104,18 +1277,55 @@ mod tests {
     }
 
     #[test]
-    fn creeps_at_the_regularised_friction_speed_on_a_shallow_slope() {
-        // μ·cos β·tanh(v/v_eps) = sin β on a flat edge: v = v_eps·atanh(tan β / μ).
+    fn the_two_integrators_agree_on_tipping_over_a_corner() {
+        // Not chaotic: one pivot about the downhill corner, then sliding; both runs at rtol 1e-8.
         let c = Contact {
-            ct: 0.0,
+            mu: 3.0,
             ..Contact::paper()
         };
-        let beta = 20f64.to_radians();
-        let run = on_slope(20.0, &c, 1.5);
-        let v_exact = c.v_eps * (beta.tan() / c.mu).atanh();
-        let (i0, i1) = (50, 150);
-        let v = (run.x[i1] - run.x[i0]) / (run.t[i1] - run.t[i0]);
-        assert!((v + v_exact).abs() < 1e-3 * v_exact, "{v} vs −{v_exact}");
+        let run = |integrator| {
+            let opts = RollOptions {
+                slope: 62f64.to_radians(),
+                rtol: 1e-8,
+                integrator,
+                ..RollOptions::default()
+            };
+            roll(&rigid(0.6), MASS, &c, &opts).unwrap()
+        };
+        let (d, w) = (run(Integrator::Dopri5), run(Integrator::RosenbrockW));
+        let worst = (0..d.t.len())
+            .map(|i| {
+                (d.x[i] - w.x[i])
+                    .abs()
+                    .max((d.y[i] - w.y[i]).abs())
+                    .max(L * (d.phi[i] - w.phi[i]).abs())
+            })
+            .fold(0.0, f64::max);
+        eprintln!(
+            "tipping: largest difference {worst:e} m, turned {} rad",
+            d.phi[d.phi.len() - 1] - PI
+        );
+        assert!(d.phi[d.phi.len() - 1] > PI + 1.0, "did not tip");
+        assert!(worst < 1e-6, "integrators differ by {worst:e} m");
+    }
+
+    #[test]
+    fn creeps_at_the_regularised_friction_speed_on_a_shallow_slope() {
+        // μ·cos β·tanh(v/v_eps) = sin β on a flat edge: v = v_eps·atanh(tan β / μ). At
+        // v_eps = 0.01 mm/s `Auto` takes the W-method (μ·g/v_eps ≈ 5e5 1/s).
+        for v_eps in [1e-3, 1e-5] {
+            let c = Contact {
+                ct: 0.0,
+                v_eps,
+                ..Contact::paper()
+            };
+            let beta = 20f64.to_radians();
+            let run = on_slope(20.0, &c, 1.5);
+            let v_exact = c.v_eps * (beta.tan() / c.mu).atanh();
+            let (i0, i1) = (50, 150);
+            let v = (run.x[i1] - run.x[i0]) / (run.t[i1] - run.t[i0]);
+            assert!((v + v_exact).abs() < 1e-3 * v_exact, "{v} vs −{v_exact}");
+        }
     }
 
     /// Kinetic + gravitational + contact-spring energy of a rigid (constant) shape.
@@ -1161,228 +1371,256 @@ mod tests {
 
     #[test]
     fn frictionless_bouncing_conserves_energy() {
-        let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
-        let c = quiet(0.0, 1e-3);
-        let setup = Setup {
-            gravity: [0.0, -G],
-            simplified: false,
-            rtol: 1e-9,
-            sample_dt: 1e-3,
-        };
-        // Tilted 20° off an edge, lowest corner 5 mm up: it lands on the corner and rocks.
-        let phi = PI + 0.35;
-        let (sn, cs) = phi.sin_cos();
-        let lowest = shape.rel[..shape.n]
-            .iter()
-            .map(|p| sn * p[0] + cs * p[1])
-            .fold(f64::INFINITY, f64::min);
-        let start = [phi, 0.0, 0.005 - lowest, 0.0, 0.0, 0.0];
-        let (_, states, pen) = trace(&shape, &c, &setup, start);
-        let g = setup.gravity;
-        let e0 = energy(&shape, &c, g, &states[0]);
-        let drop = MASS * G * 0.005;
-        let worst = states
-            .iter()
-            .map(|s| (energy(&shape, &c, g, s) - e0).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-6 * drop * 100.0,
-            "energy error {worst:e} J of {drop:e}"
-        );
-        assert!(pen > 1e-4 && pen < 1e-2 * L, "penetration {pen:e}");
+        for integrator in BOTH {
+            let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
+            let c = quiet(0.0, 1e-3);
+            let setup = Setup {
+                gravity: [0.0, -G],
+                simplified: false,
+                rtol: 1e-9,
+                sample_dt: 1e-3,
+                integrator,
+            };
+            // Tilted 20° off an edge, lowest corner 5 mm up: it lands on the corner and rocks.
+            let phi = PI + 0.35;
+            let (sn, cs) = phi.sin_cos();
+            let lowest = shape.rel[..shape.n]
+                .iter()
+                .map(|p| sn * p[0] + cs * p[1])
+                .fold(f64::INFINITY, f64::min);
+            let start = [phi, 0.0, 0.005 - lowest, 0.0, 0.0, 0.0];
+            let (_, states, pen) = trace(&shape, &c, &setup, start);
+            let g = setup.gravity;
+            let e0 = energy(&shape, &c, g, &states[0]);
+            let drop = MASS * G * 0.005;
+            let worst = states
+                .iter()
+                .map(|s| (energy(&shape, &c, g, s) - e0).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-6 * drop * 100.0,
+                "energy error {worst:e} J of {drop:e}"
+            );
+            assert!(pen > 1e-4 && pen < 1e-2 * L, "penetration {pen:e}");
+        }
     }
 
     #[test]
     fn tipping_with_sticking_friction_conserves_energy() {
-        let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
-        let c = quiet(3.0, 1e-4);
-        let beta = 62f64.to_radians();
-        let g = [-G * beta.sin(), -G * beta.cos()];
-        let setup = Setup {
-            gravity: g,
-            simplified: false,
-            rtol: 1e-9,
-            sample_dt: 1e-3,
-        };
-        let yg = shape.resting_height(PI, &c, MASS * G * beta.cos()).unwrap();
-        let (_, states, pen) = trace(&shape, &c, &setup, [PI, 0.0, yg, 0.0, 0.0, 0.0]);
-        let e0 = energy(&shape, &c, g, &states[0]);
-        // Until the next edge nears the ground (a turn of 120° about the corner).
-        let pivoting: Vec<_> = states.iter().take_while(|s| s[0] - PI < 1.7).collect();
-        let released = e0
-            - energy(&shape, &c, g, &{
-                let mut s = *pivoting[pivoting.len() - 1];
-                s[3] = 0.0;
-                s[4] = 0.0;
-                s[5] = 0.0;
-                s
-            });
-        let worst = pivoting
-            .iter()
-            .map(|s| (energy(&shape, &c, g, s) - e0).abs())
-            .fold(0.0, f64::max);
-        assert!(pivoting.len() < states.len(), "did not tip");
-        assert!(
-            worst < 1e-3 * released,
-            "energy error {worst:e} J of {released:e}"
-        );
-        assert!(pen < 1e-2 * L, "penetration {pen:e}");
+        for integrator in BOTH {
+            let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
+            let c = quiet(3.0, 1e-4);
+            let beta = 62f64.to_radians();
+            let g = [-G * beta.sin(), -G * beta.cos()];
+            let setup = Setup {
+                gravity: g,
+                simplified: false,
+                rtol: 1e-9,
+                sample_dt: 1e-3,
+                integrator,
+            };
+            let yg = shape.resting_height(PI, &c, MASS * G * beta.cos()).unwrap();
+            let (_, states, pen) = trace(&shape, &c, &setup, [PI, 0.0, yg, 0.0, 0.0, 0.0]);
+            let e0 = energy(&shape, &c, g, &states[0]);
+            // Until the next edge nears the ground (a turn of 120° about the corner).
+            let pivoting: Vec<_> = states.iter().take_while(|s| s[0] - PI < 1.7).collect();
+            let released = e0
+                - energy(&shape, &c, g, &{
+                    let mut s = *pivoting[pivoting.len() - 1];
+                    s[3] = 0.0;
+                    s[4] = 0.0;
+                    s[5] = 0.0;
+                    s
+                });
+            let worst = pivoting
+                .iter()
+                .map(|s| (energy(&shape, &c, g, s) - e0).abs())
+                .fold(0.0, f64::max);
+            assert!(pivoting.len() < states.len(), "did not tip");
+            assert!(
+                worst < 1e-3 * released,
+                "energy error {worst:e} J of {released:e}"
+            );
+            assert!(pen < 1e-2 * L, "penetration {pen:e}");
+        }
     }
 
-    fn free_setup(simplified: bool) -> Setup {
+    fn free_setup(simplified: bool, integrator: Integrator) -> Setup {
         Setup {
             gravity: [0.0, 0.0],
             simplified,
             rtol: 1e-10,
             sample_dt: 0.01,
+            integrator,
         }
     }
 
     #[test]
     fn scaling_about_the_com_spins_like_a_skater() {
-        // s(t) = 1 + αt about the CoM: I ∝ s², h = 0, so I·φ̇ is conserved and
-        // φ = φ0 + ω0·t/(1 + αt); the simplified model keeps φ̇ = ω0.
-        let alpha = 0.5;
-        let (c, _) = mass_properties(&triangle(20));
-        let tab = table(grid(1.0, 11), |t| {
-            let s = 1.0 + alpha * t;
-            triangle(20)
-                .iter()
-                .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
-                .collect()
-        });
-        let shape = RollShape::new(&tab, MASS).unwrap();
-        let w0 = 2.0;
-        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
-        let (ts, full, _) = trace(&shape, &Contact::paper(), &free_setup(false), start);
-        let (_, simple, _) = trace(&shape, &Contact::paper(), &free_setup(true), start);
-        for (i, &t) in ts.iter().enumerate() {
-            assert!((full[i][0] - (0.3 + w0 * t / (1.0 + alpha * t))).abs() < 1e-8);
-            assert!((simple[i][0] - (0.3 + w0 * t)).abs() < 1e-8);
+        for integrator in BOTH {
+            // s(t) = 1 + αt about the CoM: I ∝ s², h = 0, so I·φ̇ is conserved and
+            // φ = φ0 + ω0·t/(1 + αt); the simplified model keeps φ̇ = ω0.
+            let alpha = 0.5;
+            let (c, _) = mass_properties(&triangle(20));
+            let tab = table(grid(1.0, 11), |t| {
+                let s = 1.0 + alpha * t;
+                triangle(20)
+                    .iter()
+                    .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
+                    .collect()
+            });
+            let shape = RollShape::new(&tab, MASS).unwrap();
+            let w0 = 2.0;
+            let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+            let (ts, full, _) = trace(
+                &shape,
+                &Contact::paper(),
+                &free_setup(false, integrator),
+                start,
+            );
+            let (_, simple, _) = trace(
+                &shape,
+                &Contact::paper(),
+                &free_setup(true, integrator),
+                start,
+            );
+            for (i, &t) in ts.iter().enumerate() {
+                assert!((full[i][0] - (0.3 + w0 * t / (1.0 + alpha * t))).abs() < 1e-8);
+                assert!((simple[i][0] - (0.3 + w0 * t)).abs() < 1e-8);
+            }
         }
     }
 
     #[test]
     fn a_shape_spun_in_its_frame_leaves_a_free_body_still() {
-        // Zero total angular momentum: the world shape keeps its orientation, φ + Ωt = φ0.
-        let omega = 3.0;
-        let (c, _) = mass_properties(&triangle(20));
-        let tab = table(grid(1.0, 201), |t| {
-            let (s, co) = (omega * t).sin_cos();
-            triangle(20)
-                .iter()
-                .map(|p| {
-                    let d = sub(*p, c);
-                    [c[0] + co * d[0] - s * d[1], c[1] + s * d[0] + co * d[1]]
-                })
-                .collect()
-        });
-        let shape = RollShape::new(&tab, MASS).unwrap();
-        // H = 0 exactly: the table's one-sided end slope misses Ω by ≈ (Ω·Δt)²/3.
-        let (b, db) = hermite(0.0);
-        let w0 = -shape.spin(0, &b, &db) / shape.inertia(0, &b);
-        assert!((w0 + omega).abs() < 1e-4 * omega);
-        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
-        let (ts, full, _) = trace(&shape, &Contact::paper(), &free_setup(false), start);
-        for (i, &t) in ts.iter().enumerate() {
-            assert!(
-                (full[i][0] - (0.3 - omega * t)).abs() < 1e-7,
-                "{t}: {}",
-                full[i][0]
+        for integrator in BOTH {
+            // Zero total angular momentum: the world shape keeps its orientation, φ + Ωt = φ0.
+            let omega = 3.0;
+            let (c, _) = mass_properties(&triangle(20));
+            let tab = table(grid(1.0, 201), |t| {
+                let (s, co) = (omega * t).sin_cos();
+                triangle(20)
+                    .iter()
+                    .map(|p| {
+                        let d = sub(*p, c);
+                        [c[0] + co * d[0] - s * d[1], c[1] + s * d[0] + co * d[1]]
+                    })
+                    .collect()
+            });
+            let shape = RollShape::new(&tab, MASS).unwrap();
+            // H = 0 exactly: the table's one-sided end slope misses Ω by ≈ (Ω·Δt)²/3.
+            let (b, db) = hermite(0.0);
+            let w0 = -shape.spin(0, &b, &db) / shape.inertia(0, &b);
+            assert!((w0 + omega).abs() < 1e-4 * omega);
+            let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+            let (ts, full, _) = trace(
+                &shape,
+                &Contact::paper(),
+                &free_setup(false, integrator),
+                start,
             );
+            for (i, &t) in ts.iter().enumerate() {
+                assert!(
+                    (full[i][0] - (0.3 - omega * t)).abs() < 1e-7,
+                    "{t}: {}",
+                    full[i][0]
+                );
+            }
         }
     }
 
     #[test]
     fn an_asymmetric_shape_change_keeps_zero_world_angular_momentum() {
-        // Edge 1 bulges with an antisymmetric profile; the reaction rotation must keep the
-        // world angular momentum (from finite differences of world node positions) at zero.
-        let k = 20;
-        let shape_at = |t: f64| -> Vec<Point> {
-            let amp = 0.02 * (1.0 - (2.0 * PI * t).cos()) / 2.0;
-            let mut nodes = triangle(k);
-            for (i, p) in nodes.iter_mut().enumerate().take(k) {
-                p[1] -= amp * (2.0 * PI * i as f64 / k as f64).sin();
-            }
-            nodes
-        };
-        let dt = 1e-3;
-        let tab = table(grid(1.0, 201), shape_at);
-        let shape = RollShape::new(&tab, MASS).unwrap();
-        let setup = Setup {
-            sample_dt: dt,
-            ..free_setup(false)
-        };
-        let (ts, states, _) = trace(
-            &shape,
-            &Contact::paper(),
-            &setup,
-            [0.0, 0.0, 10.0, 0.0, 0.0, 0.0],
-        );
-        let n = 3 * k;
-        let first = shape_at(0.0);
-        let seg_mass: Vec<f64> = {
-            let lens: Vec<f64> = (0..n)
-                .map(|j| {
-                    let d = sub(first[(j + 1) % n], first[j]);
-                    d[0].hypot(d[1])
-                })
-                .collect();
-            let total: f64 = lens.iter().sum();
-            lens.iter().map(|l| MASS * l / total).collect()
-        };
-        let world = |i: usize| -> Vec<Point> {
-            let nodes = shape_at(ts[i]);
-            let mut c = [0.0; 2];
-            for j in 0..n {
-                let b = nodes[(j + 1) % n];
-                for d in 0..2 {
-                    c[d] += seg_mass[j] * (nodes[j][d] + b[d]) / (2.0 * MASS);
+        for integrator in BOTH {
+            // Edge 1 bulges with an antisymmetric profile; the reaction rotation must keep the
+            // world angular momentum (from finite differences of world node positions) at zero.
+            let k = 20;
+            let shape_at = |t: f64| -> Vec<Point> {
+                let amp = 0.02 * (1.0 - (2.0 * PI * t).cos()) / 2.0;
+                let mut nodes = triangle(k);
+                for (i, p) in nodes.iter_mut().enumerate().take(k) {
+                    p[1] -= amp * (2.0 * PI * i as f64 / k as f64).sin();
                 }
+                nodes
+            };
+            let dt = 1e-3;
+            let tab = table(grid(1.0, 201), shape_at);
+            let shape = RollShape::new(&tab, MASS).unwrap();
+            let setup = Setup {
+                sample_dt: dt,
+                ..free_setup(false, integrator)
+            };
+            let (ts, states, _) = trace(
+                &shape,
+                &Contact::paper(),
+                &setup,
+                [0.0, 0.0, 10.0, 0.0, 0.0, 0.0],
+            );
+            let n = 3 * k;
+            let first = shape_at(0.0);
+            let seg_mass: Vec<f64> = {
+                let lens: Vec<f64> = (0..n)
+                    .map(|j| {
+                        let d = sub(first[(j + 1) % n], first[j]);
+                        d[0].hypot(d[1])
+                    })
+                    .collect();
+                let total: f64 = lens.iter().sum();
+                lens.iter().map(|l| MASS * l / total).collect()
+            };
+            let world = |i: usize| -> Vec<Point> {
+                let nodes = shape_at(ts[i]);
+                let mut c = [0.0; 2];
+                for j in 0..n {
+                    let b = nodes[(j + 1) % n];
+                    for d in 0..2 {
+                        c[d] += seg_mass[j] * (nodes[j][d] + b[d]) / (2.0 * MASS);
+                    }
+                }
+                let (s, co) = states[i][0].sin_cos();
+                nodes
+                    .iter()
+                    .map(|p| {
+                        let d = sub(*p, c);
+                        [
+                            states[i][1] + co * d[0] - s * d[1],
+                            states[i][2] + s * d[0] + co * d[1],
+                        ]
+                    })
+                    .collect()
+            };
+            let (mut worst, mut scale, mut turned) = (0.0f64, 0.0f64, 0.0f64);
+            let i_body = MASS * L * L / 6.0;
+            for (i, st) in states.iter().enumerate().take(ts.len() - 1).skip(1) {
+                let (wm, w0, wp) = (world(i - 1), world(i), world(i + 1));
+                let v: Vec<Point> = (0..n)
+                    .map(|j| {
+                        [
+                            (wp[j][0] - wm[j][0]) / (2.0 * dt),
+                            (wp[j][1] - wm[j][1]) / (2.0 * dt),
+                        ]
+                    })
+                    .collect();
+                let rg = [st[1], st[2]];
+                let mut ang = 0.0;
+                for j in 0..n {
+                    let jn = (j + 1) % n;
+                    let (a, b) = (sub(w0[j], rg), sub(w0[jn], rg));
+                    ang += seg_mass[j] / 6.0
+                        * (2.0 * cross(a, v[j])
+                            + cross(a, v[jn])
+                            + cross(b, v[j])
+                            + 2.0 * cross(b, v[jn]));
+                }
+                worst = worst.max(ang.abs());
+                scale = scale.max(i_body * st[3].abs());
+                turned = turned.max(st[0].abs());
             }
-            let (s, co) = states[i][0].sin_cos();
-            nodes
-                .iter()
-                .map(|p| {
-                    let d = sub(*p, c);
-                    [
-                        states[i][1] + co * d[0] - s * d[1],
-                        states[i][2] + s * d[0] + co * d[1],
-                    ]
-                })
-                .collect()
-        };
-        let (mut worst, mut scale, mut turned) = (0.0f64, 0.0f64, 0.0f64);
-        let i_body = MASS * L * L / 6.0;
-        for (i, st) in states.iter().enumerate().take(ts.len() - 1).skip(1) {
-            let (wm, w0, wp) = (world(i - 1), world(i), world(i + 1));
-            let v: Vec<Point> = (0..n)
-                .map(|j| {
-                    [
-                        (wp[j][0] - wm[j][0]) / (2.0 * dt),
-                        (wp[j][1] - wm[j][1]) / (2.0 * dt),
-                    ]
-                })
-                .collect();
-            let rg = [st[1], st[2]];
-            let mut ang = 0.0;
-            for j in 0..n {
-                let jn = (j + 1) % n;
-                let (a, b) = (sub(w0[j], rg), sub(w0[jn], rg));
-                ang += seg_mass[j] / 6.0
-                    * (2.0 * cross(a, v[j])
-                        + cross(a, v[jn])
-                        + cross(b, v[j])
-                        + 2.0 * cross(b, v[jn]));
-            }
-            worst = worst.max(ang.abs());
-            scale = scale.max(i_body * st[3].abs());
-            turned = turned.max(st[0].abs());
+            assert!(turned > 0.01, "no reaction rotation ({turned})");
+            assert!(
+                worst < 1e-3 * scale,
+                "angular momentum {worst:e} vs {scale:e}"
+            );
         }
-        assert!(turned > 0.01, "no reaction rotation ({turned})");
-        assert!(
-            worst < 1e-3 * scale,
-            "angular momentum {worst:e} vs {scale:e}"
-        );
     }
 }
