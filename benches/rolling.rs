@@ -1,8 +1,11 @@
-//! Rolling-stage benchmark: one 5-s roll on a synthetic morphing table (5-ms knots, 3 × 40
-//! segments), MODELS.md §3 contact defaults, level ground, rtol 1e-6.
+//! Rolling-robot benchmarks: one 5-s roll on a synthetic morphing table (5-ms knots, 3 × 40
+//! segments), MODELS.md §3 contact defaults, level ground, rtol 1e-6; and the deformation table
+//! of the paper schedule at 5-ms samples (1001 shapes) with the default model.
 use criterion::{criterion_group, criterion_main, Criterion};
+use sorofit::models::rolling::deform::deformation_table;
 use sorofit::models::rolling::dynamics::{roll, Contact, RollOptions, RollShape};
-use sorofit::models::rolling::{Point, ShapeTable};
+use sorofit::models::rolling::schedule::Schedule;
+use sorofit::models::rolling::{Point, Rolling, ShapeTable};
 
 /// Equilateral triangle (L = 200 mm) whose edge 1 bows inward, skewed toward corner 2, by up to
 /// 40 mm and back over 5 s.
@@ -61,9 +64,16 @@ fn roll_5s(c: &mut Criterion) {
     });
 }
 
+fn deformation(c: &mut Criterion) {
+    let (model, schedule) = (Rolling::paper().unwrap(), Schedule::paper());
+    c.bench_function("rolling/deformation_table/paper/samples=1001", |b| {
+        b.iter(|| deformation_table(&model, std::hint::black_box(&schedule), 5e-3).unwrap())
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = roll_5s
+    targets = roll_5s, deformation
 }
 criterion_main!(benches);

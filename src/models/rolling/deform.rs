@@ -60,6 +60,7 @@
 //! loop on nalgebra's LU is simpler than wiring argmin's solvers, which take no warm Jacobian.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::schedule::Schedule;
 use super::{Point, Rolling, ShapeTable, NODES_PER_EDGE};
@@ -408,86 +409,92 @@ impl System {
         Some(r)
     }
 
-    /// Forward-difference Jacobian of the residual at `x` (backward where forward does not close).
+    /// Forward-difference Jacobian of the residual at `x` (backward where forward does not close),
+    /// its columns in parallel: each is an independent residual evaluation.
     fn jacobian(&self, x: &[f64], f0: &DVector<f64>) -> Option<DMatrix<f64>> {
-        let mut jac = DMatrix::zeros(N, N);
-        let mut xp = x.to_vec();
-        for k in 0..N {
-            let h = 1e-7 * (x[k].abs() + 1.0 / self.length);
-            xp[k] = x[k] + h;
-            let col = match self.residual(&xp) {
-                Some(f1) => (f1 - f0) / h,
-                None => {
-                    xp[k] = x[k] - h;
-                    (f0 - self.residual(&xp)?) / h
+        let columns: Option<Vec<DVector<f64>>> = (0..N)
+            .into_par_iter()
+            .map(|k| {
+                let mut xp = x.to_vec();
+                let h = 1e-7 * (x[k].abs() + 1.0 / self.length);
+                xp[k] = x[k] + h;
+                match self.residual(&xp) {
+                    Some(f1) => Some((f1 - f0) / h),
+                    None => {
+                        xp[k] = x[k] - h;
+                        Some((f0 - self.residual(&xp)?) / h)
+                    }
                 }
-            };
-            jac.set_column(k, &col);
-            xp[k] = x[k];
-        }
-        Some(jac)
+            })
+            .collect();
+        Some(DMatrix::from_columns(&columns?))
     }
 
-    /// Newton–Broyden with backtracking from `x` at the current pressures.
+    /// Newton–Broyden with backtracking from `x` at the current pressures, carrying the inverse
+    /// Jacobian `inv`: a fresh one is inverted once, and Broyden's good update is applied to the
+    /// inverse by Sherman–Morrison, H += (s − H·y)·sᵀH / (sᵀH·y), which equals updating J by
+    /// (y − J·s)·sᵀ/(sᵀs) and solving, at O(N²) instead of an O(N³) factorisation per iteration.
     fn newton(
         &self,
         x: &[f64],
-        jac: Option<DMatrix<f64>>,
+        inv: Option<DMatrix<f64>>,
     ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
         let tol = 1e-6 / self.length;
         let mut x = DVector::from_column_slice(x);
         let mut f = self.residual(x.as_slice())?;
-        let mut jac = jac;
+        let mut inv = inv;
         let mut fresh = false;
         for _ in 0..MAX_ITER {
             if f.amax() <= tol {
-                return Some((x.as_slice().to_vec(), jac));
+                return Some((x.as_slice().to_vec(), inv));
             }
-            let j = match jac.take() {
-                Some(j) => j,
+            let h = match inv.take() {
+                Some(h) => h,
                 None => {
                     fresh = true;
-                    self.jacobian(x.as_slice(), &f)?
+                    self.jacobian(x.as_slice(), &f)?.try_inverse()?
                 }
             };
-            let step = j.clone().lu().solve(&(-&f));
-            let accepted = step.and_then(|dx| {
+            let dx = -(&h * &f);
+            let accepted = {
                 let norm = f.norm();
                 let mut lambda = 1.0;
+                let mut found = None;
                 for _ in 0..=MAX_HALVINGS {
                     let xt = &x + &dx * lambda;
                     if let Some(ft) = self.residual(xt.as_slice()) {
                         if ft.norm() <= (1.0 - 1e-4 * lambda) * norm {
-                            return Some((dx * lambda, xt, ft));
+                            found = Some((&dx * lambda, xt, ft));
+                            break;
                         }
                     }
                     lambda *= 0.5;
                 }
-                None
-            });
+                found
+            };
             match accepted {
                 Some((s, xt, ft)) => {
-                    // Broyden's good update: J += (y − J·s)·sᵀ / (sᵀs).
                     let y = &ft - &f;
-                    let js = &j * &s;
-                    let ss = s.dot(&s);
-                    let mut j = j;
-                    if ss > 0.0 {
-                        j += (y - js) * s.transpose() / ss;
+                    let hy = &h * &y;
+                    let denom = s.dot(&hy);
+                    let mut h = h;
+                    if denom.is_finite() && denom != 0.0 {
+                        let sh = s.transpose() * &h;
+                        h += (s - hy) * sh / denom;
                     }
-                    jac = Some(j);
+                    inv = Some(h);
                     x = xt;
                     f = ft;
                     fresh = false;
                 }
                 None if !fresh => {
                     // A stale Jacobian misled the step: recompute it and retry.
-                    jac = None;
+                    inv = None;
                 }
                 None => return None,
             }
         }
-        (f.amax() <= tol).then(|| (x.as_slice().to_vec(), jac))
+        (f.amax() <= tol).then(|| (x.as_slice().to_vec(), inv))
     }
 
     /// Continues `state` to `target` pressures in pieces of at most [`MAX_STEP`], halving a piece
