@@ -29,12 +29,17 @@
 //!   uses M at its midpoint. Self-contact of an edge is not modelled: continuation keeps the
 //!   curl of edge 2 well below a full turn (tested).
 //! - **Solution.** The unknowns are the 3K curvatures; the residual is
-//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with a forward-difference Jacobian, refreshed by
-//!   Broyden's ("good") update between solves and recomputed when a step fails, with
-//!   backtracking on ‖F‖₂ (Dennis & Schnabel 1996, §6.3, §8.1); an iterate whose chords cannot
-//!   close counts as a failed step. Converged when ‖F‖∞ ≤ 10⁻⁶/L.
+//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with a forward-difference Jacobian (its 3K
+//!   columns evaluated in parallel with rayon), refreshed by Broyden's ("good") update between
+//!   solves and recomputed when a step fails, with backtracking on ‖F‖₂ (Dennis & Schnabel 1996,
+//!   §6.3, §8.1); an iterate whose chords cannot close counts as a failed step. The iteration
+//!   carries the inverse Jacobian and applies Broyden's update to it by Sherman–Morrison (the
+//!   same iterates up to rounding, O(N²) per iteration instead of an LU). Converged when
+//!   ‖F‖∞ ≤ 10⁻⁶/L.
 //! - **Continuation.** The solution follows the pressure history: each solve starts from the
-//!   previous state (curvatures and Jacobian), and a pressure increment is split into pieces of at
+//!   previous state (curvatures and Jacobian; in [`deformation_table`], from the secant
+//!   prediction through the two previous samples when the pressure increments are parallel and
+//!   small, falling back to the plain warm start when that does not converge), and a pressure increment is split into pieces of at
 //!   most [`MAX_STEP`] (halved further when a piece does not converge, down to 1/1024 of the
 //!   increment). Without it Newton accepts a self-intersecting spiral: edge 2 alone at 0.2 MPa
 //!   would curl 566° (κ = f⁻¹(0.2 MPa) = 0.0494 1/mm over 200 mm).
@@ -51,8 +56,17 @@
 //! (corners (167.5, 0), (158.0, −0.1); edge 2 turns 366°, its corners 9.6 mm apart; CoM
 //! (102.1, −0.8), r_p 57.0) and closure is lost until the release brings p₂ back below that
 //! (t = 3.15 s); the path is reversible (1 s and 4 s agree to 1e-8 m). Largest penetration
-//! 0.48 mm, largest node move between samples 2.9 mm. Building the 1001-sample table takes
-//! about 1.7 s in release on a loaded 2-core machine (the paper-schedule test prints it).
+//! 0.48 mm, largest node move between samples 2.9 mm.
+//!
+//! # Cost
+//! Counted on the paper table (1001 samples): 10.2k residual evaluations before this
+//! version's changes (6.2k of them in 52 finite-difference Jacobians), 1734 Newton
+//! iterations each with a 120×120 LU; timing counters put ≈ 70% of the time in residuals
+//! (mostly the contact search, the geometry ≈ 20% of a residual) and ≈ 25% in the LUs. Now: no
+//! LU per iteration, the Jacobian's columns in parallel, and the secant predictor (used on 745
+//! samples) cut the residuals to 8.7k. Nodes agree with the previous code to 1.7e-8 m on every
+//! sample, with the same feasibility flags. `cargo bench --bench rolling -- deformation`:
+//! figures in the report of the change (they depend on the machine's load).
 //!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
@@ -175,10 +189,23 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
         pressures: Vec::with_capacity(steps + 1),
     };
     let mut state = State::undeformed();
+    // The previous sample's solution, for a secant predictor along the pressure path.
+    let mut previous: Option<([f64; 3], Vec<f64>)> = None;
+    let mut last_reached = false;
     for k in 0..=steps {
         let t = duration * k as f64 / steps as f64;
         let p = schedule.pressures(t);
-        let (next, reached) = sys.continue_to(state, p);
+        let guess = previous
+            .as_ref()
+            .and_then(|(p0, k0)| secant_guess(p0, k0, &state, p));
+        let old = (state.pressures, state.kappa.clone());
+        let solved = guess.and_then(|g| sys.solve_from(&state, &g, p));
+        let (next, reached) = match solved {
+            Some(s) => (s, true),
+            None => sys.continue_to(state, p),
+        };
+        previous = (reached && last_reached).then_some(old);
+        last_reached = reached;
         state = next;
         let geo = sys.geometry(&state.kappa).ok_or_else(|| {
             Error::Invalid(format!("deformation table: no closed shape at t = {t} s"))
@@ -189,6 +216,34 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
         table.pressures.push(p);
     }
     Ok(table)
+}
+
+/// The secant prediction κ₁ + (κ₁ − κ₀)·r for the next pressures `p`, from the solutions κ₀ at
+/// `p0` and κ₁ (`state`) and the ratio r of the pressure increments; `None` unless both
+/// increments are non-zero, parallel (cos ≥ 0.99), within one continuation piece, and the state
+/// is not blocked. Where the path is smooth it halves the Newton iterations of a warm start.
+fn secant_guess(p0: &[f64; 3], k0: &[f64], state: &State, p: [f64; 3]) -> Option<Vec<f64>> {
+    if state.blocked.is_some() || k0.len() != state.kappa.len() {
+        return None;
+    }
+    let p1 = state.pressures;
+    let a = [0, 1, 2].map(|i| p1[i] - p0[i]);
+    let b = [0, 1, 2].map(|i| p[i] - p1[i]);
+    let dot = |u: &[f64; 3], v: &[f64; 3]| (0..3).map(|i| u[i] * v[i]).sum::<f64>();
+    let (aa, bb, ab) = (dot(&a, &a), dot(&b, &b), dot(&a, &b));
+    let span = b.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
+    if !(aa > 0.0 && bb > 0.0 && ab >= 0.99 * (aa * bb).sqrt() && span <= MAX_STEP) {
+        return None;
+    }
+    let r = (bb / aa).sqrt();
+    Some(
+        state
+            .kappa
+            .iter()
+            .zip(k0)
+            .map(|(k1, k0)| k1 + (k1 - k0) * r)
+            .collect(),
+    )
 }
 
 /// The constitutive law of one segment: curvature (1/m) at pressure `p` and effective pressure
@@ -495,6 +550,25 @@ impl System {
             }
         }
         (f.amax() <= tol).then(|| (x.as_slice().to_vec(), inv))
+    }
+
+    /// One Newton solve at `target` from the curvatures `guess`, with `state`'s inverse Jacobian;
+    /// `None` when it does not converge (the caller then continues from `state` itself).
+    fn solve_from(&self, state: &State, guess: &[f64], target: [f64; 3]) -> Option<State> {
+        let sys = System {
+            length: self.length,
+            f: self.f.clone(),
+            k_out: self.k_out,
+            ratio: self.ratio,
+            pressures: target,
+        };
+        let (kappa, jacobian) = sys.newton(guess, state.jacobian.clone())?;
+        Some(State {
+            pressures: target,
+            kappa,
+            jacobian,
+            blocked: None,
+        })
     }
 
     /// Continues `state` to `target` pressures in pieces of at most [`MAX_STEP`], halving a piece
@@ -896,6 +970,42 @@ mod tests {
                 assert!(crossings > 0 || max_depth(&n) > 1e-3 || turning(&cold)[1] > 400.0);
             }
         }
+    }
+
+    #[test]
+    fn a_ramped_edge_follows_its_free_arcs() {
+        // Edge 1 alone ramped to 0.06 MPa (cosine over 0.2 s, no contact): the secant predictor
+        // is used on every ramp sample, and every shape must still be the free arc, κ = f⁻¹(P),
+        // here by bisection on the paper's cubic (1/mm, MPa).
+        let m = model();
+        let s = Schedule::new(vec![Phase::new(0.2, [0.06e6, 0.0, 0.0])]).unwrap();
+        let table = deformation_table(&m, &s, 0.01).unwrap();
+        let mut arcs = 0;
+        for (nodes, p) in table.nodes.iter().zip(&table.pressures) {
+            let target = p[0] / 1e6;
+            if target <= 0.0415 {
+                continue;
+            }
+            let f = |k: f64| 0.041 + 3.374 * k - 70.241 * k * k + 1359.551 * k * k * k - target;
+            let (mut lo, mut hi) = (0.0, 0.02);
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if f(mid) > 0.0 {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
+            }
+            let kappa = 0.5 * (lo + hi) * 1e3;
+            let (_, r) = circle(nodes[0], nodes[K / 2], nodes[K]);
+            assert!(
+                (r * kappa - 1.0).abs() < 1e-5,
+                "P = {target} MPa: r = {r}, 1/κ = {}",
+                1.0 / kappa
+            );
+            arcs += 1;
+        }
+        assert!(arcs > 5, "{arcs} samples above the threshold");
     }
 
     #[test]
