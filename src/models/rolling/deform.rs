@@ -65,8 +65,8 @@
 //! (mostly the contact search, the geometry ≈ 20% of a residual) and ≈ 25% in the LUs. Now: no
 //! LU per iteration, the Jacobian's columns in parallel, and the secant predictor (used on 745
 //! samples) cut the residuals to 8.7k. Nodes agree with the previous code to 1.7e-8 m on every
-//! sample, with the same feasibility flags. `cargo bench --bench rolling -- deformation`:
-//! figures in the report of the change (they depend on the machine's load).
+//! sample, with the same feasibility flags. `cargo bench --bench rolling -- deformation` on this
+//! shared 2-core machine at a load average of ≈ 7: 2.19 s before, 1.50 s now.
 //!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate

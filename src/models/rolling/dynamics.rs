@@ -55,8 +55,9 @@
 //! beyond, so the defaults are integrated exactly as before. Both give the same strides to
 //! 0.06 mm at rtol 1e-6 and 0.01 mm at 1e-7…1e-9 (level 106.21, 2°…10°: 66.59, 42.83, 27.94,
 //! 23.09, 11.41 mm, simplified 111.10 mm). Bench (`cargo bench --bench rolling`, synthetic table,
-//! Dopri5): 83.8k evaluations, 127–137 ms per 5-s roll on this shared 2-core machine (SciPy
-//! prototype ≈ 7 s); the W-method needs 97k there. The 50-ms target is not reached at the
+//! Dopri5): 83.8k evaluations, 127–137 ms per 5-s roll on this shared 2-core machine when
+//! lightly loaded, 190 ms at a load average of 6 (the code before the W option: the same);
+//! SciPy prototype ≈ 7 s. The W-method needs 97k evaluations there. The 50-ms target is not reached at the
 //! defaults: ≈ 77% of Dopri5's evaluations are spent at its stability limit in resting phases,
 //! where a per-interval switch to the W-method would save ≈ 20%.
 //!
