@@ -937,7 +937,6 @@ impl WSystem for Rolling<'_> {
         self.depth = base.depth;
         self.cached = Some(base);
         self.t_jac = t;
-
         self.lu = None;
         Ok(())
     }
