@@ -237,6 +237,7 @@ impl Prepared {
             rtol: setup.rtol,
             sample_dt: setup.sample_dt,
             phi0,
+            ..RollOptions::default()
         };
         let run = self.shape.roll(contact, &opts)?;
         let x: Vec<f64> = run.x.iter().map(|x| -x).collect();
