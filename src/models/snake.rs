@@ -29,31 +29,69 @@
 //!   t_k = e(θ_k), n_k = e(θ_k + π/2), v_t, v_n the link centre's velocity along them. It acts at
 //!   the link centre, so it exerts no couple about the link itself (the paper's assumption too).
 //!   tanh replaces sign: a true Coulomb law needs stick/slip switching with no unique solution for
-//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps. The speed converges
-//!   to the Coulomb limit linearly in v_eps (tested): at 4.5 psi, 1/4 Hz it is 22.04, 22.50,
-//!   22.70, 22.80, 22.85 mm/s at v_eps = 2, 1, 0.5, 0.25, 0.125 mm/s, so the default 2 mm/s
-//!   (MODELS.md's, and its prototype's) reads ≈ 3.7 % below the limit and the change over
-//!   0.5–2 mm/s is 3.0 %, not the < 0.5 % MODELS.md states. The cost grows as 1/v_eps (the
-//!   friction's stiffness, see below), so the default stays; lower `v_eps` where it matters.
+//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps.
 //! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
 //!   and the complete model tends to the simplified one as l1 → 0 (tested).
+//!
+//! # The friction regularisation, and why it does not matter at the default
+//! The speed converges to the Coulomb limit linearly in v_eps (tested), and the regularisation is
+//! only harmless where halving v_eps no longer moves the answer. Mean CoM speeds (mm/s) of 12-s
+//! runs from rest at the default tolerances, and the cost of the 4.5 psi, 1/4 Hz run (RHS
+//! evaluations; wall time on one core of the 2-core build machine):
+//!
+//! | v_eps (mm/s) | 1/6 Hz | 1/4 Hz | 1/3 Hz (4.5 psi) | 3.5 psi | 5 psi (1/3 Hz) | evals | ms |
+//! |---|---|---|---|---|---|---|---|
+//! | 2 | 17.89 | 22.05 | 20.12 | 8.92 | 24.94 | 6.0k | 7.9 |
+//! | 1 | 18.55 | 22.51 | 21.39 | 10.37 | 25.80 | 8.6k | 11 |
+//! | 0.5 | 18.89 | 22.72 | 22.07 | 11.07 | 26.17 | 13.7k | 21 |
+//! | 0.25 | 19.07 | 22.81 | 22.43 | 11.42 | 26.36 | 23k | 29 |
+//! | 0.125 | 19.16 | 22.85 | 22.61 | 11.60 | 26.45 | 41k | 51 |
+//! | **0.0625** | **19.20** | **22.86** | **22.70** | **11.69** | **26.49** | **60k** | **73** |
+//! | 0.03125 | 19.21 | 22.87 | 22.74 | 11.71 | 26.51 | 122k | 154 |
+//! | 0.02 | 19.22 | 22.87 | 22.73 | 11.73 | 26.52 | 223k | 274 |
+//!
+//! (`sorofit simulate snake --set v_eps=V --pressure P --frequency F --duration 12 --out x.csv`
+//! prints each speed; evaluations from [`SnakeRun::rhs_evals`], times from `cargo bench --bench
+//! snake` at the default and a timed throwaway loop elsewhere.) The slow gait at low pressure
+//! is the most sensitive: at 3.5 psi, 1/3 Hz halving v_eps changes the speed by 16, 6.8, 3.2,
+//! 1.5, 0.76 and 0.25 % going down the table. MODELS.md's "< 0.5 % for v_eps 0.5–2 mm/s" does
+//! not hold for this model (3.0 % at 1/4 Hz, 24 % at 3.5 psi). The default is therefore
+//! **v_eps = 0.0625 mm/s**, the largest value of the halving sequence where halving it moves
+//! every headline speed by < 0.5 % (worst 0.25 %, tested); it sits within 0.3 % of the Coulomb
+//! limit extrapolated from the finer rows.
+//!
+//! The price is time: the integration must resolve every stick–slip transition, whose width in
+//! time scales with v_eps, so the cost grows roughly as v_eps^(−0.7) even though the W-method
+//! removes the stiffness limit (looser tolerances do not help: at rtol 1e-2 more steps are
+//! rejected and the run costs more). A 12-s run takes ≈ 73 ms instead of 8 ms; the 20 ms budget
+//! holds only for v_eps ≥ 0.5 mm/s, where the speeds are still 1–7 % off. Set `v_eps = 2` for
+//! quick, qualitative studies (the ordering of the headline gaits holds there too).
+//!
+//! Consequence for the prototype numbers (MODELS.md §2, computed at v_eps = 2 mm/s): at the
+//! converged default, 1/6, 1/4, 1/3 Hz give 19.2, 22.9, 22.7 mm/s (prototype 17.9, 22.0, 20.1:
+//! +7, +4, +13 %) and 3.5, 4.5, 5 psi give 11.7, 22.7, 26.5 mm/s (prototype 8.9, 20.1, 24.9:
+//! **+31 %**, +13, +6 %). The 3.5-psi figure misses the 25 % band; at v_eps = 2 mm/s it matches
+//! the prototype (8.92), so the miss is the prototype's own regularisation, not a tuning issue
+//! (tested both ways; nothing else was changed to hide it). 1/4 Hz stays the fastest of the
+//! three frequencies, but only by 0.7 % over 1/3 Hz.
+//!
 //!
 //! # Integration
 //! [`crate::sim::Ros34pw2`] (Rosenbrock–W, order 3) on y = (q, q̇, u⁺, u⁻), restarted at every
 //! valve switch (the command is piecewise constant and each interval's command is evaluated at
 //! its midpoint, so round-off at a switch time cannot pick the wrong side).
 //!
-//! Why not Dopri5 any more: the friction's stiffness (≤ g·Un/v_eps ≈ 3.3e3 1/s) limited its
-//! explicit steps to about 1 ms while links stick: 59k, 66k, 130k right-hand-side evaluations at
-//! rtol 1e-4, 1e-6, 1e-8 on a default 12-s run (4.5 psi, 1/4 Hz), stability- not
-//! accuracy-bound, 68 ms. The W-method solves with its own J̃ (see the [`WSystem`] impl): the
+//! Why not Dopri5 any more: the friction's stiffness (≤ g·Un/v_eps: 3.3e3 1/s at v_eps = 2 mm/s,
+//! 1.1e5 1/s at the default) limited its explicit steps to about 1 ms while links stick: 59k,
+//! 66k, 130k right-hand-side evaluations at rtol 1e-4, 1e-6, 1e-8 on a 12-s run (4.5 psi,
+//! 1/4 Hz, v_eps = 2 mm/s), stability- not accuracy-bound, 68 ms. The W-method solves with its own J̃ (see the [`WSystem`] impl): the
 //! friction's analytic velocity Jacobian −Σ_k J_kᵀ·S_k·J_k, assembled in O(N²) like the mass
 //! matrix, the damping, the elastic stiffness, the actuator coupling and lags, so one step costs
 //! four evaluations, one J̃ and one (N+2)² Cholesky, and its size follows accuracy alone
 //! (3–10 ms steps). Measured on the same run, sampled every 0.1 s: 6.0k evaluations (1.5k
 //! steps) at the default rtol 1e-3, atol 1e-6, 11k at 1e-4, 46k at 1e-6. Speeds differ from
-//! Dopri5's (rtol 1e-6) by 5e-5, 5.4e-4, 7.6e-4 relative at 1/6, 1/4, 1/3 Hz (tested < 0.5 %,
-//! with the CoM path), and from rtol 1e-9's by < 0.1 % (tested).
+//! Dopri5's (rtol 1e-6) by 5e-5, 5.4e-4, 7.6e-4 relative at 1/6, 1/4, 1/3 Hz (at 2 mm/s; tested
+//! < 0.5 % with the CoM path at the default v_eps), and from rtol 1e-9's by < 0.1 % (tested).
 //!
 //! The one place the loose default shows: with friction off nothing pins the body, and the CoM,
 //! which should stay put, drifts 2.1 mm in 12 s at rtol 1e-3 (0.28 mm at 1e-4, 6 µm at 1e-6);
@@ -78,7 +116,7 @@
 //! | eta | N·m²·s | 5e-4 | 0–1e-1 | segment bending damping |
 //! | tau_a | s | 0.9 | 0.01–10 | actuator time constant (inflating) |
 //! | phase_lag | rad | π/2 | 0–π | Δφ between segments (a gait parameter) |
-//! | v_eps | mm/s | 2 | 0.1–10 | friction regularisation speed |
+//! | v_eps | mm/s | 0.0625 | 0.01–10 | friction regularisation speed (see above) |
 //! | tau_vent | s | 0.9 | 0.01–10 | actuator time constant (venting) |
 //!
 //! `tau_vent` is a parameter of its own: its default equals `tau_a`'s, but setting `tau_a` does
@@ -192,8 +230,8 @@ pub const SCHEMA: &[ParamSpec] = &[
         "v_eps",
         "mm/s",
         1e-3,
-        2.0,
-        0.1,
+        0.0625,
+        0.01,
         10.0,
         "friction regularisation speed",
     ),
@@ -1374,7 +1412,8 @@ mod tests {
     #[test]
     fn friction_regularisation_converges_linearly_to_coulomb() {
         // v(v_eps) = v₀ + c·v_eps + O(v_eps²): halving v_eps halves the change, and the
-        // Richardson estimate v₀ ≈ 2·v(0.5) − v(1) bounds the default's regularisation error.
+        // Richardson estimate v₀ ≈ 2·v(0.5) − v(1), from coarse runs only, predicts the speed at
+        // the (much finer) default.
         let s = default_snake();
         let v = |ve: f64| {
             speed(
@@ -1393,13 +1432,39 @@ mod tests {
             "{v2} {v1} {v05}: ratio {ratio}"
         );
         let coulomb = 2.0 * v05 - v1;
-        let change = (v05 - v2).abs() / v2;
-        let bias = (coulomb - v2).abs() / coulomb;
-        // Measured: 3.0 % change over 0.5–2 mm/s, default 3.7 % below the Coulomb limit.
+        let at_default = speed(&s, 4.5, 0.25);
+        // The old default (2 mm/s) reads > 3 % low; the new one is within 0.5 % of the limit.
+        assert!((coulomb - v2) / coulomb > 0.03, "{v2} vs limit {coulomb}");
         assert!(
-            change < 0.04 && bias < 0.05,
-            "change {change:.3e}, bias {bias:.3e}"
+            (at_default - coulomb).abs() < 5e-3 * coulomb,
+            "{at_default} vs limit {coulomb}"
         );
+    }
+
+    /// The six headline gaits (MODELS.md §2), (psi, Hz), 4.5 psi at 1/3 Hz shared by both sweeps.
+    const HEADLINE: [(f64, f64); 5] = [
+        (4.5, 1.0 / 6.0),
+        (4.5, 0.25),
+        (4.5, 1.0 / 3.0),
+        (3.5, 1.0 / 3.0),
+        (5.0, 1.0 / 3.0),
+    ];
+
+    #[test]
+    fn halving_the_default_v_eps_moves_no_headline_speed_by_half_a_percent() {
+        let s = default_snake();
+        let half = Snake {
+            v_eps: 0.5 * s.v_eps,
+            ..s.clone()
+        };
+        for (psi, f) in HEADLINE {
+            let (v, vh) = (speed(&s, psi, f), speed(&half, psi, f));
+            assert!(
+                (v - vh).abs() < 5e-3 * vh,
+                "{psi} psi, {f} Hz: {v} at v_eps {} vs {vh} at half",
+                s.v_eps
+            );
+        }
     }
 
     #[test]
@@ -1439,9 +1504,27 @@ mod tests {
             v[0] < v[1] && v[1] < v[2],
             "speed does not grow with pressure: {v:?}"
         );
-        for (vi, r) in v.iter().zip([8.9, 20.1, 24.9]) {
+        // 4.5 and 5 psi meet the prototype; 3.5 psi does not at the converged v_eps (11.7 vs
+        // 8.9 mm/s, +31 %, see the module doc) ...
+        for (vi, r) in v[1..].iter().zip([20.1, 24.9]) {
             assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
         }
+        assert!(
+            !near(v[0], 8.9),
+            "3.5 psi now meets the prototype: {}",
+            v[0] * 1e3
+        );
+        // ... but does at the prototype's own regularisation, 2 mm/s: the miss is v_eps.
+        let coarse = Snake {
+            v_eps: 2e-3,
+            ..s.clone()
+        };
+        let v35 = speed(&coarse, 3.5, 1.0 / 3.0);
+        assert!(
+            near(v35, 8.9),
+            "{} mm/s at v_eps = 2 mm/s vs 8.9",
+            v35 * 1e3
+        );
     }
 
     #[test]
@@ -1598,7 +1681,9 @@ mod tests {
             t_cmd in 0.0f64..4.0,
             l1 in prop_oneof![Just(0.0f64), 0.0f64..0.02],
         ) {
-            let s = Snake { l1, tau_vent: 0.3, ..default_snake() };
+            // At 2 mm/s the central differences (h = 1e-7 m/s) resolve the tanh to 1e-8; the
+            // formula under test does not depend on the value.
+            let s = Snake { l1, tau_vent: 0.3, v_eps: 2e-3, ..default_snake() };
             let mut d = Dynamics::new(&s);
             d.set_command(&s.gait(4.5 * PSI, 0.25).unwrap(), t_cmd);
             let (dof, dim) = (7, d.dim());
