@@ -10,7 +10,16 @@
 //!    unit;
 //! 3. [`lsq::minimise`] (bounded Levenberg–Marquardt) on the free parameters;
 //! 4. [`uncertainty::estimate`]: covariance σ²(JᵀJ)⁻¹, standard errors, Student-t 95 % intervals,
-//!    correlations and the warnings a careful reader needs.
+//!    correlations and the warnings a careful reader needs;
+//! 5. profile-likelihood intervals (Venzon & Moolgavkar 1988) for every parameter in a pair with
+//!    |r| > 0.95, where the linearised interval is least trustworthy: the parameter is pinned
+//!    and the others re-fitted, stepping out from the optimum (steps of one standard error,
+//!    doubling) until the cost exceeds the F-test threshold S·(1 + t²/dof), then bisecting the
+//!    crossing; a profile that stays under the threshold up to a bound is reported as *flat*
+//!    there (the data do not bound the parameter on that side). It is the same threshold and the
+//!    same pinned re-fit as the gating parameters' profiles below, stepped instead of scanned
+//!    because a smooth parameter has a standard error to set the scale. The interval goes into
+//!    the fit JSON as `profile_interval` beside the linearised `ci95`, and into the report.
 //!
 //! Model-specific residuals live beside this module (`inchworm.rs`); this file is generic.
 
@@ -81,6 +90,12 @@ pub trait Objective: Sync {
     /// fitter searches them by profiles instead of finite differences.
     fn gating(&self) -> &'static [&'static str] {
         &[]
+    }
+    /// Whether the solver should take central differences (∛ε steps) rather than forward ones
+    /// (√ε): for residuals that carry a little numerical noise, such as an adaptive
+    /// integration's accept/reject decisions, which a √ε step would amplify into the slope.
+    fn central_differences(&self) -> bool {
+        false
     }
     /// The model's predictions (SI) at the data points, per block (for reports).
     ///
@@ -170,6 +185,20 @@ pub struct ParamResult {
     pub min: Option<f64>,
     /// Bounds.
     pub max: Option<f64>,
+}
+
+/// A profile-likelihood 95 % interval (reporting unit), stored in the fit JSON under a
+/// parameter's `profile_interval` key.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileInterval {
+    /// Lower end: where the profile crosses the F-test threshold, or the lower bound if flat.
+    pub lower: f64,
+    /// Upper end: where the profile crosses the F-test threshold, or the upper bound if flat.
+    pub upper: f64,
+    /// The profile stays under the threshold down to the lower bound.
+    pub flat_below: bool,
+    /// The profile stays under the threshold up to the upper bound.
+    pub flat_above: bool,
 }
 
 /// A labelled square matrix (correlation, covariance) of the free parameters.
@@ -268,6 +297,15 @@ impl FitResult {
     pub fn param(&self, name: &str) -> Option<ParamResult> {
         self.params
             .get(name)
+            .and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
+    /// The profile-likelihood interval of `name`, when the fit computed one (a parameter in a
+    /// pair with |r| > 0.95).
+    pub fn profile_interval(&self, name: &str) -> Option<ProfileInterval> {
+        self.params
+            .get(name)
+            .and_then(|v| v.get("profile_interval"))
             .and_then(|v| serde_json::from_value(v.clone()).ok())
     }
 
@@ -434,6 +472,7 @@ pub fn run(
     let (lower, upper) = base.free_bounds();
     let opts = LmOptions {
         max_evals: exp.fit.max_evals,
+        central_diff: objective.central_differences(),
         ..LmOptions::default()
     };
     let counted = Counted {
@@ -606,13 +645,7 @@ pub fn run(
         stderr_si[j] = unc.stderr[k];
         ci_si[j] = unc.ci95[k];
     }
-    let dof = n_data
-        .saturating_sub(keep.len() + report.profiles.len())
-        .max(1);
-    let t = statrs::distribution::StudentsT::new(0.0, 1.0, dof as f64)
-        .map(|d| statrs::distribution::ContinuousCDF::inverse_cdf(&d, 0.975))
-        .unwrap_or(1.96);
-    let threshold = report.cost * (1.0 + t * t / dof as f64);
+    let threshold = f_threshold(report.cost, n_data, keep.len() + report.profiles.len());
     for &j in &flat {
         warnings.push(format!(
             "`{}` does not change the residuals near the optimum (zero Jacobian column): the data \
@@ -645,6 +678,58 @@ pub fn run(
         }
     }
 
+    // Profile intervals of the confounded parameters (module doc, step 5).
+    let confounded: Vec<(usize, usize, f64)> = unc
+        .correlation
+        .as_ref()
+        .map(uncertainty::confounded)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(a, b, r)| (keep[a], keep[b], r))
+        .collect();
+    let pinned_gating: Vec<usize> = report.profiles.iter().map(|(g, _)| *g).collect();
+    let prof = confound_profiles(
+        &counted,
+        &report.x,
+        &confounded.iter().map(|c| c.0).collect::<Vec<_>>(),
+        &stderr_si,
+        &pinned_gating,
+        (&lower, &upper),
+        &opts,
+        threshold,
+    );
+    total_evals += prof.evaluations;
+    failed += prof.failed_evaluations;
+    let mut profile_si: Vec<Option<ProfileInterval>> = vec![None; free.len()];
+    for ((j, partner, r), iv) in confounded.iter().zip(&prof.intervals) {
+        let p = fitted.param(free[*j])?;
+        let lin = ci_si[*j].map_or("none".to_string(), |(a, b)| {
+            format!("[{}, {}]", p.to_display(a), p.to_display(b))
+        });
+        let flat = match (iv.flat_below, iv.flat_above) {
+            (true, true) => "; the profile is flat to both bounds: the data do not bound it",
+            (true, false) => {
+                "; the profile is flat down to the lower bound: the data do not bound it below"
+            }
+            (false, true) => {
+                "; the profile is flat up to the upper bound: the data do not bound it above"
+            }
+            (false, false) => "",
+        };
+        warnings.push(format!(
+            "`{}` is confounded with `{}` (r = {r:.4}): its linearised 95 % interval {lin} {} \
+             assumes a straight valley; the profile (the others re-fitted) stays within the \
+             F-test threshold over [{}, {}] {}{flat}",
+            free[*j],
+            free[*partner],
+            p.unit,
+            p.to_display(iv.lower),
+            p.to_display(iv.upper),
+            p.unit
+        ));
+        profile_si[*j] = Some(*iv);
+    }
+
     let mut params = serde_json::Map::new();
     for p in fitted.iter() {
         let idx = free.iter().position(|n| *n == p.name);
@@ -663,10 +748,19 @@ pub fn run(
             min: Some(p.to_display(p.min)).filter(|v| v.is_finite()),
             max: Some(p.to_display(p.max)).filter(|v| v.is_finite()),
         };
-        params.insert(
-            p.name.to_string(),
-            serde_json::to_value(r).map_err(|e| Error::Invalid(e.to_string()))?,
-        );
+        let mut value = serde_json::to_value(r).map_err(|e| Error::Invalid(e.to_string()))?;
+        if let (Some(iv), Some(obj)) = (idx.and_then(|i| profile_si[i]), value.as_object_mut()) {
+            let shown = ProfileInterval {
+                lower: p.to_display(iv.lower),
+                upper: p.to_display(iv.upper),
+                ..iv
+            };
+            obj.insert(
+                "profile_interval".into(),
+                serde_json::to_value(shown).map_err(|e| Error::Invalid(e.to_string()))?,
+            );
+        }
+        params.insert(p.name.to_string(), value);
     }
     let names: Vec<String> = kept_names.iter().map(|s| s.to_string()).collect();
     let to_rows = |m: &nalgebra::DMatrix<f64>, f: &dyn Fn(usize, usize, f64) -> f64| {
@@ -1001,6 +1095,152 @@ fn best_start(
     (best.map_or_else(|| x0.to_vec(), |b| b.0), evals)
 }
 
+/// The cost a one-parameter profile may reach and stay inside the 95 % interval: the F-test
+/// threshold S·(1 + F₀.₉₅(1, dof)/dof) with F(1, dof) = t₀.₉₇₅(dof)², dof = n − p (at least 1).
+fn f_threshold(cost: f64, n_data: usize, n_params: usize) -> f64 {
+    let dof = n_data.saturating_sub(n_params).max(1);
+    let t = statrs::distribution::StudentsT::new(0.0, 1.0, dof as f64)
+        .map(|d| statrs::distribution::ContinuousCDF::inverse_cdf(&d, 0.975))
+        .unwrap_or(1.96);
+    cost * (1.0 + t * t / dof as f64)
+}
+
+/// Profile intervals of some smooth parameters, with the evaluations they took.
+struct Profiles {
+    /// One per requested parameter, in order (SI).
+    intervals: Vec<ProfileInterval>,
+    evaluations: usize,
+    failed_evaluations: usize,
+}
+
+/// Steps of the walk out from the optimum (doubling from one standard error: 2⁴⁰ of them is
+/// past any bound) and bisections of the crossing (to 1/1024 of the last step).
+const PROFILE_WALK: usize = 40;
+const PROFILE_BISECT: usize = 10;
+
+/// The profile-likelihood interval of each parameter in `which` (indices into the free
+/// parameters) at the optimum `x`: each end found by [`profile_end`], all ends in parallel.
+/// `pinned` are held at their values throughout (the gating parameters, already profiled).
+#[allow(clippy::too_many_arguments)]
+fn confound_profiles(
+    f: &dyn Residuals,
+    x: &[f64],
+    which: &[usize],
+    stderr: &[Option<f64>],
+    pinned: &[usize],
+    bounds: (&[f64], &[f64]),
+    opts: &LmOptions,
+    threshold: f64,
+) -> Profiles {
+    use rayon::prelude::*;
+    let ends: Vec<(f64, bool, usize, usize)> = which
+        .iter()
+        .flat_map(|&j| [(j, -1.0), (j, 1.0)])
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|(j, dir)| {
+            let (lo, hi) = (bounds.0[j], bounds.1[j]);
+            let range = hi - lo;
+            let step = match stderr.get(j).copied().flatten() {
+                Some(se) if se.is_finite() && se > 0.0 => se,
+                _ if x[j] != 0.0 => 1e-2 * x[j].abs(),
+                _ if range.is_finite() => 1e-2 * range,
+                _ => 1e-2,
+            };
+            profile_end(f, x, j, dir, step, pinned, bounds, opts, threshold)
+        })
+        .collect();
+    let intervals = ends
+        .chunks(2)
+        .map(|e| ProfileInterval {
+            lower: e[0].0,
+            upper: e[1].0,
+            flat_below: e[0].1,
+            flat_above: e[1].1,
+        })
+        .collect();
+    Profiles {
+        intervals,
+        evaluations: ends.iter().map(|e| e.2).sum(),
+        failed_evaluations: ends.iter().map(|e| e.3).sum(),
+    }
+}
+
+/// One end of the profile interval of parameter `j`, walking from `x` in direction `dir` (±1):
+/// pin it at x_j + dir·step·(1, 2, 4, …) with the other smooth parameters re-fitted (each fit
+/// warm-started from the last point inside) until the cost exceeds `threshold`, then bisect the
+/// crossing. Returns (end, flat, evaluations, failed evaluations): the end is the outer side of
+/// the final bracket, so the resolution errs towards a wider interval, or the bound itself with
+/// `flat` when the profile never leaves the threshold before reaching it. A re-fit that cannot
+/// be evaluated counts as outside: the interval does not reach where the model fails.
+#[allow(clippy::too_many_arguments)]
+fn profile_end(
+    f: &dyn Residuals,
+    x: &[f64],
+    j: usize,
+    dir: f64,
+    step: f64,
+    pinned: &[usize],
+    bounds: (&[f64], &[f64]),
+    opts: &LmOptions,
+    threshold: f64,
+) -> (f64, bool, usize, usize) {
+    let bound = if dir > 0.0 { bounds.1[j] } else { bounds.0[j] };
+    let (mut evals, mut failed) = (0, 0);
+    let mut at = |v: f64, from: &[f64]| -> Option<Vec<f64>> {
+        let mut fixed: Vec<(usize, f64)> = pinned
+            .iter()
+            .map(|&k| (k, x[k]))
+            .chain(std::iter::once((j, v)))
+            .collect();
+        fixed.sort_by_key(|p| p.0);
+        match pinned_fit(f, from, fixed, bounds, opts) {
+            Ok((full, r)) => {
+                evals += r.evaluations;
+                failed += r.failed_evaluations;
+                (r.cost <= threshold).then_some(full)
+            }
+            Err(_) => {
+                evals += 1;
+                failed += 1;
+                None
+            }
+        }
+    };
+    let (mut inside, mut from) = (x[j], x.to_vec());
+    let mut outside = None;
+    let mut h = step;
+    for _ in 0..PROFILE_WALK {
+        let v = x[j] + dir * h;
+        let v = if (v - bound) * dir >= 0.0 { bound } else { v };
+        match at(v, &from) {
+            Some(full) => {
+                (inside, from) = (v, full);
+                if v == bound {
+                    return (bound, true, evals, failed);
+                }
+                h *= 2.0;
+            }
+            None => {
+                outside = Some(v);
+                break;
+            }
+        }
+    }
+    // Never left the threshold over 2⁴⁰ steps towards an infinite bound: flat as far as it went.
+    let Some(mut out) = outside else {
+        return (inside, true, evals, failed);
+    };
+    for _ in 0..PROFILE_BISECT {
+        let mid = 0.5 * (inside + out);
+        match at(mid, &from) {
+            Some(full) => (inside, from) = (mid, full),
+            None => out = mid,
+        }
+    }
+    (out, false, evals, failed)
+}
+
 /// The range of a profile whose cost stays at or below `threshold`, widened to the neighbouring
 /// scan points so that the grid's resolution errs on the side of a wider interval.
 fn profile_interval(s: &[ProfilePoint], threshold: f64) -> Option<(f64, f64)> {
@@ -1134,4 +1374,188 @@ pub fn propagate(
         .collect::<Result<Vec<f64>>>()?;
     let g = nalgebra::DVector::from_vec(grad);
     Ok((value, (g.transpose() * cov * &g)[(0, 0)].max(0.0).sqrt()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// r_i = b·(a·x_i + u) − y_i: only the product a·b is well determined when u is small against
+    /// a·x, so a and b are strongly (negatively) correlated and their valley is curved.
+    struct Confounded {
+        x: Vec<f64>,
+        u: f64,
+        y: Vec<f64>,
+    }
+
+    impl Residuals for Confounded {
+        fn len(&self) -> usize {
+            self.x.len()
+        }
+        fn eval(&self, p: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
+            for ((o, x), y) in out.iter_mut().zip(&self.x).zip(&self.y) {
+                *o = p[1] * (p[0] * x + self.u) - y;
+            }
+            Ok(())
+        }
+    }
+
+    /// Ten points x = 1…2, u = 0.3, truth a = b = 1, noise 0.05·z with z ten standard normal
+    /// draws (Python's `random.Random(67).gauss(0, 1)`, to 4 decimals). Over 1000 such seeds the
+    /// linearised interval of `a` covers the truth 92.8 % of the time and the profile interval
+    /// 94.8 % (computed outside this crate); seed 67 is one where only the profile does.
+    fn problem() -> Confounded {
+        let z = [
+            1.5196, 0.7718, 1.0201, -0.1807, 0.9965, -0.3596, -1.6205, -1.553, 0.0816, 0.2728,
+        ];
+        let x: Vec<f64> = (0..10).map(|i| 1.0 + i as f64 / 9.0).collect();
+        let y = x.iter().zip(z).map(|(x, z)| x + 0.3 + 0.05 * z).collect();
+        Confounded { x, u: 0.3, y }
+    }
+
+    /// The closed-form profile of either parameter: with one pinned the model is linear in the
+    /// other, so the least cost is a projection residual.
+    fn closed_profile(c: &Confounded, j: usize, v: f64) -> f64 {
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let (basis, target): (Vec<f64>, Vec<f64>) = if j == 0 {
+            // a pinned: y ≈ b·(a x + u).
+            (c.x.iter().map(|x| v * x + c.u).collect(), c.y.clone())
+        } else {
+            // b pinned: y − b u ≈ a·(b x).
+            (
+                c.x.iter().map(|x| v * x).collect(),
+                c.y.iter().map(|y| y - v * c.u).collect(),
+            )
+        };
+        dot(&target, &target) - dot(&target, &basis).powi(2) / dot(&basis, &basis)
+    }
+
+    /// Where the closed-form profile crosses `level` between `inside` and `outside`.
+    fn closed_crossing(c: &Confounded, j: usize, level: f64, inside: f64, outside: f64) -> f64 {
+        let (mut i, mut o) = (inside, outside);
+        for _ in 0..200 {
+            let m = 0.5 * (i + o);
+            if closed_profile(c, j, m) <= level {
+                i = m
+            } else {
+                o = m
+            }
+        }
+        i
+    }
+
+    #[test]
+    fn profile_intervals_are_right_where_the_linearised_ones_mislead() {
+        let c = problem();
+        let (lower, upper) = (vec![0.01, 0.01], vec![100.0, 100.0]);
+        let opts = LmOptions::default();
+        let fit = solve(&c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
+        let unc = uncertainty::estimate(
+            &["a", "b"],
+            &fit.x,
+            &lower,
+            &upper,
+            &fit.jacobian,
+            &fit.residuals,
+        );
+        let corr = unc.correlation.as_ref().unwrap();
+        assert_eq!(
+            uncertainty::confounded(corr).len(),
+            2,
+            "r = {}",
+            corr[(0, 1)]
+        );
+        let threshold = f_threshold(fit.cost, 10, 2);
+        let prof = confound_profiles(
+            &c,
+            &fit.x,
+            &[0, 1],
+            &unc.stderr,
+            &[],
+            (&lower, &upper),
+            &opts,
+            threshold,
+        );
+        // Independent: the closed-form minimum over a fine grid refined by golden section, the
+        // same F-test level, and the closed-form crossings.
+        let (mut a0, mut a1) = (0.1f64, 10.0f64);
+        for _ in 0..200 {
+            let (m1, m2) = (a0 + 0.382 * (a1 - a0), a0 + 0.618 * (a1 - a0));
+            if closed_profile(&c, 0, m1) < closed_profile(&c, 0, m2) {
+                a1 = m2
+            } else {
+                a0 = m1
+            }
+        }
+        let a_hat = 0.5 * (a0 + a1);
+        let s_min = closed_profile(&c, 0, a_hat);
+        assert!((fit.x[0] - a_hat).abs() < 1e-6, "{} vs {a_hat}", fit.x[0]);
+        let t = 2.306_004_135; // t₀.₉₇₅(8)
+        let level = s_min * (1.0 + t * t / 8.0);
+        let b_hat = fit.x[1];
+        let expect = [
+            (
+                closed_crossing(&c, 0, level, a_hat, 0.01),
+                closed_crossing(&c, 0, level, a_hat, 10.0),
+            ),
+            (
+                closed_crossing(&c, 1, level, b_hat, 0.01),
+                closed_crossing(&c, 1, level, b_hat, 10.0),
+            ),
+        ];
+        for (j, (iv, (lo, hi))) in prof.intervals.iter().zip(expect).enumerate() {
+            let se = unc.stderr[j].unwrap();
+            assert!(!iv.flat_below && !iv.flat_above, "{j}: {iv:?}");
+            // The bisection stops at 1/1024 of a step of ≤ 2 se, on the outer side.
+            for (got, want) in [(iv.lower, lo), (iv.upper, hi)] {
+                assert!(
+                    (got - want).abs() < 5e-3 * se,
+                    "{j}: {got} vs {want} (se {se})"
+                );
+            }
+            // Truth a = b = 1 inside both profile intervals.
+            assert!(iv.lower < 1.0 && 1.0 < iv.upper, "{j}: profile {iv:?}");
+        }
+        // ... but outside the symmetric linearised interval of a (b's, [0.96, 2.01], holds it).
+        let (l0, l1) = unc.ci95[0].unwrap();
+        assert!(l1 < 1.0, "linearised [{l0}, {l1}] holds the truth");
+        // The valley is curved: the profile interval of a is lopsided, ≈ 0.21 below â and 0.44
+        // above it, where the linearised one is ± 0.28.
+        let iv = prof.intervals[0];
+        assert!(iv.upper - a_hat > 1.8 * (a_hat - iv.lower), "{iv:?}");
+    }
+
+    #[test]
+    fn a_profile_that_reaches_a_bound_is_flat_there() {
+        let c = problem();
+        // The profile of a crosses the threshold at ≈ 1.048 above â ≈ 0.609: a bound at 0.9
+        // comes first.
+        let (lower, upper) = (vec![0.01, 0.01], vec![0.9, 100.0]);
+        let opts = LmOptions::default();
+        let fit = solve(&c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
+        let unc = uncertainty::estimate(
+            &["a", "b"],
+            &fit.x,
+            &lower,
+            &upper,
+            &fit.jacobian,
+            &fit.residuals,
+        );
+        let threshold = f_threshold(fit.cost, 10, 2);
+        let prof = confound_profiles(
+            &c,
+            &fit.x,
+            &[0],
+            &unc.stderr,
+            &[],
+            (&lower, &upper),
+            &opts,
+            threshold,
+        );
+        let iv = prof.intervals[0];
+        assert!(iv.flat_above && !iv.flat_below, "{iv:?}");
+        assert_eq!(iv.upper, 0.9);
+        assert!((0.35..0.45).contains(&iv.lower), "{iv:?}");
+        assert!(prof.evaluations > 0 && prof.failed_evaluations == 0);
+    }
 }

@@ -20,6 +20,10 @@
 //! - Warnings, in the manner of lmfit's `fit_report`: a parameter at (within 1e-6 relative of) a
 //!   bound, whose interval ignores the bound; `|corr| > 0.95`; singular or ill-conditioned
 //!   `JᵀJ`; `dof = 0`.
+//! - A linearised interval is only as good as the straight-valley picture behind it, and a
+//!   parameter with |corr| > 0.95 sits in a long valley that is rarely straight (m, Ut, Un of the
+//!   snake enter almost only as m·g·U). [`confounded`] names those parameters; [`crate::fit::run`]
+//!   then adds their profile-likelihood intervals beside these.
 //!
 //! Hand-written because it is a few lines of linear algebra on top of nalgebra's SVD, and the
 //! warnings are what matter; no crate produces them for a user-supplied Jacobian.
@@ -223,6 +227,27 @@ pub fn estimate(
     out
 }
 
+/// The parameters caught in a strong correlation: each index `j` with some partner `k` where
+/// |r_jk| > 0.95 (the threshold of the warning), as `(j, k, r_jk)` with `k` the strongest
+/// partner, ascending by `j`. These are the parameters whose linearised interval assumes a
+/// straight, elliptical valley exactly where it is most likely to be curved and long, so
+/// [`crate::fit::run`] profiles them.
+pub fn confounded(correlation: &DMatrix<f64>) -> Vec<(usize, usize, f64)> {
+    let p = correlation.nrows().min(correlation.ncols());
+    (0..p)
+        .filter_map(|j| {
+            (0..p)
+                .filter(|&k| k != j && correlation[(j, k)].abs() > CORR_WARN)
+                .max_by(|&a, &b| {
+                    correlation[(j, a)]
+                        .abs()
+                        .total_cmp(&correlation[(j, b)].abs())
+                })
+                .map(|k| (j, k, correlation[(j, k)]))
+        })
+        .collect()
+}
+
 /// The 0.975 quantile of Student's t with `dof` degrees of freedom.
 fn t975(dof: usize) -> Option<f64> {
     let dist = StudentsT::new(0.0, 1.0, dof as f64).ok()?;
@@ -260,6 +285,26 @@ fn quoted(names: &[&str]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn confounded_names_each_parameter_with_its_strongest_partner() {
+        let c = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                1.0, 0.96, -0.97, 0.1, //
+                0.96, 1.0, 0.5, 0.2, //
+                -0.97, 0.5, 1.0, 0.95, //
+                0.1, 0.2, 0.95, 1.0,
+            ],
+        );
+        // 0.95 exactly is not "above 0.95": parameter 3 is not caught.
+        assert_eq!(
+            confounded(&c),
+            vec![(0, 2, -0.97), (1, 0, 0.96), (2, 0, -0.97)]
+        );
+        assert!(confounded(&DMatrix::identity(3, 3)).is_empty());
+    }
     use crate::fit::lsq::{minimise, EvalError, LmOptions, Residuals};
 
     const INF: f64 = f64::INFINITY;

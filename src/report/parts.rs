@@ -86,38 +86,55 @@ pub(crate) fn sig(v: f64) -> String {
     }
 }
 
+/// The parameter table; a "profile 95 %" column appears when the fit profiled a confounded
+/// parameter (`≤`/`≥` marks a flat end: the profile reached the bound without leaving the
+/// threshold).
 fn param_table(result: &FitResult) -> Table {
+    let profiled = result
+        .params
+        .keys()
+        .any(|k| result.profile_interval(k).is_some());
     let rows = result
         .params
         .keys()
         .filter_map(|k| result.param(k).map(|p| (k, p)))
         .map(|(k, p)| {
-            vec![
+            let mut row = vec![
                 k.clone(),
                 sig(p.value),
                 p.unit.clone(),
                 p.stderr.map_or("–".into(), |s| format!("{s:.2e}")),
                 p.ci95
                     .map_or("–".into(), |[a, b]| format!("[{}, {}]", sig(a), sig(b))),
-                if p.vary { "fitted" } else { "fixed" }.to_string(),
-            ]
+            ];
+            if profiled {
+                row.push(result.profile_interval(k).map_or("–".into(), |iv| {
+                    format!(
+                        "[{}{}, {}{}]",
+                        if iv.flat_below { "≤ " } else { "" },
+                        sig(iv.lower),
+                        if iv.flat_above { "≥ " } else { "" },
+                        sig(iv.upper)
+                    )
+                }));
+            }
+            row.push(if p.vary { "fitted" } else { "fixed" }.to_string());
+            row
         })
         .collect();
+    let mut header: Vec<String> = ["parameter", "value", "unit", "std. error", "95 % interval"]
+        .map(String::from)
+        .to_vec();
+    if profiled {
+        header.push("profile 95 %".into());
+    }
+    header.push(String::new());
     Table {
         title: format!(
             "{}: {} data, {} free, cost {:.4}, RMS normalised residual {:.3} ({})",
             result.name, result.n_data, result.n_free, result.cost, result.rmse, result.termination
         ),
-        header: [
-            "parameter",
-            "value",
-            "unit",
-            "std. error",
-            "95 % interval",
-            "",
-        ]
-        .map(String::from)
-        .to_vec(),
+        header,
         rows,
         notes: result.warnings.clone(),
     }
@@ -276,5 +293,36 @@ mod tests {
         assert_eq!(super::sig(22.00369), "22.004");
         assert_eq!(super::sig(35.0), "35.000");
         assert_eq!(super::sig(2.5e-6), "2.5000e-6");
+    }
+
+    #[test]
+    fn profile_column_appears_only_with_a_profiled_parameter() {
+        let param = |extra: &str| {
+            format!(
+                r#"{{"value": 0.1, "unit": "kg", "stderr": 0.01, "ci95": [0.08, 0.12],
+                    "vary": true, "initial": 0.1, "min": 0.01, "max": 1.0{extra}}}"#
+            )
+        };
+        let fit = |m: &str| -> crate::fit::FitResult {
+            serde_json::from_str(&format!(
+                r#"{{"model": "snake", "name": "t", "params": {{"m": {m}, "Ut": {}}},
+                    "cost": 1.0, "rmse": 1.0, "n_data": 10, "n_free": 2, "termination": "x",
+                    "converged": true, "evaluations": 1, "failed_evaluations": 0,
+                    "warnings": [], "correlation": null, "covariance": null, "datasets": [],
+                    "provenance": {{"sorofit_version": "0", "config_sha256": "", "datasets": [],
+                    "seed": 0}}, "elapsed_s": 0.0}}"#,
+                param("")
+            ))
+            .unwrap()
+        };
+        let plain = super::param_table(&fit(&param("")));
+        assert_eq!(plain.header.len(), 6);
+        let flat = r#", "profile_interval": {"lower": 0.05, "upper": 1.0,
+                      "flat_below": false, "flat_above": true}"#;
+        let t = super::param_table(&fit(&param(flat)));
+        assert_eq!(t.header[5], "profile 95 %");
+        assert_eq!(t.rows[0][5], "[0.050000, ≥ 1.0000]");
+        assert_eq!(t.rows[1][5], "–");
+        assert_eq!(t.rows[0][6], "fitted");
     }
 }
