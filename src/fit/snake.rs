@@ -8,6 +8,17 @@
 //! - speed-sweep with a pressure amplitude (optional `phase_lag`, `duration` s, default 12 —
 //!   the paper's protocol): the mean CoM speed of a run from rest.
 //!
+//! Smooth residuals: a fit differentiates the residuals by finite differences, and an adaptive
+//! integration is smooth in the parameters only while its accept/reject decisions do not flip.
+//! At the converged friction regularisation (v_eps = 0.0625 mm/s, see [`crate::models::snake`])
+//! the default rtol 1e-3 makes many marginal decisions: a relative change of 1e-8 in `Ut` moved
+//! the 12-s speed by up to 1e-4 relative (the true slope is ≈ 1), so √ε forward differences were
+//! pure noise and the solver stalled at its start. At rtol 1e-5, atol 1e-8 the same
+//! perturbations give slopes that agree with 0.1 % secants to ≈ 1e-2 absolute on the headline
+//! gaits and all four fitted parameters, except for one (Un at 4.5 psi, 1/6 Hz, 1.5 against
+//! 0.16), so the fit also takes central differences (∛ε ≈ 6e-6 steps), which damp such noise
+//! 400-fold. The price is ≈ 2–3× the RHS evaluations of a default simulation.
+//!
 //! Which parameters these pin down (MODELS.md §2): mainly Un/Ut, tau_a and the friction level
 //! against the actuation (m·g·U against ΔS/EI); m, Ut and Un enter almost only as m·g·U, so
 //! absolute friction coefficients need a pull test (`prior = [mean, sd]` on Ut, Un) and the fit
@@ -29,6 +40,11 @@ use crate::params::ParamSet;
 /// over seconds, so linear interpolation over 5 ms errs by micrometres, far below a tracker's
 /// millimetre, while finer output would only cost allocation.
 const SIM_DT: f64 = 5e-3;
+
+/// Integration tolerances of the fit's simulations (the model's default is rtol 1e-3, atol 1e-6;
+/// the module doc says why a fit needs tighter ones).
+const FIT_RTOL: f64 = 1e-5;
+const FIT_ATOL: f64 = 1e-8;
 
 /// What one block compares.
 #[derive(Debug, Clone)]
@@ -198,6 +214,10 @@ impl Objective for SnakeObjective {
         &self.blocks
     }
 
+    fn central_differences(&self) -> bool {
+        true
+    }
+
     fn notes(&self) -> Vec<String> {
         if self.frechet {
             vec![
@@ -211,7 +231,9 @@ impl Objective for SnakeObjective {
     }
 
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
-        let model = Snake::from_params(p).map_err(|e| EvalError(e.to_string()))?;
+        let model = Snake::from_params(p)
+            .and_then(|s| s.with_tolerances(FIT_RTOL, FIT_ATOL))
+            .map_err(|e| EvalError(e.to_string()))?;
         // One simulation per trial or sweep point, all in parallel.
         enum Job<'a> {
             Trial(&'a Gait, &'a [f64], &'a [f64]),
