@@ -51,8 +51,9 @@
 //! | 0.02 | 19.22 | 22.87 | 22.73 | 11.73 | 26.52 | 223k | 274 |
 //!
 //! (`sorofit simulate snake --set v_eps=V --pressure P --frequency F --duration 12 --out x.csv`
-//! prints each speed; evaluations from [`SnakeRun::rhs_evals`], times from `cargo bench --bench
-//! snake` at the default and a timed throwaway loop elsewhere.) The slow gait at low pressure
+//! prints each speed; evaluations from [`SnakeRun::rhs_evals`] and times from a timed
+//! throwaway loop on the then quiet machine, whose 7.9 ms at 2 mm/s matched `cargo bench --bench
+//! snake`'s figure at that default.) The slow gait at low pressure
 //! is the most sensitive: at 3.5 psi, 1/3 Hz halving v_eps changes the speed by 16, 6.8, 3.2,
 //! 1.5, 0.76 and 0.25 % going down the table. MODELS.md's "< 0.5 % for v_eps 0.5–2 mm/s" does
 //! not hold for this model (3.0 % at 1/4 Hz, 24 % at 3.5 psi). The default is therefore
@@ -64,7 +65,7 @@
 //! time scales with v_eps, so the cost grows roughly as v_eps^(−0.7) even though the W-method
 //! removes the stiffness limit (looser tolerances do not help: at rtol 1e-2 more steps are
 //! rejected and the run costs more). A 12-s run takes ≈ 73 ms instead of 8 ms; the 20 ms budget
-//! holds only for v_eps ≥ 0.5 mm/s, where the speeds are still 1–7 % off. Set `v_eps = 2` for
+//! holds only above v_eps ≈ 0.5 mm/s, where the speeds are still 1–7 % off. Set `v_eps = 2` for
 //! quick, qualitative studies (the ordering of the headline gaits holds there too).
 //!
 //! Consequence for the prototype numbers (MODELS.md §2, computed at v_eps = 2 mm/s): at the
