@@ -618,7 +618,11 @@ impl System {
                     state.jacobian = None;
                 }
                 None => {
-                    state.blocked = Some([0, 1, 2].map(|i| p[i] - state.pressures[i]));
+                    // Keep the direction that first lost closure: a release that fails from
+                    // the held shape must not turn the block around, or no later, larger
+                    // release would ever be tried.
+                    let dir = [0, 1, 2].map(|i| p[i] - state.pressures[i]);
+                    state.blocked = Some(state.blocked.unwrap_or(dir));
                     return (state, false);
                 }
             }
@@ -1013,5 +1017,29 @@ mod tests {
         let s = Schedule::new(vec![Phase::new(0.1, [0.0; 3])]).unwrap();
         let t = deformation_table(&model(), &s, 0.05).unwrap();
         assert_eq!(t.t, vec![0.0, 0.05, 0.1]);
+    }
+
+    /// A coarse table takes bigger pressure steps through the stretch where closure is lost;
+    /// the first release from the held shape can then fail to converge. It must still regain
+    /// closure later in the release and end the cycle undeformed (the cycles are chained on
+    /// that), losing closure over the same stretch as the fine table (1.875–3.15 s).
+    #[test]
+    fn a_coarse_table_regains_closure_and_ends_undeformed() {
+        let t = deformation_table(&model(), &Schedule::paper(), 0.05).unwrap();
+        let last = t.nodes.len() - 1;
+        let gap = t.nodes[last]
+            .iter()
+            .zip(&t.nodes[0])
+            .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+            .fold(0.0, f64::max);
+        assert!(gap < 1e-9, "end shape {gap:e} m from the start");
+        let lost: Vec<f64> =
+            t.t.iter()
+                .zip(&t.feasible)
+                .filter(|(_, f)| !**f)
+                .map(|(t, _)| *t)
+                .collect();
+        assert!(!lost.is_empty());
+        assert!(lost[0] > 1.8 && *lost.last().unwrap() < 3.3, "{lost:?}");
     }
 }
