@@ -382,6 +382,33 @@ fn simulate_rolling_writes_the_contract_columns() {
         dir.path(),
     );
     assert_eq!(bad.status.code(), Some(2));
+
+    // Two cycles: one line per cycle, 10 s of samples, and in cycle 2 the roles have moved on
+    // (edge 2 stiffened, edge 3 bent, edge 1 free), as the robot now rests on edge 3.
+    let o = sorofit(
+        &[
+            "simulate", "rolling", "--cycles", "2", "--dt", "0.1", "--out", "two.csv",
+        ],
+        dir.path(),
+    );
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        out.contains("cycle 1:") && out.contains("cycle 2:"),
+        "{out}"
+    );
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(dir.path().join("two.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert!((rows.last().unwrap()[0] - 10.0).abs() < 1e-9);
+    let at = rows.iter().find(|r| (r[0] - 6.5).abs() < 1e-6).unwrap();
+    assert!(
+        at[4].abs() < 1e-9 && (at[5] - 0.06).abs() < 1e-9 && at[6] > 0.05,
+        "{at:?}"
+    );
 }
 
 /// The free-bending fit of the rolling model on the real Marchese et al. (2015) data: a monotone

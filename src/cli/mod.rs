@@ -484,6 +484,10 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             if a.slope.is_nan() || a.slope.abs() >= 60.0 {
                 bail!("--slope {} deg: expected |slope| < 60 deg", a.slope);
             }
+            // Checked here too, so a typo fails before the deformation table is solved.
+            if !(1..=3).contains(&a.ground_edge) {
+                bail!("--ground-edge {}: expected 1, 2 or 3", a.ground_edge);
+            }
             let pb = spinner(quiet, "solving the deformation table");
             let prep = simulate::Prepared::new(&model, &sched, a.cycles)?;
             pb.finish_and_clear();
