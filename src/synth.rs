@@ -258,18 +258,13 @@ pub fn snake(
                 campaign.fps
             ),
         );
-        csv.push_str("t [s],x [mm],y [mm]\n");
-        for i in 0..run.t.len() {
-            let nx = campaign.track_noise * std_normal.sample(&mut rng);
-            let ny = campaign.track_noise * std_normal.sample(&mut rng);
-            let _ = writeln!(
-                csv,
-                "{:.4},{:.3},{:.3}",
-                run.t[i],
-                (run.x[i] + nx) * 1e3,
-                (run.y[i] + ny) * 1e3
-            );
-        }
+        com_track_rows(
+            &mut csv,
+            (&run.t, &run.x, &run.y),
+            campaign.track_noise,
+            &std_normal,
+            &mut rng,
+        );
         let path = dir.join(snake_track_name(*p, *f));
         write_atomic(&path, csv.as_bytes())?;
         written.push(path);
@@ -461,18 +456,13 @@ pub fn rolling(
                 campaign.rtol
             ),
         );
-        csv.push_str("t [s],x [mm],y [mm]\n");
-        for i in 0..run.t.len() {
-            let nx = campaign.track_noise * std_normal.sample(&mut rng);
-            let ny = campaign.track_noise * std_normal.sample(&mut rng);
-            let _ = writeln!(
-                csv,
-                "{:.4},{:.3},{:.3}",
-                run.t[i],
-                (run.x[i] + nx) * 1e3,
-                (run.y[i] + ny) * 1e3
-            );
-        }
+        com_track_rows(
+            &mut csv,
+            (&run.t, &run.x, &run.y),
+            campaign.track_noise,
+            &std_normal,
+            &mut rng,
+        );
         let path = dir.join(rolling_track_name(*slope));
         write_atomic(&path, csv.as_bytes())?;
         written.push(path);
@@ -481,6 +471,23 @@ pub fn rolling(
 }
 
 /// Mean and sample standard deviation (0 for a single value).
+/// Appends a com-track table (header and rows) of the CoM path `(t, x, y)` (s, m) with tracker
+/// noise of standard deviation `noise` (m) on x and y, drawn x then y per frame.
+fn com_track_rows(
+    csv: &mut String,
+    (t, x, y): (&[f64], &[f64], &[f64]),
+    noise: f64,
+    std_normal: &Normal<f64>,
+    rng: &mut StdRng,
+) {
+    csv.push_str("t [s],x [mm],y [mm]\n");
+    for ((t, x), y) in t.iter().zip(x).zip(y) {
+        let nx = noise * std_normal.sample(rng);
+        let ny = noise * std_normal.sample(rng);
+        let _ = writeln!(csv, "{t:.4},{:.3},{:.3}", (x + nx) * 1e3, (y + ny) * 1e3);
+    }
+}
+
 fn mean_sd(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
