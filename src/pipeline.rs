@@ -133,47 +133,36 @@ pub fn optimise_file(
 ) -> Result<OptRun> {
     let problem = Problem::read(path)?;
     let (json, report) = outputs.resolve(path, &problem.name);
-    let name = problem.name.clone();
-    match problem.model {
+    let summary = match problem.model {
         "inchworm" => {
             let (opt, search) = optimise::inchworm::optimise(&problem, progress)?;
             write_json(&opt, &json)?;
             report::inchworm::optimum_report(&problem, &opt, &search, &report)?;
             let s = &opt.predicted.speed;
-            Ok(OptRun {
-                name,
-                json,
-                report,
-                summary: format!(
-                    "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
-                    opt.schedule.voltage.value,
-                    opt.schedule.frequency.value,
-                    opt.schedule.duty.value,
-                    s.value,
-                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                    opt.predicted.power.value
-                ),
-            })
+            format!(
+                "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
+                opt.schedule.voltage.value,
+                opt.schedule.frequency.value,
+                opt.schedule.duty.value,
+                s.value,
+                s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+                opt.predicted.power.value
+            )
         }
         "snake" => {
             let (opt, search) = optimise::snake::optimise(&problem, progress)?;
             write_json(&opt, &json)?;
             report::snake::optimum_report(&problem, &opt, &search, &report)?;
             let s = &opt.predicted.speed;
-            Ok(OptRun {
-                name,
-                json,
-                report,
-                summary: format!(
-                    "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
-                    opt.schedule.frequency.value,
-                    opt.schedule.pressure.value,
-                    opt.schedule.phase_lag.value,
-                    s.value,
-                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                    opt.predicted.heading_drift.value
-                ),
-            })
+            format!(
+                "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
+                opt.schedule.frequency.value,
+                opt.schedule.pressure.value,
+                opt.schedule.phase_lag.value,
+                s.value,
+                s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+                opt.predicted.heading_drift.value
+            )
         }
         "rolling" => {
             let (opt, search) = optimise::rolling::optimise(&problem, progress)?;
@@ -191,29 +180,32 @@ pub fn optimise_file(
             write_json(&opt, &json)?;
             report::rolling_sim::optimum_report(&problem, &opt, &search, &report)?;
             let (s, p) = (&opt.schedule, &opt.predicted);
-            Ok(OptRun {
-                name,
-                json,
-                report,
-                summary: format!(
-                    "{:.2} s cycle, p1 {:.3} MPa, p2 {:.3} MPa: {:.1} mm/s level ({:.1} mm stride){}",
-                    s.period.value,
-                    s.p1.value,
-                    s.p2.value,
-                    p.speed.value,
-                    p.level_stride.value,
-                    p.max_slope
-                        .as_ref()
-                        .map_or(String::new(), |m| format!(", rolls up to {:.2}°", m.value))
-                ),
+            format!(
+                "{:.2} s cycle, p1 {:.3} MPa, p2 {:.3} MPa: {:.1} mm/s level ({:.1} mm stride){}",
+                s.period.value,
+                s.p1.value,
+                s.p2.value,
+                p.speed.value,
+                p.level_stride.value,
+                p.max_slope
+                    .as_ref()
+                    .map_or(String::new(), |m| format!(", rolls up to {:.2}°", m.value))
+            )
+        }
+        other => {
+            return Err(Error::Config {
+                path: path.to_path_buf(),
+                key: "model".into(),
+                message: format!("optimising model `{other}` is not implemented yet"),
             })
         }
-        other => Err(Error::Config {
-            path: path.to_path_buf(),
-            key: "model".into(),
-            message: format!("optimising model `{other}` is not implemented yet"),
-        }),
-    }
+    };
+    Ok(OptRun {
+        name: problem.name,
+        json,
+        report,
+        summary,
+    })
 }
 
 /// The `*.toml` files directly in `dir`, sorted (so `all` runs in a stable order).
