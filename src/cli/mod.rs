@@ -481,16 +481,6 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                 Some(p) => Schedule::read(p)?,
                 None => Schedule::paper(),
             };
-            if a.slope.is_nan() || a.slope.abs() >= 60.0 {
-                bail!("--slope {} deg: expected |slope| < 60 deg", a.slope);
-            }
-            // Checked here too, so a typo fails before the deformation table is solved.
-            if !(1..=3).contains(&a.ground_edge) {
-                bail!("--ground-edge {}: expected 1, 2 or 3", a.ground_edge);
-            }
-            let pb = spinner(quiet, "solving the deformation table");
-            let prep = simulate::Prepared::new(&model, &sched, a.cycles)?;
-            pb.finish_and_clear();
             let setup = simulate::Setup {
                 slope: a.slope.to_radians(),
                 ground_edge: usize::from(a.ground_edge),
@@ -498,6 +488,10 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                 sample_dt: a.dt.unwrap_or(1.0 / 30.0),
                 ..simulate::Setup::default()
             };
+            setup.check()?;
+            let pb = spinner(quiet, "solving the deformation table");
+            let prep = simulate::Prepared::new(&model, &sched, a.cycles)?;
+            pb.finish_and_clear();
             let run = prep.run(&simulate::contact(&model), &setup)?;
             let mut csv =
                 String::from("t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]\n");

@@ -60,6 +60,33 @@ pub struct Setup {
     pub rtol: f64,
 }
 
+impl Setup {
+    /// Checks the setup and returns the body angle that puts the ground edge down: callers with
+    /// a slow step ahead (solving the deformation table) check first.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a ground edge other than 1–3 or a slope that is not finite and
+    /// under 60°.
+    pub fn check(&self) -> Result<f64> {
+        if !(self.slope.is_finite() && self.slope.abs() < PI / 3.0) {
+            return Err(Error::Invalid(format!(
+                "rolling: the slope must be finite and under 60°, got {:.3}°",
+                self.slope.to_degrees()
+            )));
+        }
+        // The construction frame has edge 1 on top along +x; turning it by φ0 puts edge k's
+        // chord at the bottom, interior up.
+        match self.ground_edge {
+            1 => Ok(PI),
+            2 => Ok(-PI / 3.0),
+            3 => Ok(PI / 3.0),
+            k => Err(Error::Invalid(format!(
+                "rolling: the ground edge must be 1, 2 or 3, got {k}"
+            ))),
+        }
+    }
+}
+
 impl Default for Setup {
     /// Level ground, edge 2 down (the paper's start), full angular momentum, 30 fps (a video
     /// frame), the rolling stage's default tolerance.
@@ -213,24 +240,7 @@ impl Prepared {
     /// [`Error::Invalid`] for a ground edge other than 1–3, a slope of 60° or more, bad contact
     /// parameters or sampling; [`Error::Integration`] when the rolling stage fails.
     pub fn run(&self, contact: &Contact, setup: &Setup) -> Result<Trajectory> {
-        // The construction frame has edge 1 on top along +x; turning it by φ0 puts edge k's
-        // chord at the bottom, interior up.
-        let phi0 = match setup.ground_edge {
-            1 => PI,
-            2 => -PI / 3.0,
-            3 => PI / 3.0,
-            k => {
-                return Err(Error::Invalid(format!(
-                    "rolling: the ground edge must be 1, 2 or 3, got {k}"
-                )))
-            }
-        };
-        if !(setup.slope.is_finite() && setup.slope.abs() < PI / 3.0) {
-            return Err(Error::Invalid(format!(
-                "rolling: the slope must be finite and under 60°, got {:.3}°",
-                setup.slope.to_degrees()
-            )));
-        }
+        let phi0 = setup.check()?;
         let opts = RollOptions {
             slope: -setup.slope,
             simplified: setup.simplified,
@@ -419,6 +429,32 @@ mod tests {
         assert!(err.to_string().contains("zero pressure"), "{err}");
         assert!(Prepared::with_table_dt(&model, &open, 1, 0.05).is_ok());
         assert!(Prepared::with_table_dt(&model, &open, 0, 0.05).is_err());
+    }
+
+    #[test]
+    fn setup_check_names_the_bad_value() {
+        let ok = Setup::default().check().unwrap();
+        assert!((ok + PI / 3.0).abs() < 1e-15);
+        let edge = Setup {
+            ground_edge: 4,
+            ..Setup::default()
+        }
+        .check()
+        .unwrap_err();
+        assert!(edge.to_string().contains("got 4"), "{edge}");
+        let slope = Setup {
+            slope: 1.2,
+            ..Setup::default()
+        }
+        .check()
+        .unwrap_err();
+        assert!(slope.to_string().contains("68.755°"), "{slope}");
+        assert!(Setup {
+            slope: f64::NAN,
+            ..Setup::default()
+        }
+        .check()
+        .is_err());
     }
 
     #[test]
