@@ -1445,12 +1445,16 @@ mod tests {
         i
     }
 
-    #[test]
-    fn profile_intervals_are_right_where_the_linearised_ones_mislead() {
-        let c = problem();
-        let (lower, upper) = (vec![0.01, 0.01], vec![100.0, 100.0]);
+    /// Fits `c` from (0.8, 1.2) within a ∈ [0.01, `a_max`], b ∈ [0.01, 100], then profiles the
+    /// parameters `which` at the F-test level of 10 data and 2 parameters.
+    fn fit_and_profile(
+        c: &Confounded,
+        a_max: f64,
+        which: &[usize],
+    ) -> (Solved, uncertainty::Uncertainty, Profiles) {
+        let (lower, upper) = (vec![0.01, 0.01], vec![a_max, 100.0]);
         let opts = LmOptions::default();
-        let fit = solve(&c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
+        let fit = solve(c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
         let unc = uncertainty::estimate(
             &["a", "b"],
             &fit.x,
@@ -1459,23 +1463,30 @@ mod tests {
             &fit.jacobian,
             &fit.residuals,
         );
+        let threshold = f_threshold(fit.cost, 10, 2);
+        let prof = confound_profiles(
+            c,
+            &fit.x,
+            which,
+            &unc.stderr,
+            &[],
+            (&lower, &upper),
+            &opts,
+            threshold,
+        );
+        (fit, unc, prof)
+    }
+
+    #[test]
+    fn profile_intervals_are_right_where_the_linearised_ones_mislead() {
+        let c = problem();
+        let (fit, unc, prof) = fit_and_profile(&c, 100.0, &[0, 1]);
         let corr = unc.correlation.as_ref().unwrap();
         assert_eq!(
             uncertainty::confounded(corr).len(),
             2,
             "r = {}",
             corr[(0, 1)]
-        );
-        let threshold = f_threshold(fit.cost, 10, 2);
-        let prof = confound_profiles(
-            &c,
-            &fit.x,
-            &[0, 1],
-            &unc.stderr,
-            &[],
-            (&lower, &upper),
-            &opts,
-            threshold,
         );
         // Independent: the closed-form minimum over a fine grid refined by golden section, the
         // same F-test level, and the closed-form crossings.
@@ -1531,28 +1542,7 @@ mod tests {
         let c = problem();
         // The profile of a crosses the threshold at ≈ 1.048 above â ≈ 0.609: a bound at 0.9
         // comes first.
-        let (lower, upper) = (vec![0.01, 0.01], vec![0.9, 100.0]);
-        let opts = LmOptions::default();
-        let fit = solve(&c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
-        let unc = uncertainty::estimate(
-            &["a", "b"],
-            &fit.x,
-            &lower,
-            &upper,
-            &fit.jacobian,
-            &fit.residuals,
-        );
-        let threshold = f_threshold(fit.cost, 10, 2);
-        let prof = confound_profiles(
-            &c,
-            &fit.x,
-            &[0],
-            &unc.stderr,
-            &[],
-            (&lower, &upper),
-            &opts,
-            threshold,
-        );
+        let (_, _, prof) = fit_and_profile(&c, 0.9, &[0]);
         let iv = prof.intervals[0];
         assert!(iv.flat_above && !iv.flat_below, "{iv:?}");
         assert_eq!(iv.upper, 0.9);

@@ -707,6 +707,22 @@ mod tests {
         Rolling::paper().unwrap()
     }
 
+    /// κ = f⁻¹(p) (1/m) for `p` in MPa, solved independently of the crate by bisection on the
+    /// paper's cubic (κ in 1/mm there; p above c0 = 0.041 MPa).
+    fn paper_curvature(p: f64) -> f64 {
+        let f = |k: f64| 0.041 + 3.374 * k - 70.241 * k * k + 1359.551 * k * k * k - p;
+        let (mut lo, mut hi) = (0.0, 0.02);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > 0.0 {
+                hi = mid
+            } else {
+                lo = mid
+            }
+        }
+        0.5 * (lo + hi) * 1e3
+    }
+
     #[test]
     fn zero_pressure_is_the_equilateral_triangle() {
         let m = model();
@@ -741,18 +757,7 @@ mod tests {
         let m = model();
         let (nodes, state, ok) = shape_at(&m, [0.06e6, 0.0, 0.0], None).unwrap();
         assert!(ok);
-        // κ = f⁻¹(0.06 MPa), solved here independently by bisection on the paper's cubic (1/mm).
-        let f = |k: f64| 0.041 + 3.374 * k - 70.241 * k * k + 1359.551 * k * k * k - 0.06;
-        let (mut lo, mut hi) = (0.0, 0.02);
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if f(mid) > 0.0 {
-                hi = mid
-            } else {
-                lo = mid
-            }
-        }
-        let kappa = 0.5 * (lo + hi) * 1e3;
+        let kappa = paper_curvature(0.06);
         assert!((kappa - 6.34).abs() < 0.05, "κ = {kappa} 1/m");
         // Edge 1's nodes (and the far corner) all lie on one circle of radius 1/κ.
         let mut pts: Vec<Point> = nodes[0..K].to_vec();
@@ -990,17 +995,7 @@ mod tests {
             if target <= 0.0415 {
                 continue;
             }
-            let f = |k: f64| 0.041 + 3.374 * k - 70.241 * k * k + 1359.551 * k * k * k - target;
-            let (mut lo, mut hi) = (0.0, 0.02);
-            for _ in 0..100 {
-                let mid = 0.5 * (lo + hi);
-                if f(mid) > 0.0 {
-                    hi = mid
-                } else {
-                    lo = mid
-                }
-            }
-            let kappa = 0.5 * (lo + hi) * 1e3;
+            let kappa = paper_curvature(target);
             let (_, r) = circle(nodes[0], nodes[K / 2], nodes[K]);
             assert!(
                 (r * kappa - 1.0).abs() < 1e-5,
