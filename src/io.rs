@@ -3,9 +3,9 @@
 //! Every output goes through [`Output`]. What it does depends on what the path names:
 //! - **a regular file, or nothing yet:** the data go to a temporary file in the same folder
 //!   (`.NAME.sorofit-tmp-XXXXXX`, so a user who finds one after a power cut knows whose it is),
-//!   which is flushed, synced and renamed over the target on [`Output::commit`]. A crash or
-//!   Ctrl-C leaves either the old file or the new one, never half of one, and an error or an
-//!   early return removes the temporary file.
+//!   which is flushed, synced if asked (see *Durability*) and renamed over the target on
+//!   [`Output::commit`]. A crash of the process or Ctrl-C leaves either the old file or the new
+//!   one, never half of one, and an error or an early return removes the temporary file.
 //! - **a symbolic link:** the chain of links is followed to its final target, which is replaced
 //!   as above in *its* folder; the link stays a link (renaming over the link itself would turn it
 //!   into a plain file, and a temporary file beside the link may be on another file system).
@@ -15,6 +15,19 @@
 //! - **a folder:** an error, before anything is written.
 //!
 //! No write error is swallowed: each is an [`Error::Io`] naming the file.
+//!
+//! # Durability
+//! Renaming a completely written file over the target is what keeps half a file from ever
+//! bearing the target's name while the machine runs: whatever happens to the process, the
+//! kernel holds the whole new file or none of it. Only a power cut or a kernel crash can lose
+//! data the kernel has not written yet, and only a sync before the rename makes the rename wait
+//! for it (otherwise some file systems may commit the new name before the data, leaving an
+//! empty file there after the reboot). That sync is a wait for the disk: 2.0–5.6 ms for a
+//! 450-KB CSV on this project's ext4 test machine (`strace -T`), against about 5 ms of CPU for
+//! the whole `simulate inchworm` process that writes it. So what an output survives is chosen
+//! by what it costs to remake ([`Durability`]): fit and optimisation results, reports and
+//! synthetic datasets, seconds to hours of work, are synced; the trajectories of `simulate`,
+//! recomputed in milliseconds and written by scripts in the thousands, are not.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -28,6 +41,16 @@ const MAX_LINKS: usize = 40;
 /// The longest file name most file systems take (ext4, xfs, btrfs, APFS, NTFS: 255 bytes).
 const MAX_NAME: usize = 255;
 
+/// What a committed file survives (module docs, *Durability*).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    /// Synced before the rename: a power cut too leaves the old file or the new one.
+    PowerCut,
+    /// Renamed once complete, not synced: an error, Ctrl-C or a killed process leaves the old
+    /// file or the new one; after a power cut, what the file system had written.
+    Process,
+}
+
 /// A file being written: see the module docs for what happens with each kind of target.
 ///
 /// Writes are buffered. Nothing replaces the target until [`Output::commit`]; dropping an
@@ -38,6 +61,7 @@ pub struct Output {
     /// The path the caller gave, for messages.
     path: PathBuf,
     sink: Sink,
+    durability: Durability,
 }
 
 #[derive(Debug)]
@@ -207,7 +231,7 @@ impl Output {
     /// # Errors
     /// [`Error::Io`] naming `path` when it names a folder or an unusable name, or when the folder
     /// or the file cannot be created or opened.
-    pub fn create(path: &Path) -> Result<Self> {
+    pub fn create(path: &Path, durability: Durability) -> Result<Self> {
         let target = resolve(path)?;
         let sink = match target.clone() {
             #[cfg(unix)]
@@ -258,6 +282,7 @@ impl Output {
         Ok(Output {
             path: path.to_path_buf(),
             sink,
+            durability,
         })
     }
 
@@ -266,7 +291,8 @@ impl Output {
         Error::io(&self.path, err)
     }
 
-    /// Flushes the data and, for a file, syncs it to disk and renames it over the target.
+    /// Flushes the data and, for a file, syncs it to disk ([`Durability::PowerCut`]) and renames
+    /// it over the target.
     ///
     /// # Errors
     /// [`Error::Io`] naming the path when a write, the sync or the rename fails (the temporary
@@ -277,7 +303,9 @@ impl Output {
             Sink::InPlace(mut w) => w.flush().map_err(|e| Error::io(&path, &e)),
             Sink::Atomic { file, dest } => {
                 let tmp = file.into_inner().map_err(|e| Error::io(&path, e.error()))?;
-                tmp.as_file().sync_all().map_err(|e| Error::io(&path, &e))?;
+                if self.durability == Durability::PowerCut {
+                    tmp.as_file().sync_all().map_err(|e| Error::io(&path, &e))?;
+                }
                 tmp.persist(&dest).map_err(|e| Error::io(&path, &e.error))?;
                 Ok(())
             }
@@ -316,19 +344,21 @@ impl Write for Output {
 /// fails; the target is then left as it was.
 pub fn write_with(
     path: &Path,
+    durability: Durability,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
-    let mut out = Output::create(path)?;
+    let mut out = Output::create(path, durability)?;
     fill(&mut out).map_err(|e| out.error(&e))?;
     out.commit()
 }
 
-/// Writes `bytes` to `path` safely (module docs), creating parent folders of a new file.
+/// Writes `bytes` to `path` safely (module docs; synced, [`Durability::PowerCut`]), creating
+/// parent folders of a new file.
 ///
 /// # Errors
 /// [`Error::Io`] naming `path` when the folder cannot be created or the file written.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    write_with(path, |w| w.write_all(bytes))
+    write_with(path, Durability::PowerCut, |w| w.write_all(bytes))
 }
 
 /// Writes `value` as pretty JSON (with a final newline) to `path`, safely.
@@ -451,7 +481,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("fit.json");
         std::fs::write(&p, b"old").unwrap();
-        let mut out = Output::create(&p).unwrap();
+        let mut out = Output::create(&p, Durability::PowerCut).unwrap();
         out.write_all(b"new, half written").unwrap();
         out.flush().unwrap();
         // The temporary file is beside the target, under a name that says whose it is.
@@ -471,7 +501,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("run.csv");
         std::fs::write(&p, b"old").unwrap();
-        let err = write_with(&p, |w| {
+        let err = write_with(&p, Durability::Process, |w| {
             w.write_all(b"t [s]\n")?;
             Err(std::io::Error::other("disk on fire"))
         })

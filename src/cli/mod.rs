@@ -3,6 +3,8 @@
 //! Handlers return the process exit code: 0 success, 1 finished without converging, 2 bad input,
 //! usage or a failed write (errors are mapped to 2 by `main`).
 
+mod csv;
+
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -541,21 +543,19 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             let drive = inchworm::Drive::new(v * 1e3, f, a.duty.unwrap_or(0.5))?;
             let run = model.simulate(&drive, d, dt)?;
             let (mf, mh) = (model.m_front, model.m_hind);
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 writeln!(w, "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]")?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
                     let com = (mf * run.x_front[i] + mh * run.x_hind[i]) / (mf + mh);
-                    writeln!(
-                        w,
-                        "{:.6},{:.6},{:.6},{},{:.6}",
-                        run.t[i],
-                        run.x_front[i] * 1e3,
-                        run.x_hind[i] * 1e3,
-                        run.voltage[i] / 1e3,
-                        com * 1e3
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x_front[i] * 1e3, 6)
+                        .fixed(run.x_hind[i] * 1e3, 6)
+                        .shortest(run.voltage[i] / 1e3)
+                        .fixed(com * 1e3, 6)
+                        .end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             say!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
@@ -572,27 +572,26 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             check_duration(d, dt, 4 + 3 * model.n_links())?;
             let gait = model.gait(p * snake::PSI, f)?;
             let run = model.simulate(&gait, d, dt)?;
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 write!(w, "t [s],x [mm],y [mm],heading [rad]")?;
                 for k in 0..model.n_links() {
                     write!(w, ",link{k}_x [mm],link{k}_y [mm],link{k}_theta [rad]")?;
                 }
                 writeln!(w)?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
-                    write!(
-                        w,
-                        "{:.6},{:.4},{:.4},{:.6}",
-                        run.t[i],
-                        run.x[i] * 1e3,
-                        run.y[i] * 1e3,
-                        run.heading[i]
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x[i] * 1e3, 4)
+                        .fixed(run.y[i] * 1e3, 4)
+                        .fixed(run.heading[i], 6);
                     for l in &run.links[i] {
-                        write!(w, ",{:.4},{:.4},{:.6}", l[0] * 1e3, l[1] * 1e3, l[2])?;
+                        rows.fixed(l[0] * 1e3, 4)
+                            .fixed(l[1] * 1e3, 4)
+                            .fixed(l[2], 6);
                     }
-                    writeln!(w)?;
+                    rows.end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             say!("mean CoM speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
@@ -628,26 +627,24 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             let prep = simulate::Prepared::new(&model, &sched, cycles)?;
             pb.finish_and_clear();
             let run = prep.run(&simulate::contact(&model), &setup)?;
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 writeln!(
                     w,
                     "t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]"
                 )?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
                     let p = run.pressures[i];
-                    writeln!(
-                        w,
-                        "{:.6},{:.4},{:.4},{:.6},{:.5},{:.5},{:.5}",
-                        run.t[i],
-                        run.x[i] * 1e3,
-                        run.y[i] * 1e3,
-                        run.phi[i],
-                        p[0] / 1e6,
-                        p[1] / 1e6,
-                        p[2] / 1e6
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x[i] * 1e3, 4)
+                        .fixed(run.y[i] * 1e3, 4)
+                        .fixed(run.phi[i], 6)
+                        .fixed(p[0] / 1e6, 5)
+                        .fixed(p[1] / 1e6, 5)
+                        .fixed(p[2] / 1e6, 5)
+                        .end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             for (k, c) in run.cycles.iter().enumerate() {
                 say!(
