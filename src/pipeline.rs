@@ -1,14 +1,16 @@
 //! The jobs the CLI runs, as library functions: fit an experiment file, optimise a problem file,
-//! and list the files of a folder that the `all` command (in the CLI, which owns its progress bar
-//! and summary table) runs one by one. Each job dispatches on the model name, checks where it will write before
-//! the work starts (a bad `--out` must not cost an hour's optimisation) and writes its outputs
-//! through [`crate::io`].
+//! and the plan by which the `all` command (in the CLI, which owns its progress display and
+//! summary table) runs every file of a folder, several at once ([`Plan`], [`run_plan`]). Each job
+//! dispatches on the model name, checks where it will write before the work starts (a bad
+//! `--out` must not cost an hour's optimisation) and writes its outputs through [`crate::io`].
 
-use std::path::{Path, PathBuf};
+use std::path::{Component, Path, PathBuf};
+use std::sync::{Condvar, Mutex, PoisonError};
+use std::time::Duration;
 
 use crate::data::Kind;
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
+use crate::experiment::{Experiment, TrackObjective};
 use crate::fit::{self, FitResult};
 use crate::io::write_json;
 use crate::optimise::{self, Problem};
@@ -249,4 +251,241 @@ pub fn toml_files(dir: &Path) -> Result<Vec<PathBuf>> {
         .collect();
     v.sort();
     Ok(v)
+}
+
+/// One job of `all`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Job {
+    /// Fit this experiment file.
+    Fit(PathBuf),
+    /// Optimise this problem file.
+    Optimise(PathBuf),
+}
+
+impl Job {
+    /// The file the job runs.
+    pub fn file(&self) -> &Path {
+        match self {
+            Job::Fit(p) | Job::Optimise(p) => p,
+        }
+    }
+}
+
+/// How `all` runs its jobs: which must wait for which, and in which order the ready ones start.
+///
+/// Jobs are independent unless they touch the same file: an optimisation reads the fit JSON its
+/// problem file names (`fit = "../snake.json"`), which a fit job of the same run writes, and two
+/// jobs of one name write the same report folder. Such a pair runs one after the other, in the
+/// order of [`Plan::jobs`] (every fit, then every optimisation, each sorted by file name: the order
+/// `all` ran them in one at a time), so every job reads and leaves what it did then.
+///
+/// Of the jobs ready to start, the one with the longest chain of expected work ahead of it
+/// starts first (its own expected cost plus that of the longest chain of jobs waiting for it), so
+/// that a long job does not start last and leave a core idle at the end. The expected costs are
+/// fixed (see [`expected_cost`]), never timed, so the order depends on the files alone.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The jobs, in the order of the summary table.
+    pub jobs: Vec<Job>,
+    /// For each job, the earlier jobs it must wait for.
+    pub after: Vec<Vec<usize>>,
+    /// The jobs by priority, highest first.
+    pub priority: Vec<usize>,
+}
+
+/// What planning needs to know of a job file; read cheaply and leniently (a file that cannot be
+/// read plans as touching nothing and fails with its own error when the job runs).
+#[derive(Debug, Default)]
+struct Outline {
+    /// Files and folders written.
+    writes: Vec<PathBuf>,
+    /// Files read that another job may write.
+    reads: Vec<PathBuf>,
+    /// [`expected_cost`].
+    cost: u32,
+}
+
+/// Expected wall time of a job on two cores, in seconds, by model and kind: the targets of the
+/// performance table (a snake fit 20 s, its Fréchet fit 30 s, the gait map 10 s, the rolling
+/// contact fit and each rolling schedule search 20 s), and 1 s for the closed-form models (the
+/// inchworm, the bending law). Only their order matters: it decides which ready job starts first.
+fn expected_cost(job: &Job, model: &str, tracks: bool, frechet: bool) -> u32 {
+    match (job, model) {
+        (Job::Fit(_), "snake") if frechet => 30,
+        (Job::Fit(_), "snake") | (Job::Optimise(_), "rolling") => 20,
+        (Job::Fit(_), "rolling") if tracks => 20,
+        (Job::Optimise(_), "snake") => 10,
+        _ => 1,
+    }
+}
+
+/// `path` with `.` and `..` removed lexically, made absolute against the current folder, so
+/// that two spellings of one file compare equal (`fits/optimise/../snake.json`).
+fn normal(path: &Path) -> PathBuf {
+    let mut out = std::env::current_dir().unwrap_or_default();
+    if path.is_absolute() {
+        out = PathBuf::new();
+    }
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
+fn outline(job: &Job, outputs: Outputs) -> Outline {
+    let report = |name: &str| normal(&outputs.root.join(name));
+    match job {
+        Job::Fit(path) => {
+            let Ok(exp) = Experiment::read(path) else {
+                return Outline::default();
+            };
+            let tracks = exp.data.iter().any(|d| d.kind == Kind::ComTrack);
+            let frechet = exp.fit.objective == TrackObjective::Frechet;
+            Outline {
+                writes: vec![normal(&default_json(path, &exp.name)), report(&exp.name)],
+                reads: Vec::new(),
+                cost: expected_cost(job, exp.model, tracks, frechet),
+            }
+        }
+        Job::Optimise(path) => {
+            let table = std::fs::read_to_string(path)
+                .ok()
+                .and_then(|t| t.parse::<toml::Table>().ok())
+                .unwrap_or_default();
+            let key = |k: &str| table.get(k).and_then(|v| v.as_str());
+            let mut o = Outline {
+                cost: expected_cost(job, key("model").unwrap_or_default(), false, false),
+                ..Outline::default()
+            };
+            if let Some(name) = key("name") {
+                let json = default_json(path, name);
+                let csv = json.with_file_name(optimise::rolling::schedule_csv_name(name));
+                o.writes = vec![normal(&json), normal(&csv), report(name)];
+            }
+            if let Some(fit) = key("fit") {
+                o.reads
+                    .push(normal(&path.parent().unwrap_or(Path::new(".")).join(fit)));
+            }
+            o
+        }
+    }
+}
+
+impl Plan {
+    /// Plans `jobs` (in the order of the summary table), whose outputs go where `outputs` says.
+    pub fn new(jobs: Vec<Job>, outputs: Outputs) -> Plan {
+        let outlines: Vec<Outline> = jobs.iter().map(|j| outline(j, outputs)).collect();
+        let meets = |a: &[PathBuf], b: &[PathBuf]| a.iter().any(|p| b.contains(p));
+        let after: Vec<Vec<usize>> = (0..jobs.len())
+            .map(|j| {
+                let b = &outlines[j];
+                (0..j)
+                    .filter(|&i| {
+                        let a = &outlines[i];
+                        meets(&a.writes, &b.writes)
+                            || meets(&a.writes, &b.reads)
+                            || meets(&a.reads, &b.writes)
+                    })
+                    .collect()
+            })
+            .collect();
+        // The chain of work from each job on, latest jobs first (a job waits only for earlier
+        // ones, so its waiters' chains are known when it is reached).
+        let mut chain: Vec<u32> = outlines.iter().map(|o| o.cost).collect();
+        for j in (0..jobs.len()).rev() {
+            for &i in &after[j] {
+                chain[i] = chain[i].max(outlines[i].cost + chain[j]);
+            }
+        }
+        let mut priority: Vec<usize> = (0..jobs.len()).collect();
+        // Stable: equal chains keep the table's order.
+        priority.sort_by_key(|&j| std::cmp::Reverse(chain[j]));
+        Plan {
+            jobs,
+            after,
+            priority,
+        }
+    }
+}
+
+/// Runs every job of `plan` with `run` (given the job's index), as many at once as rayon has
+/// threads, and returns the results in the order of [`Plan::jobs`].
+///
+/// Each thread of rayon's pool takes the next ready job by priority and runs it; the jobs'
+/// own parallel loops share the same pool, so the machine is never asked for more threads than
+/// it has, and a thread that finds no job ready (all wait for running ones) helps with the
+/// running jobs' parallel work instead. With one thread the jobs run one by one, in priority
+/// order.
+pub fn run_plan<R: Send>(plan: &Plan, run: &(dyn Fn(usize) -> R + Sync)) -> Vec<R> {
+    /// Jobs started and jobs done.
+    struct State {
+        started: Vec<bool>,
+        done: Vec<bool>,
+    }
+    let n = plan.jobs.len();
+    let state = Mutex::new(State {
+        started: vec![false; n],
+        done: vec![false; n],
+    });
+    let changed = Condvar::new();
+    let results: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    let lock = || state.lock().unwrap_or_else(PoisonError::into_inner);
+    // The next job to start, marked started; `Err(true)` when none is ready yet, `Err(false)`
+    // when every job has started.
+    let next = |st: &mut State| -> std::result::Result<usize, bool> {
+        let ready = plan
+            .priority
+            .iter()
+            .copied()
+            .find(|&j| !st.started[j] && plan.after[j].iter().all(|&i| st.done[i]));
+        match ready {
+            Some(j) => {
+                st.started[j] = true;
+                Ok(j)
+            }
+            None => Err(st.started.iter().any(|s| !s)),
+        }
+    };
+    let worker = || loop {
+        let got = next(&mut lock());
+        match got {
+            Ok(j) => {
+                let r = run(j);
+                *results[j].lock().unwrap_or_else(PoisonError::into_inner) = Some(r);
+                lock().done[j] = true;
+                changed.notify_all();
+            }
+            Err(false) => break,
+            Err(true) => {
+                // Help the running jobs; wait for one to end when they have nothing to share.
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    let st = lock();
+                    let _ = changed.wait_timeout(st, Duration::from_millis(5));
+                }
+            }
+        }
+    };
+    let threads = rayon::current_num_threads().clamp(1, n.max(1));
+    // Exactly one loop per thread: a thread waiting inside a job's parallel loop then only
+    // ever takes that loop's (short) pieces of work, never a whole other job, which would hold
+    // up the job below it on its stack until it finished.
+    rayon::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|_| worker());
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| {
+            r.into_inner()
+                .unwrap_or_else(PoisonError::into_inner)
+                .expect("every job of the plan ran")
+        })
+        .collect()
 }
