@@ -489,3 +489,92 @@ pub fn run_plan<R: Send>(plan: &Plan, run: &(dyn Fn(usize) -> R + Sync)) -> Vec<
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped files' plan, and a job's index by file stem.
+    fn shipped() -> (Plan, impl Fn(&str) -> usize) {
+        let fits = toml_files(Path::new("fits")).unwrap();
+        let problems = toml_files(Path::new("fits/optimise")).unwrap();
+        let jobs: Vec<Job> = fits
+            .into_iter()
+            .map(Job::Fit)
+            .chain(problems.into_iter().map(Job::Optimise))
+            .collect();
+        let stems: Vec<String> = jobs
+            .iter()
+            .map(|j| j.file().file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        let outputs = Outputs {
+            json: None,
+            report: None,
+            root: Path::new("reports"),
+        };
+        let plan = Plan::new(jobs, outputs);
+        (plan, move |s: &str| {
+            stems.iter().position(|x| x == s).unwrap()
+        })
+    }
+
+    #[test]
+    fn an_optimisation_waits_for_the_fit_it_reads_and_independent_jobs_for_nothing() {
+        let (plan, at) = shipped();
+        let after = |s: &str| &plan.after[at(s)];
+        assert_eq!(after("inchworm_fastest"), &[at("inchworm")]);
+        assert_eq!(after("snake_fastest"), &[at("snake")]);
+        assert_eq!(after("rolling_fastest"), &[at("rolling_contact")]);
+        assert_eq!(after("rolling_steepest"), &[at("rolling_contact")]);
+        for s in ["inchworm", "marchese_pleated", "snake", "snake_frechet"] {
+            assert!(after(s).is_empty(), "{s}: {:?}", after(s));
+        }
+    }
+
+    #[test]
+    fn the_longest_chain_of_work_starts_first_and_the_closed_form_fits_last() {
+        let (plan, at) = shipped();
+        // The contact fit and the two schedule searches that wait for it: 20 + 20 s.
+        assert_eq!(plan.priority[0], at("rolling_contact"));
+        let rank = |s: &str| plan.priority.iter().position(|&j| j == at(s)).unwrap();
+        assert!(rank("snake_frechet") < rank("rolling_fastest"));
+        assert!(rank("snake") < rank("snake_fastest"));
+        for light in [
+            "inchworm",
+            "marchese_pleated",
+            "marchese_ribbed",
+            "rolling_bending",
+        ] {
+            assert!(rank(light) > rank("snake_fastest"), "{light}");
+        }
+    }
+
+    #[test]
+    fn two_jobs_of_one_name_run_one_after_the_other() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = std::fs::read_to_string("fits/inchworm.toml").unwrap();
+        for f in ["a.toml", "b.toml"] {
+            std::fs::write(dir.path().join(f), &text).unwrap();
+        }
+        let reports = dir.path().join("reports");
+        let outputs = Outputs {
+            json: None,
+            report: None,
+            root: &reports,
+        };
+        let jobs = toml_files(dir.path())
+            .unwrap()
+            .into_iter()
+            .map(Job::Fit)
+            .collect();
+        let plan = Plan::new(jobs, outputs);
+        assert_eq!(plan.after, [vec![], vec![0]]);
+        let order = Mutex::new(Vec::new());
+        let ran = run_plan(&plan, &|j| {
+            order.lock().unwrap().push(j);
+            j * 10
+        });
+        assert_eq!(ran, [0, 10]);
+        assert_eq!(order.into_inner().unwrap(), [0, 1]);
+    }
+}

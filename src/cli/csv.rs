@@ -96,7 +96,7 @@ fn push_fixed(out: &mut Vec<u8>, v: f64, decimals: usize) {
     // `EXACT` it and the subtraction are exact.)
     let whole = y as u64;
     let frac = y - whole as f64;
-    if !(y < EXACT) || (frac - 0.5).abs() <= 2.0 * f64::EPSILON * y {
+    if y.is_nan() || y >= EXACT || (frac - 0.5).abs() <= 2.0 * f64::EPSILON * y {
         // Writing into a `Vec` cannot fail.
         let _ = write!(out, "{v:.decimals$}");
         return;

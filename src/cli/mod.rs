@@ -218,12 +218,20 @@ pub struct SimulateArgs {
     pub out: PathBuf,
 }
 
+/// A progress bar on stderr (hidden under `--quiet`, and by indicatif when stderr is not a
+/// terminal): a count of `len` steps, or of evaluations when `len` is 0.
 fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
-    let pb = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr())
-    };
+    let pb = styled(len, msg);
+    if !quiet {
+        pb.set_draw_target(ProgressDrawTarget::stderr());
+    }
+    pb.enable_steady_tick(Duration::from_millis(200));
+    pb
+}
+
+/// A bar as [`bar`] draws it, drawn nowhere yet (a [`MultiProgress`] adds it to its lines).
+fn styled(len: u64, msg: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
     let style = if len == 0 {
         ProgressStyle::with_template("{spinner} {msg} {pos} evaluations [{elapsed}]")
     } else {
@@ -233,7 +241,6 @@ fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
         pb.set_style(s.progress_chars("=> "));
     }
     pb.set_message(msg.to_string());
-    pb.enable_steady_tick(Duration::from_millis(200));
     pb
 }
 
@@ -767,7 +774,8 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
     } else {
         MultiProgress::with_draw_target(ProgressDrawTarget::stderr())
     };
-    let overall = multi.add(bar(quiet, total as u64, "sorofit all"));
+    let overall = multi.add(styled(total as u64, "sorofit all"));
+    overall.enable_steady_tick(Duration::from_millis(200));
     /// A job's row, and whether it failed or did not converge.
     struct Row {
         text: String,
@@ -782,10 +790,8 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
             pipeline::Job::Optimise(_) => "optimising",
         };
         // Each running job's own line, above the overall bar.
-        let line = multi.insert_before(
-            &overall,
-            bar(quiet, 0, &format!("{what} {}", file.display())),
-        );
+        let line = multi.insert_before(&overall, styled(0, &format!("{what} {}", file.display())));
+        line.enable_steady_tick(Duration::from_millis(200));
         let result = match job {
             pipeline::Job::Fit(_) => {
                 pipeline::fit_file(file, outputs, &|n| line.set_position(n as u64)).map(|run| Row {
