@@ -3,6 +3,8 @@
 //! Handlers return the process exit code: 0 success, 1 finished without converging, 2 bad input,
 //! usage or a failed write (errors are mapped to 2 by `main`).
 
+mod csv;
+
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -10,7 +12,7 @@ use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context};
 use clap::{Args, Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use sorofit::data::{self, Kind, LoadOptions};
 use sorofit::fit::FitResult;
@@ -216,12 +218,20 @@ pub struct SimulateArgs {
     pub out: PathBuf,
 }
 
+/// A progress bar on stderr (hidden under `--quiet`, and by indicatif when stderr is not a
+/// terminal): a count of `len` steps, or of evaluations when `len` is 0.
 fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
-    let pb = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr())
-    };
+    let pb = styled(len, msg);
+    if !quiet {
+        pb.set_draw_target(ProgressDrawTarget::stderr());
+    }
+    pb.enable_steady_tick(Duration::from_millis(200));
+    pb
+}
+
+/// A bar as [`bar`] draws it, drawn nowhere yet (a [`MultiProgress`] adds it to its lines).
+fn styled(len: u64, msg: &str) -> ProgressBar {
+    let pb = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
     let style = if len == 0 {
         ProgressStyle::with_template("{spinner} {msg} {pos} evaluations [{elapsed}]")
     } else {
@@ -231,7 +241,6 @@ fn bar(quiet: bool, len: u64, msg: &str) -> ProgressBar {
         pb.set_style(s.progress_chars("=> "));
     }
     pb.set_message(msg.to_string());
-    pb.enable_steady_tick(Duration::from_millis(200));
     pb
 }
 
@@ -541,21 +550,19 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             let drive = inchworm::Drive::new(v * 1e3, f, a.duty.unwrap_or(0.5))?;
             let run = model.simulate(&drive, d, dt)?;
             let (mf, mh) = (model.m_front, model.m_hind);
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 writeln!(w, "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]")?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
                     let com = (mf * run.x_front[i] + mh * run.x_hind[i]) / (mf + mh);
-                    writeln!(
-                        w,
-                        "{:.6},{:.6},{:.6},{},{:.6}",
-                        run.t[i],
-                        run.x_front[i] * 1e3,
-                        run.x_hind[i] * 1e3,
-                        run.voltage[i] / 1e3,
-                        com * 1e3
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x_front[i] * 1e3, 6)
+                        .fixed(run.x_hind[i] * 1e3, 6)
+                        .shortest(run.voltage[i] / 1e3)
+                        .fixed(com * 1e3, 6)
+                        .end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             say!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
@@ -572,27 +579,26 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             check_duration(d, dt, 4 + 3 * model.n_links())?;
             let gait = model.gait(p * snake::PSI, f)?;
             let run = model.simulate(&gait, d, dt)?;
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 write!(w, "t [s],x [mm],y [mm],heading [rad]")?;
                 for k in 0..model.n_links() {
                     write!(w, ",link{k}_x [mm],link{k}_y [mm],link{k}_theta [rad]")?;
                 }
                 writeln!(w)?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
-                    write!(
-                        w,
-                        "{:.6},{:.4},{:.4},{:.6}",
-                        run.t[i],
-                        run.x[i] * 1e3,
-                        run.y[i] * 1e3,
-                        run.heading[i]
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x[i] * 1e3, 4)
+                        .fixed(run.y[i] * 1e3, 4)
+                        .fixed(run.heading[i], 6);
                     for l in &run.links[i] {
-                        write!(w, ",{:.4},{:.4},{:.6}", l[0] * 1e3, l[1] * 1e3, l[2])?;
+                        rows.fixed(l[0] * 1e3, 4)
+                            .fixed(l[1] * 1e3, 4)
+                            .fixed(l[2], 6);
                     }
-                    writeln!(w)?;
+                    rows.end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             say!("mean CoM speed {:.2} mm/s", run.mean_speed * 1e3);
             Ok(ExitCode::SUCCESS)
@@ -628,26 +634,24 @@ fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             let prep = simulate::Prepared::new(&model, &sched, cycles)?;
             pb.finish_and_clear();
             let run = prep.run(&simulate::contact(&model), &setup)?;
-            io::write_with(&a.out, |w| {
+            io::write_with(&a.out, io::Durability::Process, |w| {
                 writeln!(
                     w,
                     "t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]"
                 )?;
+                let mut rows = csv::Rows::new(w);
                 for i in 0..run.t.len() {
                     let p = run.pressures[i];
-                    writeln!(
-                        w,
-                        "{:.6},{:.4},{:.4},{:.6},{:.5},{:.5},{:.5}",
-                        run.t[i],
-                        run.x[i] * 1e3,
-                        run.y[i] * 1e3,
-                        run.phi[i],
-                        p[0] / 1e6,
-                        p[1] / 1e6,
-                        p[2] / 1e6
-                    )?;
+                    rows.fixed(run.t[i], 6)
+                        .fixed(run.x[i] * 1e3, 4)
+                        .fixed(run.y[i] * 1e3, 4)
+                        .fixed(run.phi[i], 6)
+                        .fixed(p[0] / 1e6, 5)
+                        .fixed(p[1] / 1e6, 5)
+                        .fixed(p[2] / 1e6, 5)
+                        .end()?;
                 }
-                Ok(())
+                rows.finish()
             })?;
             for (k, c) in run.cycles.iter().enumerate() {
                 say!(
@@ -735,6 +739,11 @@ fn models_json() -> anyhow::Result<String> {
 
 /// `sorofit all`: every job is run even when another fails, so one bad file does not hide the
 /// other results; each failure is a row of the summary table with its error.
+///
+/// The jobs run several at once ([`pipeline::run_plan`]); each shows one line on stderr while
+/// it runs, under a bar of the jobs done. The table is printed at the end, its rows in the
+/// order of the files whatever order the jobs ended in, and the index is rebuilt once, when
+/// every job has ended.
 fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
     io::check_output_dir(reports)?;
     report::check_index(reports)?;
@@ -748,76 +757,108 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
     if exps.is_empty() && problems.is_empty() {
         bail!("{}: no *.toml experiment or problem files", fits.display());
     }
-    let total = exps.len() + problems.len();
-    let pb = bar(quiet, total as u64, "sorofit all");
-    let mut rows = Vec::new();
-    let (mut failed, mut unconverged) = (0usize, false);
     let outputs = pipeline::Outputs {
         json: None,
         report: None,
         root: reports,
     };
-    // A failed job's row: the file (its name inside may be what is broken) and the error.
-    let mut failure = |file: &Path, job: &str, e: &sorofit::error::Error| {
-        failed += 1;
-        pb.suspend(|| eprintln!("error: {e}"));
-        let stem = file.file_name().map_or_else(
-            || file.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        // The table keeps one line a job; the whole message (a TOML error draws its line and
-        // a caret) went to stderr above.
-        let msg = e.to_string();
-        let first = msg.lines().next().unwrap_or_default();
-        let more = if msg.lines().nth(1).is_some() {
-            " …"
-        } else {
-            ""
-        };
-        format!("{stem:<24} {:<9} {job:<9} FAILED: {first}{more}", "")
+    let jobs = exps
+        .into_iter()
+        .map(pipeline::Job::Fit)
+        .chain(problems.into_iter().map(pipeline::Job::Optimise))
+        .collect();
+    let plan = pipeline::Plan::new(jobs, outputs);
+    let total = plan.jobs.len();
+    let multi = if quiet {
+        MultiProgress::with_draw_target(ProgressDrawTarget::hidden())
+    } else {
+        MultiProgress::with_draw_target(ProgressDrawTarget::stderr())
     };
-    for e in &exps {
-        pb.set_message(format!("fitting {}", e.display()));
-        match pipeline::fit_file(e, outputs, &|_| {}) {
-            Ok(run) => {
-                unconverged |= !run.result.converged;
-                rows.push(format!(
-                    "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
-                    run.result.name,
-                    run.result.model,
-                    run.result.termination,
-                    run.result.rmse,
-                    run.result.warnings.len()
-                ));
+    let overall = multi.add(styled(total as u64, "sorofit all"));
+    overall.enable_steady_tick(Duration::from_millis(200));
+    /// A job's row, and whether it failed or did not converge.
+    struct Row {
+        text: String,
+        failed: bool,
+        unconverged: bool,
+    }
+    let run = |j: usize| -> Row {
+        let job = &plan.jobs[j];
+        let file = job.file();
+        let what = match job {
+            pipeline::Job::Fit(_) => "fitting",
+            pipeline::Job::Optimise(_) => "optimising",
+        };
+        // Each running job's own line, above the overall bar.
+        let line = multi.insert_before(&overall, styled(0, &format!("{what} {}", file.display())));
+        line.enable_steady_tick(Duration::from_millis(200));
+        let result = match job {
+            pipeline::Job::Fit(_) => {
+                pipeline::fit_file(file, outputs, &|n| line.set_position(n as u64)).map(|run| Row {
+                    text: format!(
+                        "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
+                        run.result.name,
+                        run.result.model,
+                        run.result.termination,
+                        run.result.rmse,
+                        run.result.warnings.len()
+                    ),
+                    failed: false,
+                    unconverged: !run.result.converged,
+                })
             }
-            Err(err) => rows.push(failure(e, "fit", &err)),
-        }
-        pb.inc(1);
-    }
-    for p in &problems {
-        pb.set_message(format!("optimising {}", p.display()));
-        match pipeline::optimise_file(p, outputs, &|_| {}) {
-            Ok(run) => rows.push(format!(
-                "{:<24} {:<9} optimise  {}",
-                run.name, "", run.summary
-            )),
-            Err(err) => rows.push(failure(p, "optimise", &err)),
-        }
-        pb.inc(1);
-    }
+            pipeline::Job::Optimise(_) => {
+                pipeline::optimise_file(file, outputs, &|n| line.set_position(n)).map(|run| Row {
+                    text: format!("{:<24} {:<9} optimise  {}", run.name, "", run.summary),
+                    failed: false,
+                    unconverged: false,
+                })
+            }
+        };
+        line.finish_and_clear();
+        multi.remove(&line);
+        overall.inc(1);
+        result.unwrap_or_else(|e| {
+            // The whole message (a TOML error draws its line and a caret) goes to stderr, the
+            // table keeps one line a job. `suspend` keeps it off the progress lines.
+            multi.suspend(|| eprintln!("error: {e}"));
+            let stem = file.file_name().map_or_else(
+                || file.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            let msg = e.to_string();
+            let first = msg.lines().next().unwrap_or_default();
+            let more = if msg.lines().nth(1).is_some() {
+                " …"
+            } else {
+                ""
+            };
+            let job = match job {
+                pipeline::Job::Fit(_) => "fit",
+                pipeline::Job::Optimise(_) => "optimise",
+            };
+            Row {
+                text: format!("{stem:<24} {:<9} {job:<9} FAILED: {first}{more}", ""),
+                failed: true,
+                unconverged: false,
+            }
+        })
+    };
+    let rows = pipeline::run_plan(&plan, &run);
     // Every job may have failed before writing anything; the index then says "No results".
     std::fs::create_dir_all(reports).with_context(|| format!("{}", reports.display()))?;
     report::write_index(reports)?;
-    pb.finish_and_clear();
+    overall.finish_and_clear();
     say!("{:<24} {:<9} {:<9} result", "name", "model", "job");
-    for r in rows {
-        say!("{r}");
+    for r in &rows {
+        say!("{}", r.text);
     }
     say!("reports: {}", reports.join("index.html").display());
+    let failed = rows.iter().filter(|r| r.failed).count();
     Ok(if failed > 0 {
         eprintln!("error: {failed} of {total} jobs failed (rows marked FAILED above)");
         ExitCode::from(2)
-    } else if unconverged {
+    } else if rows.iter().any(|r| r.unconverged) {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
