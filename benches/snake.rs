@@ -1,5 +1,4 @@
-//! Snake benchmarks: one 12-s run from rest (N = 5, defaults; and at the former v_eps = 2 mm/s)
-//! at 4.5 psi, 1/4 Hz, and the full fit of the shipped experiment `fits/snake.toml` (nine CoM
+//! Snake benchmarks: one 12-s run from rest (N = 5, defaults) at 4.5 psi, 1/4 Hz, and the full fit of the shipped experiment `fits/snake.toml` (nine CoM
 //! tracks, a sweep, two priors).
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
@@ -11,17 +10,6 @@ fn simulate_12s(c: &mut Criterion) {
     let gait = s.gait(4.5 * snake::PSI, 0.25).unwrap();
     c.bench_function("snake/simulate_12s/N=5/4.5psi/0.25Hz", |b| {
         b.iter(|| s.simulate(std::hint::black_box(&gait), 12.0, 0.1).unwrap())
-    });
-    // The former default regularisation, for the cost of converging it (models::snake docs).
-    let mut p = defaults("snake").unwrap();
-    p.set_display("v_eps", 2.0).unwrap();
-    let coarse = snake::Snake::from_params(&p).unwrap();
-    c.bench_function("snake/simulate_12s/N=5/4.5psi/0.25Hz/v_eps=2mm_s", |b| {
-        b.iter(|| {
-            coarse
-                .simulate(std::hint::black_box(&gait), 12.0, 0.1)
-                .unwrap()
-        })
     });
 }
 

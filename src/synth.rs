@@ -211,9 +211,7 @@ pub fn snake(
 ) -> Result<Vec<PathBuf>> {
     use crate::models::snake::{Gait, Snake, PSI};
     use rayon::prelude::*;
-    // The truth is integrated far tighter than a fit does (rtol 1e-8 against the default 1e-3),
-    // so the data carry no integrator error of their own.
-    let model = Snake::from_params(params)?.with_tolerances(1e-8, 1e-11)?;
+    let model = Snake::from_params(params)?;
     let lag = params.get("phase_lag")?;
     let gaits: Vec<(f64, f64)> = campaign
         .pressures

@@ -1,11 +1,7 @@
 //! Parameter recovery for the snake: synthetic CoM tracks and a speed sweep from known
 //! parameters (a seed other than the shipped one), fitted from other starting values, must give
 //! intervals that contain the truth.
-//!
-//! Truth and fit both use v_eps = 2 mm/s rather than the converged default (0.0625 mm/s): what is
-//! tested is the fitter's recovery and its intervals, which do not depend on the regularisation,
-//! and a 12-s run is ≈ 10× cheaper there. The shipped fit (`fits/snake.toml`) checks recovery at
-//! the default.
+//! Truth and fit use the model's defaults, the exact-Coulomb time-stepping at its default step.
 
 use sorofit::experiment::Experiment;
 use sorofit::fit::{self, snake::SnakeObjective};
@@ -17,7 +13,6 @@ fn recovers_friction_lag_and_gain_from_tracks() {
     let dir = tempfile::tempdir().unwrap();
     let truth = [("Ut", 0.09), ("Un", 0.6), ("tau_a", 0.8), ("dS", 1.1)];
     let mut p = models::defaults("snake").unwrap();
-    p.set_display("v_eps", 2.0).unwrap();
     for (n, v) in truth {
         p.set_display(n, v).unwrap();
     }
@@ -35,7 +30,7 @@ fn recovers_friction_lag_and_gain_from_tracks() {
     }
     toml.push_str("[[data]]\nkind = \"speed-sweep\"\npath = \"speed_sweep.csv\"\n");
     toml.push_str(
-        "[params]\nv_eps = 2.0\nUt = { value = 0.11, prior = [0.09, 0.005] }\nUn = { value = 0.5, prior = [0.6, 0.03] }\ntau_a = { value = 1.0 }\ndS = { value = 0.9 }\n",
+        "[params]\nUt = { value = 0.11, prior = [0.09, 0.005] }\nUn = { value = 0.5, prior = [0.6, 0.03] }\ntau_a = { value = 1.0 }\ndS = { value = 0.9 }\n",
     );
     let path = dir.path().join("e.toml");
     std::fs::write(&path, toml).unwrap();

@@ -41,11 +41,6 @@ use crate::params::ParamSet;
 /// millimetre, while finer output would only cost allocation.
 const SIM_DT: f64 = 5e-3;
 
-/// Integration tolerances of the fit's simulations (the model's default is rtol 1e-3, atol 1e-6;
-/// the module doc says why a fit needs tighter ones).
-const FIT_RTOL: f64 = 1e-5;
-const FIT_ATOL: f64 = 1e-8;
-
 /// What one block compares.
 #[derive(Debug, Clone)]
 enum Target {
@@ -231,9 +226,7 @@ impl Objective for SnakeObjective {
     }
 
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
-        let model = Snake::from_params(p)
-            .and_then(|s| s.with_tolerances(FIT_RTOL, FIT_ATOL))
-            .map_err(|e| EvalError(e.to_string()))?;
+        let model = Snake::from_params(p).map_err(|e| EvalError(e.to_string()))?;
         // One simulation per trial or sweep point, all in parallel.
         enum Job<'a> {
             Trial(&'a Gait, &'a [f64], &'a [f64]),

@@ -1,136 +1,9 @@
 //! Pressure-operated soft snake (docs/models.md §2; Luo, Agheli & Onal, IDETC 2014).
 //!
-//! N rigid links (mass m, inertia J, half-length l1) joined by N−1 constant-curvature soft
-//! segments of arc length l2. Link 0 is the tail, link N−1 the head. Generalised coordinates
-//! q = (x₀, y₀, θ₀ … θ_{N−1}): the centre of the tail link and every link's angle.
-//!
-//! # Equations
-//! - Kinematics, exact and non-singular when straight: with ū_k = (θ_k+θ_{k+1})/2,
-//!   w_k = (θ_{k+1}−θ_k)/2, e(φ) = (cos φ, sin φ), sinc w = sin w / w,
-//!   r_{k+1} = r_k + l1·e(θ_k) + l2·sinc(w_k)·e(ū_k) + l1·e(θ_{k+1})
-//!   (the chord of an arc of length l2 turning from θ_k to θ_{k+1}). The paper's eqs. 3/17 divide
-//!   by κ and are dimensionally wrong; sinc and its two derivatives use their Taylor series for
-//!   |w| < 0.1 so nothing cancels catastrophically at κ = 0.
-//! - Lagrange: M(q)·q̈ = Σ_k J_kᵀ(f_k − m·J̇_k·q̇) + [0, 0, Dᵀτ], M = m·Σ J_kᵀJ_k +
-//!   diag(0, 0, J·I_N), J_k = ∂r_k/∂q, written analytically (checked against finite differences by
-//!   proptest); J̇_k·q̇ is the quadratic velocity term, also analytic. M is solved by Cholesky.
-//! - Segment moment τ_k = u_k − EI·κ_k − η·κ̇_k, κ_k = (θ_k − θ_{k+1})/l2, u_k = ΔS·l2·P̃_k. The
-//!   paper has only the pressure term; without the stiffness a constant pressure bends a segment
-//!   without bound and friction never shapes the body.
-//! - Actuators: two chambers per segment, one bending each way, u_k = u⁺_k − u⁻_k, each with a
-//!   first-order lag τ·u̇ = ΔS·l2·P_cmd − u, τ = `tau_a` while a chamber is commanded to
-//!   inflate and `tau_vent` while it vents. With `tau_vent` = `tau_a` this is exactly the
-//!   single lag τ_a·dP̃/dt = P(t) − P̃ on the net pressure (the equations are linear). Torques are
-//!   kept as state (N·m) rather than pascals so one absolute tolerance fits every component.
-//! - Gait (serpentine square wave): P_k(t) = P0·sign(sin(2π·f·t + k·Δφ)); the wave travels from
-//!   head to tail, so the snake crawls headward (+x from the initial straight pose).
-//! - Friction on every link, anisotropic Coulomb regularised (paper eq. 5 with the sign of its
-//!   second row fixed): f_k = −m·g·[Ut·tanh(v_t/v_eps)·t_k + Un·tanh(v_n/v_eps)·n_k], with
-//!   t_k = e(θ_k), n_k = e(θ_k + π/2), v_t, v_n the link centre's velocity along them. It acts at
-//!   the link centre, so it exerts no couple about the link itself (the paper's assumption too).
-//!   tanh replaces sign: a true Coulomb law needs stick/slip switching with no unique solution for
-//!   a chain; below v_eps the force is viscous-like with slope m·g·U/v_eps.
-//! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
-//!   and the complete model tends to the simplified one as l1 → 0 (tested).
-//!
-//! # The friction regularisation, and why it does not matter at the default
-//! The speed converges to the Coulomb limit linearly in v_eps (tested), and the regularisation is
-//! only harmless where halving v_eps no longer moves the answer. Mean CoM speeds (mm/s) of 12-s
-//! runs from rest at the default tolerances, and the cost of the 4.5 psi, 1/4 Hz run (RHS
-//! evaluations; wall time on one core of the 2-core build machine):
-//!
-//! | v_eps (mm/s) | 1/6 Hz | 1/4 Hz | 1/3 Hz (4.5 psi) | 3.5 psi | 5 psi (1/3 Hz) | evals | ms |
-//! |---|---|---|---|---|---|---|---|
-//! | 2 | 17.89 | 22.05 | 20.12 | 8.92 | 24.94 | 6.0k | 7.9 |
-//! | 1 | 18.55 | 22.51 | 21.39 | 10.37 | 25.80 | 8.6k | 11 |
-//! | 0.5 | 18.89 | 22.72 | 22.07 | 11.07 | 26.17 | 13.7k | 21 |
-//! | 0.25 | 19.07 | 22.81 | 22.43 | 11.42 | 26.36 | 23k | 29 |
-//! | 0.125 | 19.16 | 22.85 | 22.61 | 11.60 | 26.45 | 41k | 51 |
-//! | **0.0625** | **19.20** | **22.86** | **22.70** | **11.69** | **26.49** | **60k** | **73** |
-//! | 0.03125 | 19.21 | 22.87 | 22.74 | 11.71 | 26.51 | 122k | 154 |
-//! | 0.02 | 19.22 | 22.87 | 22.73 | 11.73 | 26.52 | 223k | 274 |
-//!
-//! (`sorofit simulate snake --set v_eps=V --pressure P --frequency F --duration 12 --out x.csv`
-//! prints each speed; evaluations from [`SnakeRun::rhs_evals`] and times from a timed
-//! throwaway loop on the then quiet machine, whose 7.9 ms at 2 mm/s matched `cargo bench --bench
-//! snake`'s figure at that default.) The slow gait at low pressure
-//! is the most sensitive: at 3.5 psi, 1/3 Hz halving v_eps changes the speed by 16, 6.8, 3.2,
-//! 1.5, 0.76 and 0.25 % going down the table. The "< 0.5 % for v_eps 0.5–2 mm/s" first specified
-//! does not hold for this model (3.0 % at 1/4 Hz, 24 % at 3.5 psi). The default is therefore
-//! **v_eps = 0.0625 mm/s**, the largest value of the halving sequence where halving it moves
-//! every headline speed by < 0.5 % (worst 0.25 %, tested); it sits within 0.3 % of the Coulomb
-//! limit extrapolated from the finer rows.
-//!
-//! The price is time: the integration must resolve every stick–slip transition, whose width in
-//! time scales with v_eps, so the cost grows roughly as v_eps^(−0.7) even though the W-method
-//! removes the stiffness limit (looser tolerances do not help: at rtol 1e-2 more steps are
-//! rejected and the run costs more). A 12-s run takes ≈ 73 ms instead of 8 ms; the 20 ms budget
-//! holds only above v_eps ≈ 0.5 mm/s, where the speeds are still 1–7 % off. Set `v_eps = 2` for
-//! quick, qualitative studies (the ordering of the headline gaits holds there too).
-//!
-//! Consequence for the prototype numbers (docs/models.md §2, computed at v_eps = 2 mm/s): at the
-//! converged default, 1/6, 1/4, 1/3 Hz give 19.2, 22.9, 22.7 mm/s (prototype 17.9, 22.0, 20.1:
-//! +7, +4, +13 %) and 3.5, 4.5, 5 psi give 11.7, 22.7, 26.5 mm/s (prototype 8.9, 20.1, 24.9:
-//! **+31 %**, +13, +6 %). The 3.5-psi figure misses the 25 % band; at v_eps = 2 mm/s it matches
-//! the prototype (8.92), so the miss is the prototype's own regularisation, not a tuning issue
-//! (tested both ways; nothing else was changed to hide it). 1/4 Hz stays the fastest of the
-//! three frequencies, but only by 0.7 % over 1/3 Hz.
-//!
-//!
-//! # Integration
-//! [`crate::sim::Ros34pw2`] (Rosenbrock–W, order 3) on y = (q, q̇, u⁺, u⁻), restarted at every
-//! valve switch (the command is piecewise constant and each interval's command is evaluated at
-//! its midpoint, so round-off at a switch time cannot pick the wrong side).
-//!
-//! Why not Dopri5 any more: the friction's stiffness (≤ g·Un/v_eps: 3.3e3 1/s at v_eps = 2 mm/s,
-//! 1.1e5 1/s at the default) limited its explicit steps to about 1 ms while links stick: 59k,
-//! 66k, 130k right-hand-side evaluations at rtol 1e-4, 1e-6, 1e-8 on a 12-s run (4.5 psi,
-//! 1/4 Hz, v_eps = 2 mm/s), stability- not accuracy-bound, 68 ms. The W-method solves with its own J̃ (see the [`WSystem`] impl): the
-//! friction's analytic velocity Jacobian −Σ_k J_kᵀ·S_k·J_k, assembled in O(N²) like the mass
-//! matrix, the damping, the elastic stiffness, the actuator coupling and lags, so one step costs
-//! four evaluations, one J̃ and one (N+2)² Cholesky, and its size follows accuracy alone
-//! (3–10 ms steps). Measured on the same run, sampled every 0.1 s: 6.0k evaluations (1.5k
-//! steps) at the default rtol 1e-3, atol 1e-6, 11k at 1e-4, 46k at 1e-6. Speeds differ from
-//! Dopri5's (rtol 1e-6) by 5e-5, 5.4e-4, 7.6e-4 relative at 1/6, 1/4, 1/3 Hz (at 2 mm/s; tested
-//! < 0.5 % with the CoM path at the default v_eps), and from rtol 1e-9's by < 0.1 % (tested).
-//!
-//! The one place the loose default shows: with friction off nothing pins the body, and the CoM,
-//! which should stay put, drifts 2.1 mm in 12 s at rtol 1e-3 (0.28 mm at 1e-4, 6 µm at 1e-6);
-//! set tighter tolerances for frictionless studies.
-//!
-//! The right-hand side avoids libm's sincos for the segment angles (half-angle formulas from
-//! the links' e(θ)) and nalgebra's dynamic Cholesky (a flat hand-written one), both of which
-//! dominated its cost.
-//!
-//! # Parameters
-//! | name | unit | default | range | meaning |
-//! |---|---|---|---|---|
-//! | n_links | – | 5 | 2–20 | number of links N (fixed, not fitted) |
-//! | l1 | mm | 0 | 0–50 | half-length of a rigid link (0 = simplified model) |
-//! | l2 | mm | 55 | 10–200 | soft segment length |
-//! | m | kg | 0.1 | 0.01–1 | mass of a link |
-//! | J | kg·m² | 2e-5 | 1e-7–1e-3 | link inertia |
-//! | Ut | – | 0.0966 | 0.001–1 | tangential friction coefficient |
-//! | Un | – | 0.68 | 0.001–2 | normal friction coefficient |
-//! | dS | cm² | 1 | 0.01–10 | actuator cross-section ΔS |
-//! | EI | N·m² | 0.01 | 1e-4–1 | segment bending stiffness |
-//! | eta | N·m²·s | 5e-4 | 0–1e-1 | segment bending damping |
-//! | tau_a | s | 0.9 | 0.01–10 | actuator time constant (inflating) |
-//! | phase_lag | rad | π/2 | 0–π | Δφ between segments (a gait parameter) |
-//! | v_eps | mm/s | 0.0625 | 0.01–10 | friction regularisation speed (see above) |
-//! | tau_vent | s | 0.9 | 0.01–10 | actuator time constant (venting) |
-//!
-//! `tau_vent` is a parameter of its own: its default equals `tau_a`'s, but setting `tau_a` does
-//! not move it. Set both for a symmetric actuator.
-//!
-//! Paper errata (docs/models.md §2): eqs. 11 and 12 are identical, eq. 21 treats κ as an
-//! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
+//! (module doc rewritten below)
 
 use crate::error::{Error, Result};
 use crate::params::{spec, ParamSet, ParamSpec};
-#[cfg(test)]
-use crate::sim::Dopri5;
-use crate::sim::{OdeSystem, Ros34pw2, Stats, Tolerances, WSystem};
 
 /// One pound-force per square inch, in pascals.
 pub const PSI: f64 = 6894.757;
@@ -228,15 +101,6 @@ pub const SCHEMA: &[ParamSpec] = &[
         "phase lag Δφ between segments (a gait parameter)",
     ),
     spec(
-        "v_eps",
-        "mm/s",
-        1e-3,
-        0.0625,
-        0.01,
-        10.0,
-        "friction regularisation speed",
-    ),
-    spec(
         "tau_vent",
         "s",
         1.0,
@@ -244,6 +108,15 @@ pub const SCHEMA: &[ParamSpec] = &[
         0.01,
         10.0,
         "actuator time constant (venting)",
+    ),
+    spec(
+        "dt",
+        "ms",
+        1e-3,
+        DEFAULT_DT_MS,
+        0.05,
+        50.0,
+        "time step h of the Coulomb time-stepping",
     ),
 ];
 
@@ -345,9 +218,24 @@ pub struct Snake {
     eta: f64,
     tau_a: f64,
     tau_vent: f64,
-    v_eps: f64,
     phase_lag: f64,
-    tol: Tolerances,
+    /// Nominal time step h (s); a run takes the largest step ≤ h that divides its duration.
+    dt: f64,
+}
+/// The default time step (ms): see the module doc for what it gives and costs.
+pub const DEFAULT_DT_MS: f64 = 5.0;
+
+/// Work done by one run of the time-stepping.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepStats {
+    /// Time steps taken.
+    pub steps: usize,
+    /// Active-set iterations of the per-step friction problems, summed over the steps (one
+    /// factorisation each).
+    pub iterations: usize,
+    /// Steps whose active-set solve did not converge and were solved by the interior-point
+    /// fallback instead.
+    pub fallbacks: usize,
 }
 
 /// A simulated run: samples of the body from rest, straight along +x, tail link at the origin.
@@ -365,8 +253,8 @@ pub struct SnakeRun {
     pub links: Vec<Vec<[f64; 3]>>,
     /// Mean CoM speed: |CoM(end) − CoM(0)| / duration (m/s).
     pub mean_speed: f64,
-    /// Right-hand-side evaluations the integration took.
-    pub rhs_evals: usize,
+    /// What the time-stepping did.
+    pub stats: StepStats,
 }
 
 impl Snake {
@@ -374,7 +262,8 @@ impl Snake {
     ///
     /// # Errors
     /// [`Error::UnknownParam`] for a missing parameter; [`Error::Invalid`] when `n_links` is not
-    /// an integer in 2–20 or a length, mass, inertia, time constant or `v_eps` is not positive.
+    /// an integer in 2–20 or a length, mass, inertia, time constant or the step `dt` is not
+    /// positive.
     pub fn from_params(p: &ParamSet) -> Result<Self> {
         let n = p.get("n_links")?;
         if !(2.0..=20.0).contains(&n) || n.fract() != 0.0 {
@@ -395,12 +284,8 @@ impl Snake {
             eta: p.get("eta")?,
             tau_a: p.get("tau_a")?,
             tau_vent: p.get("tau_vent")?,
-            v_eps: p.get("v_eps")?,
             phase_lag: p.get("phase_lag")?,
-            tol: Tolerances {
-                rtol: 1e-3,
-                atol: 1e-6,
-            },
+            dt: p.get("dt")?,
         };
         let positive = [
             ("l2", s.l2),
@@ -408,7 +293,7 @@ impl Snake {
             ("J", s.j),
             ("tau_a", s.tau_a),
             ("tau_vent", s.tau_vent),
-            ("v_eps", s.v_eps),
+            ("dt", s.dt),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -435,22 +320,6 @@ impl Snake {
         Ok(s)
     }
 
-    /// The same snake integrated to other tolerances (default rtol 1e-3, atol 1e-6 on states in
-    /// m, rad, m/s, rad/s and N·m; see the module doc for what they cost and give).
-    ///
-    /// # Errors
-    /// [`Error::Invalid`] for a tolerance that is not positive and finite.
-    pub fn with_tolerances(mut self, rtol: f64, atol: f64) -> Result<Self> {
-        let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !ok(rtol) || !ok(atol) {
-            return Err(Error::Invalid(format!(
-                "snake: tolerances must be > 0 (got rtol {rtol}, atol {atol})"
-            )));
-        }
-        self.tol = Tolerances { rtol, atol };
-        Ok(self)
-    }
-
     /// The number of links N.
     pub fn n_links(&self) -> usize {
         self.n_links
@@ -465,26 +334,14 @@ impl Snake {
     }
 
     /// Simulates `duration` seconds from rest, sampling every `sample_dt` seconds (and at the
-    /// end).
+    /// end). Between steps the body moves as the scheme moves it: with the step's initial
+    /// velocity for its first half and its final velocity for the second.
     ///
     /// # Errors
-    /// [`Error::Invalid`] for a non-positive duration or sample interval or more than
-    /// [`MAX_SAMPLES`] samples; [`Error::Integration`] when the integration fails (step size
-    /// underflow, a non-finite state, more than [`MAX_STEPS`] steps, a singular mass matrix).
+    /// [`Error::Invalid`] for a non-positive duration or sample interval, more than
+    /// [`MAX_SAMPLES`] samples or more than [`MAX_STEPS`] steps; [`Error::Integration`] when a
+    /// step fails (a singular mass matrix, a non-finite state).
     pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
-        let dim = Dynamics::new(self).dim();
-        let ode = Ros34pw2::new(dim, self.tol, MAX_STEPS)?;
-        self.simulate_with(ode, gait, duration, sample_dt)
-    }
-
-    /// [`Snake::simulate`] with a given integrator (the tests compare two).
-    fn simulate_with<I: Stepper>(
-        &self,
-        mut ode: I,
-        gait: &Gait,
-        duration: f64,
-        sample_dt: f64,
-    ) -> Result<SnakeRun> {
         if !(duration.is_finite() && duration > 0.0 && sample_dt.is_finite() && sample_dt > 0.0) {
             return Err(Error::Invalid(format!(
                 "snake: duration and sample interval must be > 0 s (got {duration}, {sample_dt})"
@@ -496,16 +353,29 @@ impl Snake {
                 "snake: {duration} s every {sample_dt} s is more than {MAX_SAMPLES} samples"
             )));
         }
+        let n_steps = (duration / self.dt * (1.0 - 1e-12)).ceil().max(1.0);
+        if n_steps > MAX_STEPS as f64 {
+            return Err(Error::Invalid(format!(
+                "snake: {duration} s in steps of {} ms is more than {MAX_STEPS} steps",
+                self.dt * 1e3
+            )));
+        }
+        let n_steps = n_steps as usize;
+        let h = duration / n_steps as f64;
         let n_samples = n_samples as usize;
         let mut samples: Vec<f64> = (1..n_samples).map(|i| i as f64 * sample_dt).collect();
         // Drop a sample that would sit a hair before the end.
         samples.retain(|&t| t < duration - 1e-9 * sample_dt);
         samples.push(duration);
 
-        let n_seg = self.n_links - 1;
-        let switches = gait.switch_times(n_seg, duration)?;
-        let mut dynamics = Dynamics::new(self);
-        let mut y = vec![0.0; dynamics.dim()];
+        let n = self.n_links;
+        let dof = n + 2;
+        let switches = gait.switch_times(n - 1, duration)?;
+        let mut act = Actuators::new(self, gait, h, switches, duration);
+        let mut stepper = Stepper::new(self, h);
+        let (mut q, mut v) = (vec![0.0; dof], vec![0.0; dof]);
+        let (mut q0, mut v0) = (q.clone(), v.clone());
+        let mut pose = Kinematics::new(n);
         let mut run = SnakeRun {
             t: Vec::with_capacity(samples.len() + 1),
             x: Vec::with_capacity(samples.len() + 1),
@@ -513,36 +383,41 @@ impl Snake {
             heading: Vec::with_capacity(samples.len() + 1),
             links: Vec::with_capacity(samples.len() + 1),
             mean_speed: 0.0,
-            rhs_evals: 0,
+            stats: StepStats::default(),
         };
-        dynamics.record(0.0, &y, &mut run);
-
-        // Sample and switch times that coincide up to round-off must not make a sliver interval.
-        let tiny = 1e-12 * duration.max(1.0);
-        let mut t = 0.0;
+        record(self, &mut pose, 0.0, &q, &mut run);
         let mut next_sample = samples.iter().copied().peekable();
-        let bounds = switches.iter().copied().chain(std::iter::once(duration));
-        let mut a = 0.0;
-        for b in bounds {
-            dynamics.set_command(gait, 0.5 * (a + b));
-            ode.restart();
-            while let Some(ts) = next_sample.next_if(|&ts| ts <= b) {
-                if ts > t + tiny {
-                    ode.advance(&mut dynamics, t, ts, &mut y)?;
-                    t = ts;
+        let mut at = vec![0.0; dof];
+        let mut torque = vec![0.0; n - 1];
+        for i in 0..n_steps {
+            let t0 = i as f64 * h;
+            let t1 = if i + 1 == n_steps {
+                duration
+            } else {
+                (i + 1) as f64 * h
+            };
+            q0.copy_from_slice(&q);
+            v0.copy_from_slice(&v);
+            act.advance(t0, &mut torque);
+            stepper.step(t0, &mut q, &mut v, &torque)?;
+            // The scheme's own path: q0 + s·v0 up to the midpoint, then on with the new v.
+            let tm = t0 + 0.5 * h;
+            while let Some(ts) = next_sample.next_if(|&ts| ts <= t1 + 1e-9 * h) {
+                for k in 0..dof {
+                    at[k] = if ts <= tm {
+                        q0[k] + (ts - t0) * v0[k]
+                    } else {
+                        q[k] - (t1 - ts) * v[k]
+                    };
                 }
-                dynamics.record(ts, &y, &mut run);
+                let at_ref: &[f64] = if ts >= t1 { &q } else { &at };
+                record(self, &mut pose, ts, at_ref, &mut run);
             }
-            if b > t + tiny {
-                ode.advance(&mut dynamics, t, b, &mut y)?;
-                t = b;
-            }
-            a = b;
         }
         let last = run.x.len() - 1;
         let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
         run.mean_speed = dx.hypot(dy) / duration;
-        run.rhs_evals = ode.work().rhs_evals;
+        run.stats = stepper.stats;
         Ok(run)
     }
 
@@ -557,6 +432,694 @@ impl Snake {
     }
 }
 
+/// Appends the sample at time `t` of the pose `q` to `run`.
+fn record(s: &Snake, pose: &mut Kinematics, t: f64, q: &[f64], run: &mut SnakeRun) {
+    let n = s.n_links;
+    let still = vec![0.0; n + 2];
+    pose.update(s.l1, s.l2, q, &still);
+    let th = &q[2..2 + n];
+    let links: Vec<[f64; 3]> = (0..n)
+        .map(|k| [pose.pos[k][0], pose.pos[k][1], th[k]])
+        .collect();
+    let inv = 1.0 / n as f64;
+    run.t.push(t);
+    run.x.push(links.iter().map(|l| l[0]).sum::<f64>() * inv);
+    run.y.push(links.iter().map(|l| l[1]).sum::<f64>() * inv);
+    run.heading.push(th.iter().sum::<f64>() * inv);
+    run.links.push(links);
+}
+
+/// The chambers' torques u⁺, u⁻ (N·m) under the valve command, integrated exactly: the lag
+/// τ·u̇ = c − u is linear and c is constant between switches, so over a piece of length s
+/// u ends at c + (u₀ − c)·e^(−s/τ) and its integral is c·s + (u₀ − c)·τ·(1 − e^(−s/τ)). A step
+/// sees the mean torque over its span, switches inside it included, so nothing depends on where
+/// a switch falls against the step grid and the speeds are smooth in the frequency and phase lag.
+struct Actuators {
+    h: f64,
+    /// Interval ends: the valve switches, then the duration; and the current interval.
+    bounds: Vec<f64>,
+    piece: usize,
+    /// Commanded torques ΔS·l2·P and lag time constants of the + and − chambers.
+    cmd: [Vec<f64>; 2],
+    tau: [Vec<f64>; 2],
+    u: [Vec<f64>; 2],
+    /// e^(−h/τ) and τ·(1 − e^(−h/τ)) for τ_a and τ_vent: a whole step within one interval.
+    full: [(f64, f64); 2],
+    gait: Gait,
+    scale: f64,
+    tau_a: f64,
+    tau_vent: f64,
+}
+
+impl Actuators {
+    fn new(s: &Snake, gait: &Gait, h: f64, switches: Vec<f64>, duration: f64) -> Self {
+        let nseg = s.n_links - 1;
+        let mut bounds = switches;
+        bounds.push(duration);
+        let full = |tau: f64| {
+            let e = (-h / tau).exp();
+            (e, tau * (1.0 - e))
+        };
+        let mut a = Actuators {
+            h,
+            bounds,
+            piece: 0,
+            cmd: [vec![0.0; nseg], vec![0.0; nseg]],
+            tau: [vec![s.tau_vent; nseg], vec![s.tau_vent; nseg]],
+            u: [vec![0.0; nseg], vec![0.0; nseg]],
+            full: [full(s.tau_a), full(s.tau_vent)],
+            gait: *gait,
+            scale: s.ds * s.l2,
+            tau_a: s.tau_a,
+            tau_vent: s.tau_vent,
+        };
+        a.set_command(0.0);
+        a
+    }
+
+    /// The command of the current interval, read at its midpoint so round-off at a switch time
+    /// cannot pick the wrong side.
+    fn set_command(&mut self, start: f64) {
+        let mid = 0.5 * (start + self.bounds[self.piece]);
+        for k in 0..self.cmd[0].len() {
+            let p = self.gait.command(k, mid);
+            for (side, sign) in [(0, 1.0), (1, -1.0)] {
+                let c = self.scale * (sign * p).max(0.0);
+                self.cmd[side][k] = c;
+                self.tau[side][k] = if c > 0.0 { self.tau_a } else { self.tau_vent };
+            }
+        }
+    }
+
+    /// Advances over [t0, t0 + h] and writes each segment's mean net torque u⁺ − u⁻ there.
+    fn advance(&mut self, t0: f64, mean: &mut [f64]) {
+        let t1 = t0 + self.h;
+        // A switch within round-off of the step's end counts as on it.
+        let tiny = 1e-9 * self.h;
+        mean.iter_mut().for_each(|m| *m = 0.0);
+        let mut s0 = t0;
+        loop {
+            let end = self.bounds[self.piece];
+            let last = self.piece + 1 == self.bounds.len();
+            let to_end = last || end >= t1 - tiny;
+            let stop = if to_end { t1 } else { end };
+            let whole = s0 == t0 && to_end;
+            for (side, sign) in [(0, 1.0), (1, -1.0)] {
+                for (k, mk) in mean.iter_mut().enumerate() {
+                    let (c, tau, u0) = (self.cmd[side][k], self.tau[side][k], self.u[side][k]);
+                    let (span, e, int_factor) = if whole {
+                        let (e, f) = self.full[usize::from(tau != self.tau_a)];
+                        (self.h, e, f)
+                    } else {
+                        let e = (-(stop - s0) / tau).exp();
+                        (stop - s0, e, tau * (1.0 - e))
+                    };
+                    *mk += sign * (c * span + (u0 - c) * int_factor);
+                    self.u[side][k] = c + (u0 - c) * e;
+                }
+            }
+            if to_end {
+                if !last && end <= t1 + tiny {
+                    self.piece += 1;
+                    self.set_command(end);
+                }
+                break;
+            }
+            s0 = end;
+            self.piece += 1;
+            self.set_command(end);
+        }
+        let inv = 1.0 / self.h;
+        mean.iter_mut().for_each(|m| *m *= inv);
+    }
+}
+
+/// Status of one friction "contact" (a link's tangential or normal direction) in the per-step
+/// problem: its impulse strictly inside its bounds (stuck) or at one of them (sliding).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Bound {
+    Free,
+    Upper,
+    Lower,
+}
+
+/// How a box QP was solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Solved {
+    /// Active-set iterations (factorisations).
+    iterations: usize,
+    /// Rank of the stuck contacts' rows (`None` when the fallback solved it).
+    rank: Option<usize>,
+    fallback: bool,
+}
+
+/// min ½λᵀAλ − bᵀλ over the box |λ_c| ≤ μ_c, with A = G·M̂⁻¹·Gᵀ positive semi-definite and
+/// singular whenever more contacts stick than the body has degrees of freedom.
+///
+/// A primal active-set method, warm-started from the previous step's λ and statuses: each
+/// iteration factors A on the free set with symmetric pivoting (dropping pivots that vanish, i.e.
+/// rows that depend on others), takes the Newton step to the face's minimiser or, where the
+/// gradient has a component along a null direction, moves along that zero-curvature direction
+/// to the next bound; at a face's minimiser it frees the bound whose gradient has the wrong sign.
+/// The objective never increases and the bound multipliers are the gradient itself, unique,
+/// so non-unique stuck impulses cannot make it cycle the way a primal–dual active-set (semismooth
+/// Newton) update does; degenerate zero steps still can, so it has an iteration cap and
+/// [`solve_box_qp_clarabel`] behind it.
+#[derive(Debug, Clone)]
+struct BoxQp {
+    m: usize,
+    lambda: Vec<f64>,
+    status: Vec<Bound>,
+    grad: Vec<f64>,
+    free: Vec<usize>,
+    /// Pivoted Cholesky of A on the free set (row-major, |F| × |F|) and its pivot order.
+    fac: Vec<f64>,
+    perm: Vec<usize>,
+    rhs: Vec<f64>,
+    newton: Vec<f64>,
+    dir: Vec<f64>,
+}
+
+impl BoxQp {
+    fn new(m: usize) -> Self {
+        BoxQp {
+            m,
+            lambda: vec![0.0; m],
+            status: vec![Bound::Free; m],
+            grad: vec![0.0; m],
+            free: Vec::with_capacity(m),
+            fac: vec![0.0; m * m],
+            perm: Vec::with_capacity(m),
+            rhs: vec![0.0; m],
+            newton: vec![0.0; m],
+            dir: vec![0.0; m],
+        }
+    }
+
+    fn gradient(&mut self, a: &[f64], b: &[f64]) {
+        let m = self.m;
+        for i in 0..m {
+            let row = &a[i * m..(i + 1) * m];
+            self.grad[i] = row.iter().zip(&self.lambda).map(|(x, l)| x * l).sum::<f64>() - b[i];
+        }
+    }
+
+    /// Factors A on the free set with symmetric pivoting; returns the rank.
+    fn factor(&mut self, a: &[f64]) -> usize {
+        let (m, f) = (self.m, self.free.len());
+        self.perm.clear();
+        self.perm.extend_from_slice(&self.free);
+        let s = &mut self.fac;
+        for (i, &ci) in self.perm.iter().enumerate() {
+            for (j, &cj) in self.perm.iter().enumerate() {
+                s[i * f + j] = a[ci * m + cj];
+            }
+        }
+        let big = (0..f).map(|i| s[i * f + i]).fold(0.0, f64::max);
+        let tol = 1e-11 * big;
+        for j in 0..f {
+            let (mut best, mut bi) = (s[j * f + j], j);
+            for i in j + 1..f {
+                if s[i * f + i] > best {
+                    (best, bi) = (s[i * f + i], i);
+                }
+            }
+            if !(best > tol) {
+                return j;
+            }
+            if bi != j {
+                self.perm.swap(j, bi);
+                for k in 0..f {
+                    s.swap(j * f + k, bi * f + k);
+                }
+                for k in 0..f {
+                    s.swap(k * f + j, k * f + bi);
+                }
+            }
+            let d = s[j * f + j].sqrt();
+            s[j * f + j] = d;
+            for i in j + 1..f {
+                s[i * f + j] /= d;
+            }
+            for i in j + 1..f {
+                let lij = s[i * f + j];
+                for k in j + 1..=i {
+                    s[i * f + k] -= lij * s[k * f + j];
+                    s[k * f + i] = s[i * f + k];
+                }
+            }
+        }
+        f
+    }
+
+    /// Solves A_KK·x = rhs[..r] in place (K the first r pivots).
+    fn solve_kept(&mut self, r: usize) {
+        let f = self.free.len();
+        let (l, x) = (&self.fac, &mut self.rhs);
+        for i in 0..r {
+            let mut v = x[i];
+            for k in 0..i {
+                v -= l[i * f + k] * x[k];
+            }
+            x[i] = v / l[i * f + i];
+        }
+        for i in (0..r).rev() {
+            let mut v = x[i];
+            for k in i + 1..r {
+                v -= l[k * f + i] * x[k];
+            }
+            x[i] = v / l[i * f + i];
+        }
+    }
+
+    /// The largest step along `dir` (on the free set) that stays in the box, capped at `cap`,
+    /// and the index that blocks it with the bound it meets.
+    fn ratio(&self, mu: &[f64], cap: f64) -> (f64, Option<(usize, Bound)>) {
+        let (mut alpha, mut block) = (cap, None);
+        for &c in &self.free {
+            let d = self.dir[c];
+            let (room, side) = if d > 0.0 {
+                ((mu[c] - self.lambda[c]) / d, Bound::Upper)
+            } else if d < 0.0 {
+                ((-mu[c] - self.lambda[c]) / d, Bound::Lower)
+            } else {
+                continue;
+            };
+            let room = room.max(0.0);
+            if room < alpha {
+                (alpha, block) = (room, Some((c, side)));
+            }
+        }
+        (alpha, block)
+    }
+
+    /// Solves the QP for `a` (m × m, row-major), `b`, bounds `mu`, stopping when gradients are
+    /// below `tol`; `max_iter` caps the iterations. None when the cap is reached.
+    fn solve(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        mu: &[f64],
+        tol: f64,
+        max_iter: usize,
+    ) -> Option<(usize, usize)> {
+        let m = self.m;
+        for iter in 1..=max_iter {
+            self.gradient(a, b);
+            self.free.clear();
+            self.free
+                .extend((0..m).filter(|&c| self.status[c] == Bound::Free));
+            let f = self.free.len();
+            let r = self.factor(a);
+            // Newton step on the kept pivots: p_K = −A_KK⁻¹·g_K.
+            for i in 0..r {
+                self.rhs[i] = -self.grad[self.perm[i]];
+            }
+            self.solve_kept(r);
+            self.newton[..r].copy_from_slice(&self.rhs[..r]);
+            // Reduced gradient along each dropped pivot's null direction.
+            let mut worst: Option<(usize, f64)> = None;
+            for jj in r..f {
+                let j = self.perm[jj];
+                let mut rho = self.grad[j];
+                for (i, p) in self.newton[..r].iter().enumerate() {
+                    rho += a[j * m + self.perm[i]] * p;
+                }
+                if rho.abs() > tol && worst.is_none_or(|(_, w)| rho.abs() > w.abs()) {
+                    worst = Some((jj, rho));
+                }
+            }
+            self.dir.iter_mut().for_each(|d| *d = 0.0);
+            if let Some((jj, rho)) = worst {
+                // Zero curvature: descend along n_j = e_j − A_KK⁻¹·A_Kj to the next bound.
+                let j = self.perm[jj];
+                let sj = -rho.signum();
+                for i in 0..r {
+                    self.rhs[i] = a[self.perm[i] * m + j];
+                }
+                self.solve_kept(r);
+                for i in 0..r {
+                    self.dir[self.perm[i]] = -sj * self.rhs[i];
+                }
+                self.dir[j] = sj;
+                let (alpha, block) = self.ratio(mu, f64::INFINITY);
+                let Some((c, side)) = block else {
+                    return None;
+                };
+                for &k in &self.free {
+                    self.lambda[k] += alpha * self.dir[k];
+                }
+                self.set_bound(c, side, mu);
+                continue;
+            }
+            for i in 0..r {
+                self.dir[self.perm[i]] = self.newton[i];
+            }
+            let (alpha, block) = self.ratio(mu, 1.0);
+            for &k in &self.free {
+                self.lambda[k] += alpha * self.dir[k];
+            }
+            if let Some((c, side)) = block {
+                self.set_bound(c, side, mu);
+                continue;
+            }
+            // At the face's minimiser: a bound whose gradient points inwards is released.
+            self.gradient(a, b);
+            let mut release: Option<(usize, f64)> = None;
+            for c in 0..m {
+                let wrong = match self.status[c] {
+                    Bound::Free => continue,
+                    Bound::Upper => self.grad[c],
+                    Bound::Lower => -self.grad[c],
+                };
+                if wrong > tol && release.is_none_or(|(_, w)| wrong > w) {
+                    release = Some((c, wrong));
+                }
+            }
+            match release {
+                Some((c, _)) => self.status[c] = Bound::Free,
+                None => return Some((iter, r)),
+            }
+        }
+        None
+    }
+
+    fn set_bound(&mut self, c: usize, side: Bound, mu: &[f64]) {
+        self.status[c] = side;
+        self.lambda[c] = if side == Bound::Upper { mu[c] } else { -mu[c] };
+    }
+
+    /// Takes λ from another solver: statuses from which bounds it (nearly) touches.
+    fn adopt(&mut self, lambda: &[f64], mu: &[f64]) {
+        for c in 0..self.m {
+            let l = lambda[c].clamp(-mu[c], mu[c]);
+            let near = 1e-7 * mu[c];
+            if l >= mu[c] - near {
+                self.set_bound(c, Bound::Upper, mu);
+            } else if l <= -mu[c] + near {
+                self.set_bound(c, Bound::Lower, mu);
+            } else {
+                self.status[c] = Bound::Free;
+                self.lambda[c] = l;
+            }
+        }
+    }
+}
+
+/// The fallback for [`BoxQp`]: the same QP by clarabel's interior-point method, which always
+/// converges on a convex QP but neither warm-starts nor lands exactly on the bounds.
+fn solve_box_qp_clarabel(a: &[f64], b: &[f64], mu: &[f64]) -> Result<Vec<f64>> {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{
+        DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+    };
+    let m = mu.len();
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..m {
+        for i in 0..=j {
+            rowval.push(i);
+            nzval.push(a[i * m + j]);
+        }
+        colptr.push(rowval.len());
+    }
+    let p_mat = CscMatrix::new(m, m, colptr, rowval, nzval);
+    // λ ≤ μ and −λ ≤ μ.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..m {
+        rowval.extend([j, m + j]);
+        nzval.extend([1.0, -1.0]);
+        colptr.push(rowval.len());
+    }
+    let a_mat = CscMatrix::new(2 * m, m, colptr, rowval, nzval);
+    let q: Vec<f64> = b.iter().map(|x| -x).collect();
+    let bounds: Vec<f64> = mu.iter().chain(mu).copied().collect();
+    let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(2 * m)];
+    let settings = DefaultSettings {
+        verbose: false,
+        tol_gap_abs: 1e-14,
+        tol_gap_rel: 1e-12,
+        tol_feas: 1e-12,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &bounds, &cones, settings)
+        .map_err(|e| Error::Invalid(format!("snake: friction QP setup failed: {e}")))?;
+    solver.solve();
+    let status = solver.solution.status;
+    if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return Err(Error::Integration {
+            t: f64::NAN,
+            reason: format!("friction QP: clarabel stopped with status {status:?}"),
+        });
+    }
+    Ok(solver.solution.x.clone())
+}
+
+/// One step of the time-stepping (see the module doc): the workspace of a run.
+struct Stepper<'a> {
+    s: &'a Snake,
+    h: f64,
+    n: usize,
+    dof: usize,
+    kin: Kinematics,
+    chat: Vec<V2>,
+    fk: Vec<V2>,
+    suffix: Vec<V2>,
+    /// M̂ (then its Cholesky factor), the step's impulse, the midpoint and the free velocity.
+    mhat: Vec<f64>,
+    impulse: Vec<f64>,
+    qm: Vec<f64>,
+    vstar: Vec<f64>,
+    push: Vec<f64>,
+    /// Contacts (link, normal?), their rows g_c = d_cᵀ·J_k (row-major, nc × dof), L⁻¹·g_c,
+    /// the dual Hessian A = G·M̂⁻¹·Gᵀ, b = G·v*, the impulse bounds μ_c = h·m·g·U.
+    contacts: Vec<(usize, bool)>,
+    rows: Vec<f64>,
+    w: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    mu: Vec<f64>,
+    qp: BoxQp,
+    stats: StepStats,
+}
+
+impl<'a> Stepper<'a> {
+    fn new(s: &'a Snake, h: f64) -> Self {
+        let n = s.n_links;
+        let dof = n + 2;
+        let mut contacts = Vec::with_capacity(2 * n);
+        let mut mu = Vec::with_capacity(2 * n);
+        for k in 0..n {
+            for (normal, u) in [(false, s.ut), (true, s.un)] {
+                if u > 0.0 {
+                    contacts.push((k, normal));
+                    mu.push(h * s.m * G * u);
+                }
+            }
+        }
+        let nc = contacts.len();
+        Stepper {
+            s,
+            h,
+            n,
+            dof,
+            kin: Kinematics::new(n),
+            chat: vec![[0.0; 2]; n],
+            fk: vec![[0.0; 2]; n],
+            suffix: vec![[0.0; 2]; n + 1],
+            mhat: vec![0.0; dof * dof],
+            impulse: vec![0.0; dof],
+            qm: vec![0.0; dof],
+            vstar: vec![0.0; dof],
+            push: vec![0.0; dof],
+            contacts,
+            rows: vec![0.0; nc * dof],
+            w: vec![0.0; nc * dof],
+            a: vec![0.0; nc * nc],
+            b: vec![0.0; nc],
+            mu,
+            qp: BoxQp::new(nc),
+            stats: StepStats::default(),
+        }
+    }
+
+    /// Advances (q, v) by one step from `t` with the segments' mean actuator torques `torque`.
+    fn step(&mut self, t: f64, q: &mut [f64], v: &mut [f64], torque: &[f64]) -> Result<()> {
+        let s = self.s;
+        let (n, dof, h) = (self.n, self.dof, self.h);
+        for k in 0..dof {
+            self.qm[k] = q[k] + 0.5 * h * v[k];
+        }
+        // The velocity-quadratic forces at the step's initial velocity: taking them at an
+        // extrapolated mean velocity 1.5·v − 0.5·v_prev made them second order but multiplied
+        // the frictionless momentum drift by 10–30 at h = 0.25–2 ms (the first-order error
+        // h/2·(Q(v⁺) − Q(v)) telescopes over the steps; what the midpoint form leaves
+        // accumulates).
+        self.kin.update(s.l1, s.l2, &self.qm, v);
+        fill_columns(&self.kin, &mut self.chat);
+        let (m, nf) = (s.m, n as f64);
+        assemble_chain(
+            &self.kin,
+            &self.chat,
+            &|_| [m, 0.0, m],
+            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
+            s.j,
+            &mut self.mhat,
+        );
+        // Velocity-quadratic forces −m·J̇_k·q̇ collapse onto q like the mass matrix does.
+        self.suffix[n] = [0.0, 0.0];
+        for k in (0..n).rev() {
+            let acc = self.kin.acc0[k];
+            let f = [-m * acc[0], -m * acc[1]];
+            self.fk[k] = f;
+            let t = self.suffix[k + 1];
+            self.suffix[k] = [t[0] + f[0], t[1] + f[1]];
+        }
+        let force = &mut self.impulse;
+        force[0] = self.suffix[0][0];
+        force[1] = self.suffix[0][1];
+        for i in 0..n {
+            force[2 + i] =
+                dot(self.chat[i], self.suffix[i + 1]) + dot(b_before(&self.kin, i), self.fk[i]);
+        }
+        // Segment moments, the spring at the step's mean angle (θ + θ⁺)/2 = θ_mid + h/4·(v⁺ − v)
+        // and the damper at the mean rate (v + v⁺)/2: trapezoidal, so M̂ gains h/2·C + h²/4·K.
+        let (stiff, damp) = (s.ei / s.l2, s.eta / s.l2);
+        let extra = 0.5 * h * damp + 0.25 * h * h * stiff;
+        for k in 0..n - 1 {
+            let (i, j) = (2 + k, 3 + k);
+            let tau = torque[k] - stiff * (self.qm[i] - self.qm[j]) - damp * (v[i] - v[j]);
+            force[i] += tau;
+            force[j] -= tau;
+            self.mhat[i * dof + i] += extra;
+            self.mhat[j * dof + j] += extra;
+            self.mhat[i * dof + j] -= extra;
+            self.mhat[j * dof + i] -= extra;
+        }
+        force.iter_mut().for_each(|f| *f *= h);
+        if !cholesky(&mut self.mhat, dof) {
+            return Err(Error::Integration {
+                t,
+                reason: "mass matrix is not positive definite".to_string(),
+            });
+        }
+        self.vstar.copy_from_slice(&self.impulse);
+        cholesky_solve(&self.mhat, dof, &mut self.vstar);
+        for (vs, vi) in self.vstar.iter_mut().zip(v.iter()) {
+            *vs += vi;
+        }
+        let nc = self.contacts.len();
+        if nc > 0 && self.friction(t)? {
+            self.vstar.iter_mut().for_each(|x| *x = 0.0);
+        } else if nc > 0 {
+            // v⁺ = v* − M̂⁻¹·Gᵀλ.
+            let (lam, push) = (&self.qp.lambda, &mut self.push);
+            push.iter_mut().for_each(|p| *p = 0.0);
+            for (c, l) in lam.iter().enumerate() {
+                for (p, g) in push.iter_mut().zip(&self.rows[c * dof..(c + 1) * dof]) {
+                    *p += g * l;
+                }
+            }
+            cholesky_solve(&self.mhat, dof, push);
+            for (vs, p) in self.vstar.iter_mut().zip(push.iter()) {
+                *vs -= p;
+            }
+        }
+        v.copy_from_slice(&self.vstar);
+        for k in 0..dof {
+            q[k] = self.qm[k] + 0.5 * h * v[k];
+        }
+        if !v.iter().chain(q.iter()).all(|x| x.is_finite()) {
+            return Err(Error::Integration {
+                t,
+                reason: "non-finite state".to_string(),
+            });
+        }
+        self.stats.steps += 1;
+        Ok(())
+    }
+
+    /// Builds the friction problem at the midpoint and solves it into `qp.lambda`. True when
+    /// the stuck contacts' rows have full rank: then v⁺ = 0 exactly, not merely to rounding.
+    fn friction(&mut self, t: f64) -> Result<bool> {
+        let dof = self.dof;
+        let nc = self.contacts.len();
+        for (c, &(k, normal)) in self.contacts.iter().enumerate() {
+            let (cs, sn) = (self.kin.cth[k], self.kin.sth[k]);
+            let d = if normal { [-sn, cs] } else { [cs, sn] };
+            let row = &mut self.rows[c * dof..(c + 1) * dof];
+            row.iter_mut().for_each(|x| *x = 0.0);
+            row[0] = d[0];
+            row[1] = d[1];
+            for i in 0..k {
+                row[2 + i] = dot(d, self.chat[i]);
+            }
+            row[2 + k] = dot(d, b_before(&self.kin, k));
+        }
+        // W = L⁻¹·Gᵀ column by column (forward substitution with the factor of M̂).
+        let l = &self.mhat;
+        for c in 0..nc {
+            let (row, w) = (&self.rows[c * dof..(c + 1) * dof], &mut self.w[c * dof..(c + 1) * dof]);
+            for i in 0..dof {
+                let s: f64 = (0..i).map(|k| l[i * dof + k] * w[k]).sum();
+                w[i] = (row[i] - s) * l[i * dof + i];
+            }
+        }
+        for c in 0..nc {
+            let wc = &self.w[c * dof..(c + 1) * dof];
+            for e in 0..=c {
+                let we = &self.w[e * dof..(e + 1) * dof];
+                let v: f64 = wc.iter().zip(we).map(|(x, y)| x * y).sum();
+                self.a[c * nc + e] = v;
+                self.a[e * nc + c] = v;
+            }
+            let row = &self.rows[c * dof..(c + 1) * dof];
+            self.b[c] = row.iter().zip(&self.vstar).map(|(x, y)| x * y).sum();
+        }
+        let scale = self
+            .b
+            .iter()
+            .map(|x| x.abs())
+            .chain((0..nc).map(|c| self.a[c * nc + c] * self.mu[c]))
+            .fold(0.0, f64::max);
+        let tol = 1e-12 * scale;
+        let cap = 4 * nc + 10;
+        let solved = match self.qp.solve(&self.a, &self.b, &self.mu, tol, cap) {
+            Some((iterations, rank)) => Solved {
+                iterations,
+                rank: Some(rank),
+                fallback: false,
+            },
+            None => {
+                let lambda = solve_box_qp_clarabel(&self.a, &self.b, &self.mu)
+                    .map_err(|e| match e {
+                        Error::Integration { reason, .. } => Error::Integration { t, reason },
+                        e => e,
+                    })?;
+                self.qp.adopt(&lambda, &self.mu);
+                // Polish from there: the statuses are right, so the active set finishes it.
+                match self.qp.solve(&self.a, &self.b, &self.mu, tol, cap) {
+                    Some((iterations, rank)) => Solved {
+                        iterations: cap + iterations,
+                        rank: Some(rank),
+                        fallback: true,
+                    },
+                    None => {
+                        self.qp.adopt(&lambda, &self.mu);
+                        self.qp.lambda.copy_from_slice(&lambda);
+                        Solved {
+                            iterations: 2 * cap,
+                            rank: None,
+                            fallback: true,
+                        }
+                    }
+                }
+            }
+        };
+        self.stats.iterations += solved.iterations;
+        self.stats.fallbacks += usize::from(solved.fallback);
+        Ok(solved.rank == Some(dof))
+    }
+}
 /// Cholesky factorisation A = L·Lᵀ in place of the symmetric n × n `a` (flat, n² long): L in
 /// the lower triangle by rows, the reciprocals of its diagonal on the diagonal. False unless A
 /// is positive definite. Hand-written: nalgebra's dynamic-size Cholesky and triangular solves
@@ -598,41 +1161,6 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
         b[i] = s * l[i * n + i];
     }
 }
-
-/// What [`Snake::simulate`] needs of an integrator, so one loop serves both of `sim`'s.
-trait Stepper {
-    /// Advances y from t0 to t1 with the dynamics' current command.
-    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()>;
-    /// Called after the command switches.
-    fn restart(&mut self);
-    /// Work done so far.
-    fn work(&self) -> Stats;
-}
-
-impl Stepper for Ros34pw2 {
-    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
-        self.integrate(d, t0, t1, y)
-    }
-    // A one-step method carries nothing but its step size across a switch.
-    fn restart(&mut self) {}
-    fn work(&self) -> Stats {
-        self.stats()
-    }
-}
-
-#[cfg(test)]
-impl Stepper for Dopri5 {
-    fn advance(&mut self, d: &mut Dynamics<'_>, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
-        self.integrate(d, t0, t1, y)
-    }
-    fn restart(&mut self) {
-        self.reset();
-    }
-    fn work(&self) -> Stats {
-        self.stats()
-    }
-}
-
 /// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0, given
 /// (sn, cs) = (sin w, cos w) (only used away from 0).
 fn sinc3(w: f64, sn: f64, cs: f64) -> (f64, f64, f64) {
@@ -655,17 +1183,6 @@ fn sinc3(w: f64, sn: f64, cs: f64) -> (f64, f64, f64) {
         (s, s1, s2)
     }
 }
-
-/// tanh x = 1 − 2/(e^{2x} + 1): one `exp` instead of libm's `tanh` (a fifth of the run time);
-/// the absolute error stays below 1e-16, all the friction law needs.
-fn fast_tanh(x: f64) -> f64 {
-    // e^{2x} overflows past x ≈ 355; tanh is ±1 in f64 long before.
-    if x.abs() > 20.0 {
-        return x.signum();
-    }
-    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
-}
-
 type V2 = [f64; 2];
 
 /// Positions, velocities and Jacobians of the link centres at one (q, q̇).
@@ -774,36 +1291,6 @@ impl Kinematics {
     }
 }
 
-/// The snake's first-order system y = (q, q̇, u⁺, u⁻) with the current valve command.
-struct Dynamics<'a> {
-    snake: &'a Snake,
-    n: usize,
-    kin: Kinematics,
-    /// Commanded chamber torques ΔS·l2·P (N·m) for the + and − chambers of each segment, and
-    /// their lag rates 1/τ (inflating or venting).
-    cmd_pos: Vec<f64>,
-    cmd_neg: Vec<f64>,
-    rate_pos: Vec<f64>,
-    rate_neg: Vec<f64>,
-    /// Per link: external force less m·J̇_k·q̇; its suffix sums; ĉ_i = ∂r_k/∂θ_i for k > i.
-    fk: Vec<V2>,
-    suffix: Vec<V2>,
-    chat: Vec<V2>,
-    /// M (dof × dof; symmetric, so either storage order) and F, then the solution M⁻¹F.
-    mass: Vec<f64>,
-    force: Vec<f64>,
-    /// The W-method's J̃ (see `set_jacobian`): M and C = ∂F/∂q̇ at its point, the friction
-    /// slopes S_k (xx, xy, yy) and their suffix sums.
-    jac_mass: Vec<f64>,
-    jac_damp: Vec<f64>,
-    slope: Vec<[f64; 3]>,
-    slope_suffix: Vec<[f64; 3]>,
-    /// Cholesky factor of M − g·C − g²·K for the last g, and that g (NaN: none).
-    shifted: Vec<f64>,
-    shifted_g: f64,
-    work: Vec<f64>,
-}
-
 /// Fills ĉ_i = a_i + b_{i−1} (a_{N−1} = b_{−1} = 0), the column of ∂r_k/∂θ_i for every k > i.
 fn fill_columns(kin: &Kinematics, chat: &mut [V2]) {
     let n = kin.n;
@@ -877,286 +1364,6 @@ fn assemble_chain(
     }
 }
 
-impl<'a> Dynamics<'a> {
-    fn new(snake: &'a Snake) -> Self {
-        let n = snake.n_links;
-        let dof = n + 2;
-        Dynamics {
-            snake,
-            n,
-            kin: Kinematics::new(n),
-            cmd_pos: vec![0.0; n - 1],
-            cmd_neg: vec![0.0; n - 1],
-            rate_pos: vec![1.0 / snake.tau_vent; n - 1],
-            rate_neg: vec![1.0 / snake.tau_vent; n - 1],
-            fk: vec![[0.0; 2]; n],
-            suffix: vec![[0.0; 2]; n + 1],
-            chat: vec![[0.0; 2]; n],
-            mass: vec![0.0; dof * dof],
-            force: vec![0.0; dof],
-            jac_mass: vec![0.0; dof * dof],
-            jac_damp: vec![0.0; dof * dof],
-            slope: vec![[0.0; 3]; n],
-            slope_suffix: vec![[0.0; 3]; n + 1],
-            shifted: vec![0.0; dof * dof],
-            shifted_g: f64::NAN,
-            work: vec![0.0; dof],
-        }
-    }
-
-    fn set_command(&mut self, gait: &Gait, t: f64) {
-        let s = self.snake;
-        let scale = s.ds * s.l2;
-        let rate = |cmd: f64| 1.0 / if cmd > 0.0 { s.tau_a } else { s.tau_vent };
-        for k in 0..self.n - 1 {
-            let p = gait.command(k, t);
-            self.cmd_pos[k] = scale * p.max(0.0);
-            self.cmd_neg[k] = scale * (-p).max(0.0);
-            self.rate_pos[k] = rate(self.cmd_pos[k]);
-            self.rate_neg[k] = rate(self.cmd_neg[k]);
-        }
-    }
-
-    /// Appends the sample at time `t` of state `y` to `run`.
-    fn record(&mut self, t: f64, y: &[f64], run: &mut SnakeRun) {
-        let (n, dof) = (self.n, self.n + 2);
-        self.kin
-            .update(self.snake.l1, self.snake.l2, &y[..dof], &y[dof..2 * dof]);
-        let th = &y[2..2 + n];
-        let links: Vec<[f64; 3]> = (0..n)
-            .map(|k| [self.kin.pos[k][0], self.kin.pos[k][1], th[k]])
-            .collect();
-        let inv = 1.0 / n as f64;
-        run.t.push(t);
-        run.x.push(links.iter().map(|l| l[0]).sum::<f64>() * inv);
-        run.y.push(links.iter().map(|l| l[1]).sum::<f64>() * inv);
-        run.heading.push(th.iter().sum::<f64>() * inv);
-        run.links.push(links);
-    }
-
-    /// Friction on link k at its current velocity (before any m·J̇·q̇ term).
-    fn friction(&self, k: usize) -> V2 {
-        let s = self.snake;
-        let (c, sn) = (self.kin.cth[k], self.kin.sth[k]);
-        let v = self.kin.vel[k];
-        let mg = s.m * G;
-        let ft = -mg * s.ut * fast_tanh((v[0] * c + v[1] * sn) / s.v_eps);
-        let fnn = -mg * s.un * fast_tanh((-v[0] * sn + v[1] * c) / s.v_eps);
-        [ft * c - fnn * sn, ft * sn + fnn * c]
-    }
-
-    /// −∂f_k/∂v_k = (m·g/v_eps)·[Ut·sech²(v_t/v_eps)·t·tᵀ + Un·sech²(v_n/v_eps)·n·nᵀ] as
-    /// (xx, xy, yy): the friction's stiffness, positive semi-definite.
-    fn friction_slope(&self, k: usize) -> [f64; 3] {
-        let s = self.snake;
-        let (c, sn) = (self.kin.cth[k], self.kin.sth[k]);
-        let v = self.kin.vel[k];
-        let tt = fast_tanh((v[0] * c + v[1] * sn) / s.v_eps);
-        let tn = fast_tanh((-v[0] * sn + v[1] * c) / s.v_eps);
-        let k0 = s.m * G / s.v_eps;
-        let (at, an) = (k0 * s.ut * (1.0 - tt * tt), k0 * s.un * (1.0 - tn * tn));
-        [
-            at * c * c + an * sn * sn,
-            (at - an) * c * sn,
-            at * sn * sn + an * c * c,
-        ]
-    }
-}
-
-impl OdeSystem for Dynamics<'_> {
-    fn dim(&self) -> usize {
-        2 * (self.n + 2) + 2 * (self.n - 1)
-    }
-
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
-        let s = self.snake;
-        let (n, dof, nseg) = (self.n, self.n + 2, self.n - 1);
-        let (q, rest) = y.split_at(dof);
-        let (qd, act) = rest.split_at(dof);
-        let (up, un) = act.split_at(nseg);
-        self.kin.update(s.l1, s.l2, q, qd);
-        // Net external force on each link centre, less m·J̇_k·q̇; then suffix sums Σ_{k≥i}.
-        self.suffix[n] = [0.0, 0.0];
-        for k in (0..n).rev() {
-            let fr = self.friction(k);
-            let acc = self.kin.acc0[k];
-            let f = [fr[0] - s.m * acc[0], fr[1] - s.m * acc[1]];
-            self.fk[k] = f;
-            let t = self.suffix[k + 1];
-            self.suffix[k] = [t[0] + f[0], t[1] + f[1]];
-        }
-        fill_columns(&self.kin, &mut self.chat);
-        let (m, nf) = (s.m, n as f64);
-        assemble_chain(
-            &self.kin,
-            &self.chat,
-            &|_| [m, 0.0, m],
-            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
-            s.j,
-            &mut self.mass,
-        );
-        // Σ_k J_kᵀ f_k collapses the same way: ĉ_i·Σ_{k>i} f_k + b_{i−1}·f_i.
-        let force = &mut self.force;
-        force[0] = self.suffix[0][0];
-        force[1] = self.suffix[0][1];
-        for i in 0..n {
-            force[2 + i] =
-                dot(self.chat[i], self.suffix[i + 1]) + dot(b_before(&self.kin, i), self.fk[i]);
-        }
-        for k in 0..nseg {
-            let kappa = (q[2 + k] - q[3 + k]) / s.l2;
-            let kappa_d = (qd[2 + k] - qd[3 + k]) / s.l2;
-            let tau = up[k] - un[k] - s.ei * kappa - s.eta * kappa_d;
-            force[2 + k] += tau;
-            force[3 + k] -= tau;
-            dy[2 * dof + k] = (self.cmd_pos[k] - up[k]) * self.rate_pos[k];
-            dy[2 * dof + nseg + k] = (self.cmd_neg[k] - un[k]) * self.rate_neg[k];
-        }
-        if !cholesky(&mut self.mass, dof) {
-            return Err(Error::Integration {
-                t,
-                reason: "mass matrix is not positive definite".to_string(),
-            });
-        }
-        cholesky_solve(&self.mass, dof, &mut self.force);
-        dy[..dof].copy_from_slice(qd);
-        dy[dof..2 * dof].copy_from_slice(&self.force);
-        Ok(())
-    }
-}
-
-/// J̃ keeps what makes the snake stiff or is free to keep, and drops the rest:
-/// - q' = q̇: exact (the identity block);
-/// - q̈ = M⁻¹F: ∂F/∂q̇ = C = −Σ_k J_kᵀ·S_k·J_k − (η/l2)·L (friction slopes S_k, damping; L the
-///   chain's Laplacian, (Lθ)_i = Σ over neighbours of θ_i − θ_j), ∂F/∂q ≈ K = −(EI/l2)·L (the
-///   elastic part only), ∂F/∂u exact, and M⁻¹ taken as constant;
-/// - u' = (u_cmd − u)/τ: exact.
-///
-/// Left out: the friction's dependence on the link angles and on the Jacobians J_k(q), the
-/// velocity-quadratic term m·J̇_k·q̇, and ∂M/∂q — none is stiff (their rates are ≪ 1/step). Then
-/// (I − g·J̃)·x = b is block triangular: x_u = b_u/(1 + g/τ), (M − g·C − g²·K)·x_q̇ =
-/// M·b_q̇ + g·K·b_q + g·∂F/∂u·x_u, x_q = b_q + g·x_q̇, one (N+2)² Cholesky (M − g·C − g²·K is
-/// symmetric positive definite: C and K are negative semi-definite).
-impl WSystem for Dynamics<'_> {
-    fn set_jacobian(&mut self, t: f64, y: &[f64]) -> Result<()> {
-        let s = self.snake;
-        let (n, dof) = (self.n, self.n + 2);
-        if y.len() != self.dim() {
-            return Err(Error::Invalid(format!(
-                "snake: state of length {}, expected {}",
-                y.len(),
-                self.dim()
-            )));
-        }
-        self.kin.update(s.l1, s.l2, &y[..dof], &y[dof..2 * dof]);
-        fill_columns(&self.kin, &mut self.chat);
-        self.slope_suffix[n] = [0.0; 3];
-        for k in (0..n).rev() {
-            let w = self.friction_slope(k);
-            self.slope[k] = w;
-            let p = self.slope_suffix[k + 1];
-            self.slope_suffix[k] = [p[0] + w[0], p[1] + w[1], p[2] + w[2]];
-        }
-        let (m, nf) = (s.m, n as f64);
-        assemble_chain(
-            &self.kin,
-            &self.chat,
-            &|_| [m, 0.0, m],
-            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
-            s.j,
-            &mut self.jac_mass,
-        );
-        let (slope, suffix) = (&self.slope, &self.slope_suffix);
-        assemble_chain(
-            &self.kin,
-            &self.chat,
-            &|k| slope[k],
-            &|j| suffix[j],
-            0.0,
-            &mut self.jac_damp,
-        );
-        // jac_damp holds −C: the friction part, then the damping's (η/l2)·L.
-        let d = s.eta / s.l2;
-        for k in 0..n - 1 {
-            let (a, b) = (2 + k, 3 + k);
-            self.jac_damp[a * dof + a] += d;
-            self.jac_damp[b * dof + b] += d;
-            self.jac_damp[a * dof + b] -= d;
-            self.jac_damp[b * dof + a] -= d;
-        }
-        if !self
-            .jac_mass
-            .iter()
-            .chain(self.jac_damp.iter())
-            .all(|v| v.is_finite())
-        {
-            return Err(Error::Integration {
-                t,
-                reason: "non-finite Jacobian".to_string(),
-            });
-        }
-        self.shifted_g = f64::NAN;
-        Ok(())
-    }
-
-    fn solve_shifted(&mut self, g: f64, b: &mut [f64]) -> Result<()> {
-        let s = self.snake;
-        let (n, dof, nseg) = (self.n, self.n + 2, self.n - 1);
-        if b.len() != self.dim() {
-            return Err(Error::Invalid(format!(
-                "snake: vector of length {}, expected {}",
-                b.len(),
-                self.dim()
-            )));
-        }
-        let stiff = s.ei / s.l2;
-        if self.shifted_g != g {
-            // M − g·C − g²·K = M + g·(−C) + g²·(EI/l2)·L.
-            let e = g * g * stiff;
-            let w = &mut self.shifted;
-            for ((wi, mi), ci) in w.iter_mut().zip(&self.jac_mass).zip(&self.jac_damp) {
-                *wi = mi + g * ci;
-            }
-            for k in 0..n - 1 {
-                let (a, c) = (2 + k, 3 + k);
-                w[a * dof + a] += e;
-                w[c * dof + c] += e;
-                w[a * dof + c] -= e;
-                w[c * dof + a] -= e;
-            }
-            if !cholesky(w, dof) {
-                self.shifted_g = f64::NAN;
-                return Err(Error::Invalid(format!(
-                    "snake: M − g·C − g²·K not positive definite (g = {g:e})"
-                )));
-            }
-            self.shifted_g = g;
-        }
-        let (bq, rest) = b.split_at_mut(dof);
-        let (bv, bu) = rest.split_at_mut(dof);
-        let (bup, bun) = bu.split_at_mut(nseg);
-        for k in 0..nseg {
-            bup[k] /= 1.0 + g * self.rate_pos[k];
-            bun[k] /= 1.0 + g * self.rate_neg[k];
-        }
-        let r = &mut self.work;
-        for (ri, row) in r.iter_mut().zip(self.jac_mass.chunks_exact(dof)) {
-            *ri = row.iter().zip(bv.iter()).map(|(m, b)| m * b).sum();
-        }
-        for k in 0..nseg {
-            let tau = bup[k] - bun[k] - stiff * (bq[2 + k] - bq[3 + k]);
-            r[2 + k] += g * tau;
-            r[3 + k] -= g * tau;
-        }
-        cholesky_solve(&self.shifted, dof, r);
-        bv.copy_from_slice(r);
-        for (q, v) in bq.iter_mut().zip(r.iter()) {
-            *q += g * v;
-        }
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1171,59 +1378,390 @@ mod tests {
         s.mean_speed(&s.gait(psi * PSI, f).unwrap(), 12.0).unwrap()
     }
 
-    /// Integrates the free system (command off) from y for `duration` s at tight tolerances.
-    fn integrate_free(s: &Snake, y: &mut [f64], duration: f64) {
-        let mut d = Dynamics::new(s);
-        let tol = Tolerances {
-            rtol: 1e-11,
-            atol: 1e-13,
-        };
-        let mut ode = Dopri5::new(d.dim(), tol, MAX_STEPS).unwrap();
-        ode.integrate(&mut d, 0.0, duration, y).unwrap();
+    /// Steps (q, v) for `duration` s with steps of `h` and the actuators off.
+    fn free_run(s: &Snake, q: &mut [f64], v: &mut [f64], duration: f64, h: f64) -> StepStats {
+        let steps = (duration / h).round() as usize;
+        let mut st = Stepper::new(s, h);
+        let torque = vec![0.0; s.n_links - 1];
+        for i in 0..steps {
+            st.step(i as f64 * h, q, v, &torque).unwrap();
+        }
+        st.stats
     }
 
     /// Kinetic + elastic energy, linear momentum and angular momentum about the origin, from the
-    /// link velocities (not from the mass matrix the dynamics assemble).
-    fn invariants(s: &Snake, y: &[f64]) -> (f64, [f64; 2], f64) {
-        let dof = s.n_links + 2;
+    /// link velocities (not from the mass matrix the stepping assembles).
+    fn invariants(s: &Snake, q: &[f64], qd: &[f64]) -> (f64, [f64; 2], f64) {
         let mut k = Kinematics::new(s.n_links);
-        k.update(s.l1, s.l2, &y[..dof], &y[dof..2 * dof]);
+        k.update(s.l1, s.l2, q, qd);
         let (mut e, mut p, mut l) = (0.0, [0.0, 0.0], 0.0);
         for i in 0..s.n_links {
-            let (r, v, w) = (k.pos[i], k.vel[i], y[dof + 2 + i]);
+            let (r, v, w) = (k.pos[i], k.vel[i], qd[2 + i]);
             e += 0.5 * s.m * (v[0] * v[0] + v[1] * v[1]) + 0.5 * s.j * w * w;
             p[0] += s.m * v[0];
             p[1] += s.m * v[1];
             l += s.m * (r[0] * v[1] - r[1] * v[0]) + s.j * w;
         }
         for i in 0..s.n_links - 1 {
-            let dth = y[2 + i] - y[3 + i];
+            let dth = q[2 + i] - q[3 + i];
             e += 0.5 * s.ei * dth * dth / s.l2;
         }
         (e, p, l)
     }
 
-    /// A bent, moving initial state: q = (x₀, y₀, θ…), q̇ given, actuators empty.
-    fn moving_state(s: &Snake) -> Vec<f64> {
-        let (n, dof) = (s.n_links, s.n_links + 2);
-        let mut y = vec![0.0; Dynamics::new(s).dim()];
-        y[0] = 0.01;
-        y[1] = -0.02;
-        y[dof] = 0.03;
-        y[dof + 1] = -0.01;
+    /// A bent, moving initial state: q = (x₀, y₀, θ…) and q̇.
+    fn moving_state(s: &Snake) -> (Vec<f64>, Vec<f64>) {
+        let n = s.n_links;
+        let (mut q, mut v) = (vec![0.0; n + 2], vec![0.0; n + 2]);
+        q[0] = 0.01;
+        q[1] = -0.02;
+        v[0] = 0.03;
+        v[1] = -0.01;
         for k in 0..n {
-            y[2 + k] = 0.4 * (k as f64 * 1.3).sin();
-            y[dof + 2 + k] = 2.0 * (k as f64 * 0.7 + 0.3).cos();
+            q[2 + k] = 0.4 * (k as f64 * 1.3).sin();
+            v[2 + k] = 2.0 * (k as f64 * 0.7 + 0.3).cos();
         }
-        y
+        (q, v)
+    }
+
+    /// Largest relative changes of energy, momentum and angular momentum over `duration` s.
+    fn drift(s: &Snake, h: f64, duration: f64) -> (f64, f64, f64) {
+        let (mut q, mut v) = moving_state(s);
+        let (e0, p0, l0) = invariants(s, &q, &v);
+        free_run(s, &mut q, &mut v, duration, h);
+        let (e1, p1, l1) = invariants(s, &q, &v);
+        let pn = p0[0].hypot(p0[1]);
+        (
+            (e1 - e0).abs() / e0,
+            (p1[0] - p0[0]).hypot(p1[1] - p0[1]) / pn,
+            (l1 - l0).abs() / l0.abs().max(pn * 0.1),
+        )
     }
 
     #[test]
-    fn fast_tanh_matches_libm() {
-        for i in -4000..=4000 {
-            let x = i as f64 * 0.01;
-            assert!((fast_tanh(x) - x.tanh()).abs() < 4e-16, "x = {x}");
+    fn energy_and_momentum_without_friction_hold_to_first_order() {
+        // The scheme is first order for the frictionless body too (the velocity-quadratic
+        // forces are taken at the step's initial velocity): the drifts over 3 s of a fast,
+        // strongly bent motion (link speeds ≈ 0.4 m/s, θ̇ up to 2 rad/s) halve with h.
+        for l1 in [0.0, 0.01] {
+            let s = Snake {
+                ut: 0.0,
+                un: 0.0,
+                eta: 0.0,
+                l1,
+                ..default_snake()
+            };
+            let (mut q, mut v) = moving_state(&s);
+            free_run(&s, &mut q, &mut v, 3.0, 5e-4);
+            // The body really moved and deformed: the check is not vacuous.
+            let turned = (q[2] - moving_state(&s).0[2]).abs();
+            let moved = (q[0] - moving_state(&s).0[0]).abs();
+            assert!(moved > 1e-3 && turned > 0.1, "x0 moved {moved}, θ0 turned {turned}");
+            let coarse = drift(&s, 1e-3, 3.0);
+            let fine = drift(&s, 5e-4, 3.0);
+            let finer = drift(&s, 2.5e-4, 3.0);
+            // First order: halving h at least nearly halves the worst of the three drifts
+            // (one of them alone may pass through zero) ...
+            let worst = |d: (f64, f64, f64)| d.0.max(d.1).max(d.2);
+            let (c, f, ff) = (worst(coarse), worst(fine), worst(finer));
+            assert!(f < 0.7 * c && ff < 0.7 * f, "l1 {l1}: {coarse:?} {fine:?} {finer:?}");
+            // ... to a few per cent at 0.25 ms.
+            assert!(ff < 0.1, "l1 {l1}: {finer:?} at 0.25 ms");
         }
+    }
+
+    #[test]
+    fn damping_dissipates_energy_and_keeps_momentum() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let (mut q, mut v) = moving_state(&s);
+        let (e0, p0, _) = invariants(&s, &q, &v);
+        free_run(&s, &mut q, &mut v, 1.0, 5e-4);
+        let (e1, p1, _) = invariants(&s, &q, &v);
+        assert!(e1 < 0.5 * e0, "{e0} -> {e1}");
+        // Damping is internal: what momentum changes is the scheme's first-order drift,
+        // no more than without damping (the momentum test above).
+        let pn = p0[0].hypot(p0[1]);
+        assert!((p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 0.1 * pn, "{p0:?} -> {p1:?}");
+    }
+
+    #[test]
+    fn without_friction_the_centre_of_mass_stays_put_to_first_order() {
+        let s = Snake {
+            ut: 0.0,
+            un: 0.0,
+            ..default_snake()
+        };
+        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let drift = |dt: f64| {
+            let run = Snake { dt, ..s.clone() }.simulate(&g, 12.0, 0.5).unwrap();
+            let last = run.x.len() - 1;
+            // The body does move: its tail link travels by centimetres while the CoM stays.
+            let tail = run.links[last][0][0].hypot(run.links[last][0][1]);
+            assert!(tail > 0.01, "tail moved {tail} m");
+            (run.x[last] - run.x[0]).hypot(run.y[last] - run.y[0])
+        };
+        let (d1, d2) = (drift(s.dt), drift(0.5 * s.dt));
+        assert!(d2 < 0.6 * d1, "{d1} m, then {d2} m at half the step");
+        assert!(d1 < 2e-3, "CoM drifted {d1} m at the default step");
+    }
+
+    /// The issue's exact-Coulomb reference speeds (mm/s) of the headline gaits.
+    const REFERENCE: [f64; 5] = [19.26, 22.89, 22.79, 11.78, 26.53];
+
+    /// The headline gaits (docs/models.md §2), (psi, Hz), 4.5 psi at 1/3 Hz shared by both
+    /// sweeps.
+    const HEADLINE: [(f64, f64); 5] = [
+        (4.5, 1.0 / 6.0),
+        (4.5, 0.25),
+        (4.5, 1.0 / 3.0),
+        (3.5, 1.0 / 3.0),
+        (5.0, 1.0 / 3.0),
+    ];
+
+    #[test]
+    fn headline_speeds_match_the_coulomb_reference() {
+        let s = default_snake();
+        for ((psi, f), r) in HEADLINE.iter().zip(REFERENCE) {
+            let v = speed(&s, *psi, *f) * 1e3;
+            assert!((v - r).abs() < 5e-3 * r, "{psi} psi, {f} Hz: {v} vs {r} mm/s");
+        }
+    }
+
+    #[test]
+    fn halving_the_default_step_moves_no_headline_speed_by_0_3_percent() {
+        let s = default_snake();
+        let half = Snake {
+            dt: 0.5 * s.dt,
+            ..s.clone()
+        };
+        for (psi, f) in HEADLINE {
+            let (v, vh) = (speed(&s, psi, f), speed(&half, psi, f));
+            assert!(
+                (v - vh).abs() < 3e-3 * vh,
+                "{psi} psi, {f} Hz: {v} at {} ms vs {vh} at half",
+                s.dt * 1e3
+            );
+        }
+    }
+
+    #[test]
+    fn a_body_held_below_its_friction_limit_does_not_move_at_all() {
+        // A bent body at rest whose springs pull it towards straight. Where the springs are
+        // weak (EI = 3e-4 N·m²) the links' friction holds it: every coordinate stays bit for bit
+        // for 2 s. Ten times stiffer springs exceed the friction limit and the body moves.
+        let run = |ei: f64| {
+            let s = Snake { ei, ..default_snake() };
+            let mut q = vec![0.0; s.n_links + 2];
+            for k in 0..s.n_links {
+                q[2 + k] = 0.5 * (k as f64 * 1.7).sin();
+            }
+            let q0 = q.clone();
+            let mut v = vec![0.0; q.len()];
+            let stats = free_run(&s, &mut q, &mut v, 2.0, s.dt);
+            assert_eq!(stats.fallbacks, 0);
+            (q0, q, v)
+        };
+        let (q0, q, v) = run(3e-4);
+        assert_eq!(q, q0);
+        assert!(v.iter().all(|x| *x == 0.0), "{v:?}");
+        let (q0, q, _) = run(3e-3);
+        let moved = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(moved > 1e-2, "{moved}");
+    }
+
+    #[test]
+    fn stuck_links_stay_stuck_while_others_slide() {
+        // On a headline run some contacts stick while others slide in many steps; a stuck
+        // contact's velocity is zero to rounding (no regularisation creep).
+        let s = default_snake();
+        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let n_steps = (12.0 / s.dt).round() as usize;
+        let mut act = Actuators::new(&s, &g, s.dt, g.switch_times(4, 12.0).unwrap(), 12.0);
+        let mut st = Stepper::new(&s, s.dt);
+        let (mut q, mut v) = (vec![0.0; 7], vec![0.0; 7]);
+        let mut torque = vec![0.0; 4];
+        let (mut mixed, mut worst) = (0, 0.0f64);
+        for i in 0..n_steps {
+            let t0 = i as f64 * s.dt;
+            act.advance(t0, &mut torque);
+            st.step(t0, &mut q, &mut v, &torque).unwrap();
+            let stuck: Vec<usize> =
+                (0..10).filter(|&c| st.qp.status[c] == Bound::Free).collect();
+            if !stuck.is_empty() && stuck.len() < 10 {
+                mixed += 1;
+                for c in stuck {
+                    let row = &st.rows[c * 7..(c + 1) * 7];
+                    let vc: f64 = row.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    worst = worst.max(vc.abs());
+                }
+            }
+        }
+        assert!(mixed > n_steps / 10, "{mixed} of {n_steps} steps mixed");
+        assert!(worst < 1e-14, "a stuck contact moved at {worst:e} m/s");
+        assert_eq!(st.stats.fallbacks, 0);
+    }
+
+    /// A random degenerate box QP: A = Gᵀ·G-type with more contacts than rank.
+    fn random_qp(seed: u64, m: usize, rank: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let g: Vec<f64> = (0..m * rank).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut a = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                a[i * m + j] = (0..rank).map(|k| g[i * rank + k] * g[j * rank + k]).sum();
+            }
+        }
+        let b: Vec<f64> = (0..m).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let mu: Vec<f64> = (0..m).map(|_| rng.random_range(0.1..1.0)).collect();
+        (a, b, mu)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// The active-set solution satisfies the box QP's optimality conditions exactly (to
+        /// rounding) and agrees with clarabel's objective, warm-started or cold.
+        #[test]
+        fn box_qp_meets_its_optimality_conditions(seed in any::<u64>(), rank in 1usize..=7) {
+            let m = 10;
+            let (a, b, mu) = random_qp(seed, m, rank);
+            let mut qp = BoxQp::new(m);
+            let (iters, _) = qp.solve(&a, &b, &mu, 1e-12, 4 * m + 10).expect("converged");
+            prop_assert!(iters >= 1);
+            qp.gradient(&a, &b);
+            for c in 0..m {
+                let (l, g) = (qp.lambda[c], qp.grad[c]);
+                prop_assert!(l.abs() <= mu[c]);
+                match qp.status[c] {
+                    Bound::Free => prop_assert!(g.abs() < 1e-10, "free {c}: grad {g:e}"),
+                    Bound::Upper => prop_assert!(l == mu[c] && g <= 1e-10),
+                    Bound::Lower => prop_assert!(l == -mu[c] && g >= -1e-10),
+                }
+            }
+            let obj = |l: &[f64]| {
+                let mut o = 0.0;
+                for i in 0..m {
+                    o -= b[i] * l[i];
+                    for j in 0..m {
+                        o += 0.5 * l[i] * a[i * m + j] * l[j];
+                    }
+                }
+                o
+            };
+            let reference = solve_box_qp_clarabel(&a, &b, &mu).unwrap();
+            prop_assert!(obj(&qp.lambda) <= obj(&reference) + 1e-8);
+            // Warm start from a solution of a perturbed problem converges as well.
+            let b2: Vec<f64> = b.iter().map(|x| 0.9 * x + 0.05).collect();
+            prop_assert!(qp.solve(&a, &b2, &mu, 1e-12, 4 * m + 10).is_some());
+        }
+    }
+
+    #[test]
+    fn actuator_torques_are_integrated_exactly_across_switches() {
+        // Coarse steps with switches inside them give the same torque integral and end state
+        // as steps that divide every piece finely: the exponential solution is exact.
+        let s = Snake {
+            tau_vent: 0.3,
+            ..default_snake()
+        };
+        let g = s.gait(4.5 * PSI, 0.37).unwrap();
+        let duration = 3.0;
+        let run = |h: f64| {
+            let n = (duration / h).round() as usize;
+            let mut act = Actuators::new(&s, &g, h, g.switch_times(4, duration).unwrap(), duration);
+            let (mut total, mut m) = (vec![0.0; 4], vec![0.0; 4]);
+            for i in 0..n {
+                act.advance(i as f64 * h, &mut m);
+                for k in 0..4 {
+                    total[k] += m[k] * h;
+                }
+            }
+            (total, act.u.clone())
+        };
+        let (coarse, uc) = run(0.1);
+        let (fine, uf) = run(1e-4);
+        let scale = s.ds * s.l2 * 4.5 * PSI;
+        for k in 0..4 {
+            assert!((coarse[k] - fine[k]).abs() < 1e-9 * scale, "{coarse:?} vs {fine:?}");
+            for side in 0..2 {
+                assert!((uc[side][k] - uf[side][k]).abs() < 1e-9 * scale);
+            }
+        }
+        // And not trivially: the torques did work over the run.
+        assert!(coarse.iter().any(|x| x.abs() > 1e-3 * scale), "{coarse:?}");
+    }
+
+    /// Prototype speeds (docs/models.md §2, mm/s): must be met within 25 %.
+    fn near(v: f64, reference_mm_s: f64) -> bool {
+        (v * 1e3 - reference_mm_s).abs() < 0.25 * reference_mm_s
+    }
+
+    #[test]
+    fn headline_frequency_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [1.0 / 6.0, 0.25, 1.0 / 3.0]
+            .iter()
+            .map(|f| speed(&s, 4.5, *f))
+            .collect();
+        assert!(v[1] > v[0] && v[1] > v[2], "fastest is not 1/4 Hz: {v:?}");
+        for (vi, r) in v.iter().zip([17.9, 22.0, 20.1]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+    }
+
+    #[test]
+    fn headline_pressure_sweep() {
+        let s = default_snake();
+        let v: Vec<f64> = [3.5, 4.5, 5.0]
+            .iter()
+            .map(|p| speed(&s, *p, 1.0 / 3.0))
+            .collect();
+        assert!(
+            v[0] < v[1] && v[1] < v[2],
+            "speed does not grow with pressure: {v:?}"
+        );
+        // 4.5 and 5 psi meet the prototype; 3.5 psi does not in the Coulomb limit (11.8 vs
+        // 8.9 mm/s, +32 %: the prototype's regularisation, see docs/models.md §2).
+        for (vi, r) in v[1..].iter().zip([20.1, 24.9]) {
+            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
+        }
+        assert!(!near(v[0], 8.9), "3.5 psi now meets the prototype: {}", v[0] * 1e3);
+    }
+
+    #[test]
+    fn run_is_sampled_and_moves_headward() {
+        let s = default_snake();
+        let run = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
+            .unwrap();
+        assert_eq!(run.t.len(), 21);
+        assert!((run.t[20] - 2.0).abs() < 1e-15 && (run.t[7] - 0.7).abs() < 1e-12);
+        assert!(run.links.iter().all(|l| l.len() == 5));
+        // Straight along +x with the tail at the origin: links at k·l2.
+        for (k, l) in run.links[0].iter().enumerate() {
+            assert!((l[0] - k as f64 * 0.055).abs() < 1e-12 && l[1] == 0.0 && l[2] == 0.0);
+        }
+        assert!((run.x[0] - 0.11).abs() < 1e-12);
+        assert_eq!(run.stats.steps, 400);
+        // Off-grid samples lie on the scheme's own piecewise-linear path: sampling every
+        // 0.0123 s changes nothing at the shared times.
+        let odd = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.0123)
+            .unwrap();
+        let last = odd.x.len() - 1;
+        assert!((odd.x[last] - run.x[20]).abs() < 1e-15 && odd.t[last] == 2.0);
+        let long = s
+            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
+            .unwrap();
+        assert!(
+            long.x[1] - long.x[0] > 0.2,
+            "headward: {}",
+            long.x[1] - long.x[0]
+        );
     }
 
     #[test]
@@ -1300,80 +1838,6 @@ mod tests {
     }
 
     #[test]
-    fn energy_and_momentum_conserved_without_friction_or_actuation() {
-        for l1 in [0.0, 0.01] {
-            let s = Snake {
-                ut: 0.0,
-                un: 0.0,
-                eta: 0.0,
-                l1,
-                ..default_snake()
-            };
-            let mut y = moving_state(&s);
-            let (e0, p0, l0) = invariants(&s, &y);
-            integrate_free(&s, &mut y, 3.0);
-            let (e1, p1, l1v) = invariants(&s, &y);
-            // The body really moved and deformed: the check is not vacuous.
-            let turned = (y[2] - moving_state(&s)[2]).abs();
-            assert!(
-                y[0].abs() > 0.01 && turned > 0.1,
-                "x0 = {}, θ0 turned {turned}",
-                y[0]
-            );
-            assert!((e1 - e0).abs() < 1e-8 * e0, "l1 {l1}: energy {e0} -> {e1}");
-            let pn = p0[0].hypot(p0[1]);
-            assert!(
-                (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 1e-9 * pn,
-                "momentum {p0:?} -> {p1:?}"
-            );
-            assert!(
-                (l1v - l0).abs() < 1e-9 * l0.abs().max(pn * 0.1),
-                "ang. momentum {l0} -> {l1v}"
-            );
-        }
-    }
-
-    #[test]
-    fn damping_dissipates_energy() {
-        let s = Snake {
-            ut: 0.0,
-            un: 0.0,
-            ..default_snake()
-        };
-        let mut y = moving_state(&s);
-        let (e0, p0, _) = invariants(&s, &y);
-        integrate_free(&s, &mut y, 1.0);
-        let (e1, p1, _) = invariants(&s, &y);
-        // Internal damping leaves momentum alone but drains the deformation energy.
-        assert!(e1 < 0.9 * e0, "{e0} -> {e1}");
-        assert!((p1[0] - p0[0]).abs() < 1e-12 && (p1[1] - p0[1]).abs() < 1e-12);
-    }
-
-    #[test]
-    fn without_friction_the_centre_of_mass_stays_put() {
-        let s = Snake {
-            ut: 0.0,
-            un: 0.0,
-            ..default_snake()
-        };
-        // Tight tolerances: the invariant is exact, the drift is integration error only. (At the
-        // default rtol 1e-3 it is 2.1 mm over 12 s; Dopri5 at rtol 1e-6 gave < 1e-6 m through
-        // its stability-limited steps.)
-        let run = s
-            .clone()
-            .with_tolerances(1e-8, 1e-11)
-            .unwrap()
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 0.5)
-            .unwrap();
-        let last = run.x.len() - 1;
-        let drift = (run.x[last] - run.x[0]).hypot(run.y[last] - run.y[0]);
-        // The body does move: its tail link travels by centimetres while the CoM stays.
-        let tail = run.links[last][0][0].hypot(run.links[last][0][1]);
-        assert!(tail > 0.01, "tail moved {tail} m");
-        assert!(drift < 1e-6, "CoM drifted {drift} m");
-    }
-
-    #[test]
     fn isotropic_friction_collapses_the_speed() {
         let s = default_snake();
         let aniso = speed(&s, 4.5, 0.25);
@@ -1411,192 +1875,6 @@ mod tests {
     }
 
     #[test]
-    fn friction_regularisation_converges_linearly_to_coulomb() {
-        // v(v_eps) = v₀ + c·v_eps + O(v_eps²): halving v_eps halves the change, and the
-        // Richardson estimate v₀ ≈ 2·v(0.5) − v(1), from coarse runs only, predicts the speed at
-        // the (much finer) default.
-        let s = default_snake();
-        let v = |ve: f64| {
-            speed(
-                &Snake {
-                    v_eps: ve,
-                    ..s.clone()
-                },
-                4.5,
-                0.25,
-            )
-        };
-        let (v2, v1, v05) = (v(2e-3), v(1e-3), v(0.5e-3));
-        let ratio = (v05 - v1) / (v1 - v2);
-        assert!(
-            (0.35..0.65).contains(&ratio),
-            "{v2} {v1} {v05}: ratio {ratio}"
-        );
-        let coulomb = 2.0 * v05 - v1;
-        let at_default = speed(&s, 4.5, 0.25);
-        // The old default (2 mm/s) reads > 3 % low; the new one is within 0.5 % of the limit.
-        assert!((coulomb - v2) / coulomb > 0.03, "{v2} vs limit {coulomb}");
-        assert!(
-            (at_default - coulomb).abs() < 5e-3 * coulomb,
-            "{at_default} vs limit {coulomb}"
-        );
-    }
-
-    /// The six headline gaits (docs/models.md §2), (psi, Hz), 4.5 psi at 1/3 Hz shared by both
-    /// sweeps.
-    const HEADLINE: [(f64, f64); 5] = [
-        (4.5, 1.0 / 6.0),
-        (4.5, 0.25),
-        (4.5, 1.0 / 3.0),
-        (3.5, 1.0 / 3.0),
-        (5.0, 1.0 / 3.0),
-    ];
-
-    #[test]
-    fn halving_the_default_v_eps_moves_no_headline_speed_by_half_a_percent() {
-        let s = default_snake();
-        let half = Snake {
-            v_eps: 0.5 * s.v_eps,
-            ..s.clone()
-        };
-        for (psi, f) in HEADLINE {
-            let (v, vh) = (speed(&s, psi, f), speed(&half, psi, f));
-            assert!(
-                (v - vh).abs() < 5e-3 * vh,
-                "{psi} psi, {f} Hz: {v} at v_eps {} vs {vh} at half",
-                s.v_eps
-            );
-        }
-    }
-
-    #[test]
-    fn default_tolerance_is_accurate() {
-        let s = default_snake();
-        let tight = s.clone().with_tolerances(1e-9, 1e-12).unwrap();
-        let (v, vt) = (speed(&s, 4.5, 0.25), speed(&tight, 4.5, 0.25));
-        assert!((v - vt).abs() < 1e-3 * vt, "{v} vs {vt}");
-    }
-
-    /// Prototype speeds (docs/models.md §2, mm/s): must be met within 25 %.
-    fn near(v: f64, reference_mm_s: f64) -> bool {
-        (v * 1e3 - reference_mm_s).abs() < 0.25 * reference_mm_s
-    }
-
-    #[test]
-    fn headline_frequency_sweep() {
-        let s = default_snake();
-        let v: Vec<f64> = [1.0 / 6.0, 0.25, 1.0 / 3.0]
-            .iter()
-            .map(|f| speed(&s, 4.5, *f))
-            .collect();
-        assert!(v[1] > v[0] && v[1] > v[2], "fastest is not 1/4 Hz: {v:?}");
-        for (vi, r) in v.iter().zip([17.9, 22.0, 20.1]) {
-            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
-        }
-    }
-
-    #[test]
-    fn headline_pressure_sweep() {
-        let s = default_snake();
-        let v: Vec<f64> = [3.5, 4.5, 5.0]
-            .iter()
-            .map(|p| speed(&s, *p, 1.0 / 3.0))
-            .collect();
-        assert!(
-            v[0] < v[1] && v[1] < v[2],
-            "speed does not grow with pressure: {v:?}"
-        );
-        // 4.5 and 5 psi meet the prototype; 3.5 psi does not at the converged v_eps (11.7 vs
-        // 8.9 mm/s, +31 %, see the module doc) ...
-        for (vi, r) in v[1..].iter().zip([20.1, 24.9]) {
-            assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
-        }
-        assert!(
-            !near(v[0], 8.9),
-            "3.5 psi now meets the prototype: {}",
-            v[0] * 1e3
-        );
-        // ... but does at the prototype's own regularisation, 2 mm/s: the miss is v_eps.
-        let coarse = Snake {
-            v_eps: 2e-3,
-            ..s.clone()
-        };
-        let v35 = speed(&coarse, 3.5, 1.0 / 3.0);
-        assert!(
-            near(v35, 8.9),
-            "{} mm/s at v_eps = 2 mm/s vs 8.9",
-            v35 * 1e3
-        );
-    }
-
-    #[test]
-    fn run_is_sampled_and_moves_headward() {
-        let s = default_snake();
-        let run = s
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
-            .unwrap();
-        assert_eq!(run.t.len(), 21);
-        assert!((run.t[20] - 2.0).abs() < 1e-15 && (run.t[7] - 0.7).abs() < 1e-12);
-        assert!(run.links.iter().all(|l| l.len() == 5));
-        // Straight along +x with the tail at the origin: links at k·l2.
-        for (k, l) in run.links[0].iter().enumerate() {
-            assert!((l[0] - k as f64 * 0.055).abs() < 1e-12 && l[1] == 0.0 && l[2] == 0.0);
-        }
-        assert!((run.x[0] - 0.11).abs() < 1e-12);
-        let long = s
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
-            .unwrap();
-        assert!(
-            long.x[1] - long.x[0] > 0.2,
-            "headward: {}",
-            long.x[1] - long.x[0]
-        );
-        assert!(long.rhs_evals > 0);
-    }
-
-    #[test]
-    fn rosenbrock_agrees_with_dopri5_on_the_headline_gaits() {
-        // Dopri5 at rtol 1e-6 (its steps are stability-limited, so it is accurate to ≈ 1e-6).
-        let s = default_snake();
-        let dim = Dynamics::new(&s).dim();
-        let tol = Tolerances {
-            rtol: 1e-6,
-            atol: 1e-9,
-        };
-        let gaits = [
-            (4.5, 1.0 / 6.0),
-            (4.5, 0.25),
-            (4.5, 1.0 / 3.0),
-            (3.5, 1.0 / 3.0),
-        ];
-        for (psi, f) in gaits {
-            let g = s.gait(psi * PSI, f).unwrap();
-            let ros = s.simulate(&g, 12.0, 0.5).unwrap();
-            let dp = Dopri5::new(dim, tol, MAX_STEPS).unwrap();
-            let reference = s.simulate_with(dp, &g, 12.0, 0.5).unwrap();
-            let rel = (ros.mean_speed - reference.mean_speed).abs() / reference.mean_speed;
-            assert!(rel < 5e-3, "{psi} psi, {f} Hz: {rel:.2e}");
-            // The path, too: the CoM at every sample within 0.5 % of the distance travelled.
-            let travel = reference.mean_speed * 12.0;
-            for (k, (x, y)) in ros.x.iter().zip(&ros.y).enumerate() {
-                let d = (x - reference.x[k]).hypot(y - reference.y[k]);
-                assert!(
-                    d < 5e-3 * travel,
-                    "{psi} psi, {f} Hz, t {}: {d} m",
-                    ros.t[k]
-                );
-            }
-            // And it is the cheaper one by far.
-            assert!(
-                ros.rhs_evals * 5 < reference.rhs_evals,
-                "{} vs {}",
-                ros.rhs_evals,
-                reference.rhs_evals
-            );
-        }
-    }
-
-    #[test]
     fn cholesky_matches_nalgebra() {
         // A = BᵀB + I for a fixed, non-symmetric B: SPD, with a known nalgebra solution.
         let n = 7;
@@ -1616,117 +1894,6 @@ mod tests {
         }
         let mut not_pd = vec![1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky(&mut not_pd, 2));
-    }
-
-    /// J̃ as the W-solves see it: J̃ = (I − W)/g with W⁻¹ assembled column by column.
-    fn recovered_jacobian(d: &mut Dynamics, y: &[f64], g: f64) -> nalgebra::DMatrix<f64> {
-        let n = d.dim();
-        d.set_jacobian(0.0, y).unwrap();
-        let mut winv = nalgebra::DMatrix::zeros(n, n);
-        for j in 0..n {
-            let mut e = vec![0.0; n];
-            e[j] = 1.0;
-            d.solve_shifted(g, &mut e).unwrap();
-            for (i, v) in e.iter().enumerate() {
-                winv[(i, j)] = *v;
-            }
-        }
-        let w = winv.try_inverse().unwrap();
-        (nalgebra::DMatrix::identity(n, n) - w) / g
-    }
-
-    /// ∂f/∂y of the right-hand side by central differences.
-    fn fd_jacobian(d: &mut Dynamics, y: &[f64]) -> nalgebra::DMatrix<f64> {
-        let n = d.dim();
-        let h = 1e-7;
-        let mut jac = nalgebra::DMatrix::zeros(n, n);
-        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-        for j in 0..n {
-            let (mut yp, mut ym) = (y.to_vec(), y.to_vec());
-            yp[j] += h;
-            ym[j] -= h;
-            d.rhs(0.0, &yp, &mut fp).unwrap();
-            d.rhs(0.0, &ym, &mut fm).unwrap();
-            for i in 0..n {
-                jac[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
-            }
-        }
-        jac
-    }
-
-    /// max |a − b| over the columns `cols`, against the largest |b| there.
-    fn column_gap(
-        a: &nalgebra::DMatrix<f64>,
-        b: &nalgebra::DMatrix<f64>,
-        cols: std::ops::Range<usize>,
-    ) -> (f64, f64) {
-        let (mut gap, mut big) = (0.0f64, 0.0f64);
-        for j in cols {
-            for i in 0..a.nrows() {
-                gap = gap.max((a[(i, j)] - b[(i, j)]).abs());
-                big = big.max(b[(i, j)].abs());
-            }
-        }
-        (gap, big)
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(32))]
-        /// The velocity and actuator columns of J̃ (friction slopes, damping, ∂F/∂u, lags) are
-        /// the true ∂f/∂y where the velocity-quadratic term drops out of them (θ̇ = 0, link
-        /// velocities of order v_eps, where the friction is stiffest).
-        #[test]
-        fn w_jacobian_velocity_columns_match_finite_differences(
-            th in prop::collection::vec(-1.0f64..1.0, 5),
-            vel in prop::collection::vec(-3.0f64..3.0, 2),
-            act in prop::collection::vec(0.0f64..0.2, 8),
-            t_cmd in 0.0f64..4.0,
-            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.02],
-        ) {
-            // At 2 mm/s the central differences (h = 1e-7 m/s) resolve the tanh to 1e-8; the
-            // formula under test does not depend on the value.
-            let s = Snake { l1, tau_vent: 0.3, v_eps: 2e-3, ..default_snake() };
-            let mut d = Dynamics::new(&s);
-            d.set_command(&s.gait(4.5 * PSI, 0.25).unwrap(), t_cmd);
-            let (dof, dim) = (7, d.dim());
-            let mut y = vec![0.0; dim];
-            y[0] = 0.05;
-            y[1] = -0.02;
-            y[2..dof].copy_from_slice(&th);
-            y[dof] = vel[0] * s.v_eps;
-            y[dof + 1] = vel[1] * s.v_eps;
-            y[2 * dof..].copy_from_slice(&act);
-            let fd = fd_jacobian(&mut d, &y);
-            let jt = recovered_jacobian(&mut d, &y, 1e-3);
-            let (gap, big) = column_gap(&jt, &fd, dof..dim);
-            prop_assert!(big > 1e3, "friction slope {big} too small to test anything");
-            prop_assert!(gap < 1e-6 * big, "gap {gap:e} vs {big:e}");
-        }
-
-        /// The position columns of J̃ hold the elastic K only: exact at rest (q̇ = 0), without
-        /// friction, with the chambers balancing the bending moments (F = 0, so ∂M⁻¹/∂q·F
-        /// vanishes too).
-        #[test]
-        fn w_jacobian_position_columns_match_finite_differences(
-            th in prop::collection::vec(-1.0f64..1.0, 5),
-            l1 in prop_oneof![Just(0.0f64), 0.0f64..0.02],
-        ) {
-            let s = Snake { l1, ut: 0.0, un: 0.0, ..default_snake() };
-            let mut d = Dynamics::new(&s);
-            let (dof, dim) = (7, d.dim());
-            let mut y = vec![0.0; dim];
-            y[2..dof].copy_from_slice(&th);
-            for k in 0..4 {
-                let moment = s.ei * (th[k] - th[k + 1]) / s.l2;
-                y[2 * dof + k] = moment.max(0.0);
-                y[2 * dof + 4 + k] = (-moment).max(0.0);
-            }
-            let fd = fd_jacobian(&mut d, &y);
-            let jt = recovered_jacobian(&mut d, &y, 1e-3);
-            let (gap, big) = column_gap(&jt, &fd, 0..dof);
-            prop_assert!(big > 10.0, "elastic stiffness {big} too small to test anything");
-            prop_assert!(gap < 1e-5 * big, "gap {gap:e} vs {big:e}");
-        }
     }
 
     #[test]
@@ -1755,6 +1922,9 @@ mod tests {
         let g = s.gait(PSI, 0.25).unwrap();
         assert!(s.simulate(&g, 0.0, 0.1).is_err());
         assert!(s.simulate(&g, 1.0, -0.1).is_err());
-        assert!(s.clone().with_tolerances(0.0, 1e-9).is_err());
+        let tiny = Snake { dt: 1e-9, ..s.clone() };
+        assert!(tiny.simulate(&g, 100.0, 1.0).is_err());
+        let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        assert!(p.set("dt", 0.0).is_err() || Snake::from_params(&p).is_err());
     }
 }
