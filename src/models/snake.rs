@@ -890,7 +890,7 @@ struct Stepper<'a> {
     qm: Vec<f64>,
     vstar: Vec<f64>,
     push: Vec<f64>,
-    /// Contacts (link, normal?), their rows g_c = d_cᵀ·J_k (row-major, nc × dof), L⁻¹·g_c,
+    /// Contacts (link, normal?), their rows g_c = d_cᵀ·J_k (stored as Gᵀ, dof × nc), L⁻¹·Gᵀ,
     /// the dual Hessian A = G·M̂⁻¹·Gᵀ, b = G·v*, the impulse bounds μ_c = h·m·g·U.
     contacts: Vec<(usize, bool)>,
     rows: Vec<f64>,
@@ -1013,11 +1013,8 @@ impl<'a> Stepper<'a> {
         } else if nc > 0 {
             // v⁺ = v* − M̂⁻¹·Gᵀλ.
             let (lam, push) = (&self.qp.lambda, &mut self.push);
-            push.iter_mut().for_each(|p| *p = 0.0);
-            for (c, l) in lam.iter().enumerate() {
-                for (p, g) in push.iter_mut().zip(&self.rows[c * dof..(c + 1) * dof]) {
-                    *p += g * l;
-                }
+            for (p, gi) in push.iter_mut().zip(self.rows.chunks_exact(nc)) {
+                *p = gi.iter().zip(lam).map(|(g, l)| g * l).sum();
             }
             cholesky_solve(&self.mhat, dof, push);
             for (vs, p) in self.vstar.iter_mut().zip(push.iter()) {
@@ -1043,37 +1040,57 @@ impl<'a> Stepper<'a> {
     fn friction(&mut self, t: f64) -> Result<bool> {
         let dof = self.dof;
         let nc = self.contacts.len();
+        // Gᵀ and W = L⁻¹·Gᵀ are stored by rows of the dof (dof × nc): every inner loop below
+        // then runs over the contacts, contiguous in memory.
+        let gt = &mut self.rows;
+        gt.iter_mut().for_each(|x| *x = 0.0);
         for (c, &(k, normal)) in self.contacts.iter().enumerate() {
             let (cs, sn) = (self.kin.cth[k], self.kin.sth[k]);
             let d = if normal { [-sn, cs] } else { [cs, sn] };
-            let row = &mut self.rows[c * dof..(c + 1) * dof];
-            row.iter_mut().for_each(|x| *x = 0.0);
-            row[0] = d[0];
-            row[1] = d[1];
+            gt[c] = d[0];
+            gt[nc + c] = d[1];
             for i in 0..k {
-                row[2 + i] = dot(d, self.chat[i]);
+                gt[(2 + i) * nc + c] = dot(d, self.chat[i]);
             }
-            row[2 + k] = dot(d, b_before(&self.kin, k));
+            gt[(2 + k) * nc + c] = dot(d, b_before(&self.kin, k));
         }
-        // W = L⁻¹·Gᵀ column by column (forward substitution with the factor of M̂).
+        // Forward substitution with the factor of M̂ (reciprocal diagonal), all columns at once.
         let l = &self.mhat;
-        for c in 0..nc {
-            let (row, w) = (&self.rows[c * dof..(c + 1) * dof], &mut self.w[c * dof..(c + 1) * dof]);
-            for i in 0..dof {
-                let s: f64 = (0..i).map(|k| l[i * dof + k] * w[k]).sum();
-                w[i] = (row[i] - s) * l[i * dof + i];
+        for i in 0..dof {
+            let (done, rest) = self.w.split_at_mut(i * nc);
+            let wi = &mut rest[..nc];
+            wi.copy_from_slice(&gt[i * nc..(i + 1) * nc]);
+            for (k, wk) in done.chunks_exact(nc).enumerate() {
+                let lik = l[i * dof + k];
+                for (x, y) in wi.iter_mut().zip(wk) {
+                    *x -= lik * y;
+                }
+            }
+            let d = l[i * dof + i];
+            wi.iter_mut().for_each(|x| *x *= d);
+        }
+        // A = WᵀW as a sum of outer products, and b = G·v*.
+        self.a.iter_mut().for_each(|x| *x = 0.0);
+        self.b.iter_mut().for_each(|x| *x = 0.0);
+        for (wi, (gi, vi)) in self
+            .w
+            .chunks_exact(nc)
+            .zip(gt.chunks_exact(nc).zip(&self.vstar))
+        {
+            for (c, wc) in wi.iter().enumerate() {
+                let row = &mut self.a[c * nc..c * nc + c + 1];
+                for (x, we) in row.iter_mut().zip(wi) {
+                    *x += wc * we;
+                }
+            }
+            for (bc, g) in self.b.iter_mut().zip(gi) {
+                *bc += g * vi;
             }
         }
         for c in 0..nc {
-            let wc = &self.w[c * dof..(c + 1) * dof];
-            for e in 0..=c {
-                let we = &self.w[e * dof..(e + 1) * dof];
-                let v: f64 = wc.iter().zip(we).map(|(x, y)| x * y).sum();
-                self.a[c * nc + e] = v;
-                self.a[e * nc + c] = v;
+            for e in 0..c {
+                self.a[e * nc + c] = self.a[c * nc + e];
             }
-            let row = &self.rows[c * dof..(c + 1) * dof];
-            self.b[c] = row.iter().zip(&self.vstar).map(|(x, y)| x * y).sum();
         }
         let scale = self
             .b
@@ -1594,8 +1611,7 @@ mod tests {
             if !stuck.is_empty() && stuck.len() < 10 {
                 mixed += 1;
                 for c in stuck {
-                    let row = &st.rows[c * 7..(c + 1) * 7];
-                    let vc: f64 = row.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    let vc: f64 = (0..7).map(|i| st.rows[i * 10 + c] * v[i]).sum();
                     worst = worst.max(vc.abs());
                 }
             }
@@ -1926,5 +1942,21 @@ mod tests {
         assert!(tiny.simulate(&g, 100.0, 1.0).is_err());
         let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
         assert!(p.set("dt", 0.0).is_err() || Snake::from_params(&p).is_err());
+    }
+}
+#[cfg(test)]
+mod timing {
+    #[test]
+    #[ignore]
+    fn hundred_runs() {
+        let p = crate::params::ParamSet::from_schema("snake", super::SCHEMA).unwrap();
+        let s = super::Snake::from_params(&p).unwrap();
+        let g = s.gait(4.5 * super::PSI, 0.25).unwrap();
+        let t = std::time::Instant::now();
+        let mut x = 0.0;
+        for _ in 0..200 {
+            x += s.simulate(&g, 12.0, 0.1).unwrap().mean_speed;
+        }
+        println!("{} ms/run ({x})", t.elapsed().as_secs_f64() * 1e3 / 200.0);
     }
 }
