@@ -8,16 +8,15 @@
 //! - speed-sweep with a pressure amplitude (optional `phase_lag`, `duration` s, default 12 —
 //!   the paper's protocol): the mean CoM speed of a run from rest.
 //!
-//! Smooth residuals: a fit differentiates the residuals by finite differences, and an adaptive
-//! integration is smooth in the parameters only while its accept/reject decisions do not flip.
-//! At the converged friction regularisation (v_eps = 0.0625 mm/s, see [`crate::models::snake`])
-//! the default rtol 1e-3 makes many marginal decisions: a relative change of 1e-8 in `Ut` moved
-//! the 12-s speed by up to 1e-4 relative (the true slope is ≈ 1), so √ε forward differences were
-//! pure noise and the solver stalled at its start. At rtol 1e-5, atol 1e-8 the same
-//! perturbations give slopes that agree with 0.1 % secants to ≈ 1e-2 absolute on the headline
-//! gaits and all four fitted parameters, except for one (Un at 4.5 psi, 1/6 Hz, 1.5 against
-//! 0.16), so the fit also takes central differences (∛ε ≈ 6e-6 steps), which damp such noise
-//! 400-fold. The price is ≈ 2–3× the RHS evaluations of a default simulation.
+//! Smooth residuals: the fit differentiates the residuals by finite differences. The model's
+//! fixed-step time-stepping has no accept/reject decisions, and its per-step friction solution
+//! is continuous in the parameters (piecewise smooth across active-set changes), so forward
+//! differences at √ε steps are clean. Measured on 12-s speeds at 1/6 and 1/4 Hz (4.5 psi) and at
+//! 3.5 psi, 1/3 Hz, for Ut, Un, tau_a and dS: the elasticities ∂ln v/∂ln p from forward steps of
+//! 1.5e-8 relative agree with central ones of 6e-6 to ≤ 1e-5 (they range from 0.11 to 2.9). The
+//! least-squares fit therefore takes forward differences, one simulation per free parameter.
+//! The Fréchet objective is a min–max over the path, not smooth where its maximising pair
+//! changes, and keeps central differences there.
 //!
 //! Which parameters these pin down (docs/models.md §2): mainly Un/Ut, tau_a and the friction level
 //! against the actuation (m·g·U against ΔS/EI); m, Ut and Un enter almost only as m·g·U, so
@@ -210,7 +209,7 @@ impl Objective for SnakeObjective {
     }
 
     fn central_differences(&self) -> bool {
-        true
+        self.frechet
     }
 
     fn notes(&self) -> Vec<String> {

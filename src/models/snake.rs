@@ -1,6 +1,127 @@
 //! Pressure-operated soft snake (docs/models.md §2; Luo, Agheli & Onal, IDETC 2014).
 //!
-//! (module doc rewritten below)
+//! N rigid links (mass m, inertia J, half-length l1) joined by N−1 constant-curvature soft
+//! segments of arc length l2. Link 0 is the tail, link N−1 the head. Generalised coordinates
+//! q = (x₀, y₀, θ₀ … θ_{N−1}): the centre of the tail link and every link's angle.
+//!
+//! # Equations
+//! - Kinematics, exact and non-singular when straight: with ū_k = (θ_k+θ_{k+1})/2,
+//!   w_k = (θ_{k+1}−θ_k)/2, e(φ) = (cos φ, sin φ), sinc w = sin w / w,
+//!   r_{k+1} = r_k + l1·e(θ_k) + l2·sinc(w_k)·e(ū_k) + l1·e(θ_{k+1})
+//!   (the chord of an arc of length l2 turning from θ_k to θ_{k+1}). The paper's eqs. 3/17 divide
+//!   by κ and are dimensionally wrong; sinc and its two derivatives use their Taylor series for
+//!   |w| < 0.1 so nothing cancels catastrophically at κ = 0.
+//! - Lagrange: M(q)·q̈ = Σ_k J_kᵀ(f_k − m·J̇_k·q̇) + [0, 0, Dᵀτ], M = m·Σ J_kᵀJ_k +
+//!   diag(0, 0, J·I_N), J_k = ∂r_k/∂q, written analytically (checked against finite differences by
+//!   proptest); J̇_k·q̇ is the quadratic velocity term, also analytic.
+//! - Segment moment τ_k = u_k − EI·κ_k − η·κ̇_k, κ_k = (θ_k − θ_{k+1})/l2, u_k = ΔS·l2·P̃_k. The
+//!   paper has only the pressure term; without the stiffness a constant pressure bends a segment
+//!   without bound and friction never shapes the body.
+//! - Actuators: two chambers per segment, one bending each way, u_k = u⁺_k − u⁻_k, each with a
+//!   first-order lag τ·u̇ = ΔS·l2·P_cmd − u, τ = `tau_a` while a chamber is commanded to
+//!   inflate and `tau_vent` while it vents. With `tau_vent` = `tau_a` this is exactly the
+//!   single lag τ_a·dP̃/dt = P(t) − P̃ on the net pressure (the equations are linear).
+//! - Gait (serpentine square wave): P_k(t) = P0·sign(sin(2π·f·t + k·Δφ)); the wave travels from
+//!   head to tail, so the snake crawls headward (+x from the initial straight pose).
+//! - Friction on every link: set-valued anisotropic Coulomb friction (paper eq. 5 with the sign of
+//!   its second row fixed), separate along the link's tangent t_k = e(θ_k) and normal
+//!   n_k = e(θ_k + π/2): f_k = −m·g·[Ut·s_t·t_k + Un·s_n·n_k] with s ∈ sign(v) (any value in
+//!   [−1, 1] at v = 0), v_t, v_n the link centre's velocity along t_k, n_k. It acts at the link
+//!   centre, so it exerts no couple about the link itself (the paper's assumption too). This is the
+//!   limit of the former `Ut·tanh(v_t/v_eps)`, `Un·tanh(v_n/v_eps)`, not the elliptic law
+//!   ‖diag(Ut, Un)·v‖, which has another limit.
+//! - l1 = 0 is the paper's simplified model, l1 > 0 its complete model; the same code does both
+//!   and the complete model tends to the simplified one as l1 → 0 (tested).
+//!
+//! # Time-stepping
+//! A fixed step h (parameter `dt`, default 5 ms; a run takes the largest step ≤ dt that divides
+//! its duration), Moreau's midpoint scheme:
+//! q_mid = q + h/2·v; M, the contact Jacobians and the velocity-quadratic forces at q_mid (those
+//! with the initial v); then
+//! v⁺ = argmin ½‖v⁺ − v*‖²_M̂ + Σ_c μ_c·|g_c·v⁺|, q⁺ = q_mid + h/2·v⁺,
+//! with one "contact" c per link and direction (g_c = t_kᵀJ_k or n_kᵀJ_k, μ_c = h·m·g·U).
+//! M̂ = M + h/2·C + h²/4·K takes the segments' damping C and stiffness K implicitly (the spring at
+//! the step's mean angle, the damper at its mean rate: trapezoidal, energy-neutral for the
+//! spring), and v* is the velocity without friction. The actuator torque enters as its exact mean
+//! over the step: the lags are linear with a piecewise-constant command, so each chamber is
+//! integrated in closed form (u ends at c + (u₀ − c)·e^(−s/τ) after a piece s), switches inside
+//! a step included; nothing depends on where a switch falls against the step grid.
+//!
+//! The step's problem is strictly convex but not smooth. Its dual is a box QP in the impulses,
+//! min ½λᵀAλ − bᵀλ over |λ_c| ≤ μ_c, A = G·M̂⁻¹·Gᵀ, b = G·v*, v⁺ = v* − M̂⁻¹·Gᵀλ: 2N impulses on
+//! N + 2 velocities, so A is singular whenever more contacts stick than the body has degrees of
+//! freedom (the stuck impulses are then not unique; v⁺ is). [`BoxQp`] solves it by a primal
+//! active set, warm-started from the previous step: each iteration factors A on the free (stuck)
+//! set with symmetric pivoting, dropping dependent rows, and either steps to the face's minimiser
+//! or descends along a zero-curvature direction to the next bound. Its objective never rises and
+//! its bound multipliers are the gradient itself, so the non-unique stuck impulses that make a
+//! primal–dual active-set (semismooth Newton) update cycle after valve switches cannot; if it
+//! still stalls (a cap of 4·2N + 10 iterations), clarabel's interior-point method solves the QP
+//! and the active set polishes its answer ([`StepStats::fallbacks`] counts these steps). A stuck
+//! contact's velocity is zero to rounding (|g_c·v| < 1e-14 m/s, tested), and when the stuck rows
+//! have full rank v⁺ is set to exactly 0: a body held below its friction limit does not move by
+//! a single bit (tested). No crate solves this: the QP is tiny (10 × 10 at N = 5) and is solved
+//! 2400 times a run, where a warm start is worth more than a general solver's generality, and
+//! clarabel, the general solver at hand, neither warm-starts nor lands exactly on the bounds.
+//!
+//! # Why this scheme, measured
+//! Mean CoM speeds (mm/s) of 12-s runs from rest at the defaults, against the exact-Coulomb
+//! reference 19.26 / 22.89 / 22.79 / 11.78 / 26.53 (1/6, 1/4, 1/3 Hz at 4.5 psi; 3.5 and 5 psi at
+//! 1/3 Hz), with the active-set iterations per step and fallbacks over the five runs
+//! (`explore_steps` below, `cargo test --release --lib models::snake::tests::explore_steps --
+//! --ignored --nocapture`):
+//!
+//! | h (ms) | 1/6 Hz | 1/4 Hz | 1/3 Hz | 3.5 psi | 5 psi | worst error | iterations/step | fallbacks |
+//! |---|---|---|---|---|---|---|---|---|
+//! | 20 | 19.201 | 23.029 | 22.866 | 11.649 | 26.661 | −1.11 % | 1.279 | 0 |
+//! | 10 | 19.230 | 22.944 | 22.828 | 11.710 | 26.559 | −0.59 % | 1.141 | 0 |
+//! | 7.5 | 19.240 | 22.937 | 22.813 | 11.732 | 26.547 | −0.41 % | 1.105 | 0 |
+//! | **5** | **19.247** | **22.923** | **22.805** | **11.748** | **26.541** | **−0.27 %** | **1.070** | **0** |
+//! | 2.5 | 19.254 | 22.905 | 22.797 | 11.764 | 26.535 | −0.13 % | 1.035 | 0 |
+//! | 1.25 | 19.257 | 22.898 | 22.794 | 11.773 | 26.534 | −0.06 % | 1.018 | 0 |
+//! | 0.625 | 19.258 | 22.894 | 22.792 | 11.777 | 26.534 | −0.03 % | 1.009 | 0 |
+//!
+//! The error is first order in h, as the independent time-stepping found: some hundred
+//! stick–slip switches a run keep it there. The default 5 ms is the largest of these steps where
+//! every headline speed is within 0.5 % of the reference (worst 3.5 psi, −0.27 %) and halving it
+//! moves none by 0.3 % (worst 0.14 %; both tested). Richardson extrapolation 2·V(h/2) − V(h)
+//! from 10 and 5 ms is within 0.05 % of the reference but costs 1.5 runs and gives no single
+//! trajectory for track fits; from 20 and 10 ms it costs as much as one 5-ms run and is no
+//! better (worst −0.28 %), so it is not used. Taking the velocity-quadratic forces at an
+//! extrapolated mean velocity 1.5·v − 0.5·v_prev makes the frictionless scheme second order but
+//! multiplied its momentum drift 10–30-fold at h = 0.25–2 ms (the first-order term telescopes
+//! over the steps), so they are taken at v. Cost: a 12-s run is 2400 steps of one 7 × 7
+//! Cholesky, one 10 × 10 pivoted one and ≈ 1.07 active-set iterations, 6.6 ms (`cargo bench --bench snake -- snake/simulate_12s`: criterion interval 6.0–7.2 ms, on one core of the 2-core build machine shared with three other jobs, load ≈ 3.5) (the regularised
+//! model needed 73 ms, 60k right-hand-side evaluations).
+//!
+//! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
+//! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
+//! halve with h (tested); with actuation, the CoM of a frictionless body drifts 0.69 mm (0.35 mm at 2.5 ms) in
+//! 12 s at the default step.
+//!
+//! # Parameters
+//! | name | unit | default | range | meaning |
+//! |---|---|---|---|---|
+//! | n_links | – | 5 | 2–20 | number of links N (fixed, not fitted) |
+//! | l1 | mm | 0 | 0–50 | half-length of a rigid link (0 = simplified model) |
+//! | l2 | mm | 55 | 10–200 | soft segment length |
+//! | m | kg | 0.1 | 0.01–1 | mass of a link |
+//! | J | kg·m² | 2e-5 | 1e-7–1e-3 | link inertia |
+//! | Ut | – | 0.0966 | 0.001–1 | tangential friction coefficient |
+//! | Un | – | 0.68 | 0.001–2 | normal friction coefficient |
+//! | dS | cm² | 1 | 0.01–10 | actuator cross-section ΔS |
+//! | EI | N·m² | 0.01 | 1e-4–1 | segment bending stiffness |
+//! | eta | N·m²·s | 5e-4 | 0–1e-1 | segment bending damping |
+//! | tau_a | s | 0.9 | 0.01–10 | actuator time constant (inflating) |
+//! | phase_lag | rad | π/2 | 0–π | Δφ between segments (a gait parameter) |
+//! | tau_vent | s | 0.9 | 0.01–10 | actuator time constant (venting) |
+//! | dt | ms | 5 | 0.05–50 | time step h (a numerical setting, see above) |
+//!
+//! `tau_vent` is a parameter of its own: its default equals `tau_a`'s, but setting `tau_a` does
+//! not move it. Set both for a symmetric actuator.
+//!
+//! Paper errata (docs/models.md §2): eqs. 11 and 12 are identical, eq. 21 treats κ as an
+//! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
 
 use crate::error::{Error, Result};
 use crate::params::{spec, ParamSet, ParamSpec};
@@ -9,7 +130,7 @@ use crate::params::{spec, ParamSet, ParamSpec};
 pub const PSI: f64 = 6894.757;
 /// Gravitational acceleration (m/s²).
 pub const G: f64 = 9.81;
-/// The integration gives up after this many steps in one run (≈ 100× a default 12-s run).
+/// At most this many time steps in one run (≈ 800× a default 12-s run).
 pub const MAX_STEPS: usize = 2_000_000;
 /// At most this many output samples (or valve switches) in one run.
 pub const MAX_SAMPLES: usize = 10_000_000;
@@ -620,7 +741,12 @@ impl BoxQp {
         let m = self.m;
         for i in 0..m {
             let row = &a[i * m..(i + 1) * m];
-            self.grad[i] = row.iter().zip(&self.lambda).map(|(x, l)| x * l).sum::<f64>() - b[i];
+            self.grad[i] = row
+                .iter()
+                .zip(&self.lambda)
+                .map(|(x, l)| x * l)
+                .sum::<f64>()
+                - b[i];
         }
     }
 
@@ -644,7 +770,8 @@ impl BoxQp {
                     (best, bi) = (s[i * f + i], i);
                 }
             }
-            if !(best > tol) {
+            // `<=` would let a NaN pivot through.
+            if best.partial_cmp(&tol) != Some(std::cmp::Ordering::Greater) {
                 return j;
             }
             if bi != j {
@@ -763,9 +890,8 @@ impl BoxQp {
                 }
                 self.dir[j] = sj;
                 let (alpha, block) = self.ratio(mu, f64::INFINITY);
-                let Some((c, side)) = block else {
-                    return None;
-                };
+                // The box is bounded, so a direction with d_j ≠ 0 always meets a bound.
+                let (c, side) = block?;
                 for &k in &self.free {
                     self.lambda[k] += alpha * self.dir[k];
                 }
@@ -985,9 +1111,9 @@ impl<'a> Stepper<'a> {
         // and the damper at the mean rate (v + v⁺)/2: trapezoidal, so M̂ gains h/2·C + h²/4·K.
         let (stiff, damp) = (s.ei / s.l2, s.eta / s.l2);
         let extra = 0.5 * h * damp + 0.25 * h * h * stiff;
-        for k in 0..n - 1 {
+        for (k, u) in torque.iter().enumerate().take(n - 1) {
             let (i, j) = (2 + k, 3 + k);
-            let tau = torque[k] - stiff * (self.qm[i] - self.qm[j]) - damp * (v[i] - v[j]);
+            let tau = u - stiff * (self.qm[i] - self.qm[j]) - damp * (v[i] - v[j]);
             force[i] += tau;
             force[j] -= tau;
             self.mhat[i * dof + i] += extra;
@@ -1077,19 +1203,14 @@ impl<'a> Stepper<'a> {
             .chunks_exact(nc)
             .zip(gt.chunks_exact(nc).zip(&self.vstar))
         {
-            for (c, wc) in wi.iter().enumerate() {
-                let row = &mut self.a[c * nc..c * nc + c + 1];
+            // Whole rows, not the triangle: fixed-length loops the compiler vectorises.
+            for (row, wc) in self.a.chunks_exact_mut(nc).zip(wi) {
                 for (x, we) in row.iter_mut().zip(wi) {
                     *x += wc * we;
                 }
             }
             for (bc, g) in self.b.iter_mut().zip(gi) {
                 *bc += g * vi;
-            }
-        }
-        for c in 0..nc {
-            for e in 0..c {
-                self.a[e * nc + c] = self.a[c * nc + e];
             }
         }
         let scale = self
@@ -1107,8 +1228,8 @@ impl<'a> Stepper<'a> {
                 fallback: false,
             },
             None => {
-                let lambda = solve_box_qp_clarabel(&self.a, &self.b, &self.mu)
-                    .map_err(|e| match e {
+                let lambda =
+                    solve_box_qp_clarabel(&self.a, &self.b, &self.mu).map_err(|e| match e {
                         Error::Integration { reason, .. } => Error::Integration { t, reason },
                         e => e,
                     })?;
@@ -1473,7 +1594,10 @@ mod tests {
             // The body really moved and deformed: the check is not vacuous.
             let turned = (q[2] - moving_state(&s).0[2]).abs();
             let moved = (q[0] - moving_state(&s).0[0]).abs();
-            assert!(moved > 1e-3 && turned > 0.1, "x0 moved {moved}, θ0 turned {turned}");
+            assert!(
+                moved > 1e-3 && turned > 0.1,
+                "x0 moved {moved}, θ0 turned {turned}"
+            );
             let coarse = drift(&s, 1e-3, 3.0);
             let fine = drift(&s, 5e-4, 3.0);
             let finer = drift(&s, 2.5e-4, 3.0);
@@ -1481,7 +1605,10 @@ mod tests {
             // (one of them alone may pass through zero) ...
             let worst = |d: (f64, f64, f64)| d.0.max(d.1).max(d.2);
             let (c, f, ff) = (worst(coarse), worst(fine), worst(finer));
-            assert!(f < 0.7 * c && ff < 0.7 * f, "l1 {l1}: {coarse:?} {fine:?} {finer:?}");
+            assert!(
+                f < 0.7 * c && ff < 0.7 * f,
+                "l1 {l1}: {coarse:?} {fine:?} {finer:?}"
+            );
             // ... to a few per cent at 0.25 ms.
             assert!(ff < 0.1, "l1 {l1}: {finer:?} at 0.25 ms");
         }
@@ -1502,7 +1629,10 @@ mod tests {
         // Damping is internal: what momentum changes is the scheme's first-order drift,
         // no more than without damping (the momentum test above).
         let pn = p0[0].hypot(p0[1]);
-        assert!((p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 0.1 * pn, "{p0:?} -> {p1:?}");
+        assert!(
+            (p1[0] - p0[0]).hypot(p1[1] - p0[1]) < 0.1 * pn,
+            "{p0:?} -> {p1:?}"
+        );
     }
 
     #[test]
@@ -1539,12 +1669,54 @@ mod tests {
         (5.0, 1.0 / 3.0),
     ];
 
+    /// Prints the module doc's step table (run with `--ignored --nocapture`): speeds, worst error
+    /// against the reference, iterations per step and fallbacks for each step size. Its check:
+    /// the error shrinks from the coarsest to the finest step.
+    #[test]
+    #[ignore]
+    fn explore_steps() {
+        let s = default_snake();
+        let mut errors = Vec::new();
+        println!("| h (ms) | 1/6 Hz | 1/4 Hz | 1/3 Hz | 3.5 psi | 5 psi | worst error | iterations/step | fallbacks |");
+        println!("|---|---|---|---|---|---|---|---|---|");
+        for dt in [20e-3, 10e-3, 7.5e-3, 5e-3, 2.5e-3, 1.25e-3, 0.625e-3] {
+            let sd = Snake { dt, ..s.clone() };
+            let mut line = format!("| {} |", dt * 1e3);
+            let (mut st, mut worst) = (StepStats::default(), 0.0f64);
+            for ((psi, f), r) in HEADLINE.iter().zip(REFERENCE) {
+                let run = sd
+                    .simulate(&sd.gait(psi * PSI, *f).unwrap(), 12.0, 12.0)
+                    .unwrap();
+                let v = run.mean_speed * 1e3;
+                line += &format!(" {v:.3} |");
+                let e = (v - r) / r;
+                if e.abs() > worst.abs() {
+                    worst = e;
+                }
+                st.steps += run.stats.steps;
+                st.iterations += run.stats.iterations;
+                st.fallbacks += run.stats.fallbacks;
+            }
+            let per_step = st.iterations as f64 / st.steps as f64;
+            println!(
+                "{line} {:+.2} % | {per_step:.3} | {} |",
+                worst * 100.0,
+                st.fallbacks
+            );
+            errors.push(worst.abs());
+        }
+        assert!(errors[errors.len() - 1] < errors[0], "{errors:?}");
+    }
+
     #[test]
     fn headline_speeds_match_the_coulomb_reference() {
         let s = default_snake();
         for ((psi, f), r) in HEADLINE.iter().zip(REFERENCE) {
             let v = speed(&s, *psi, *f) * 1e3;
-            assert!((v - r).abs() < 5e-3 * r, "{psi} psi, {f} Hz: {v} vs {r} mm/s");
+            assert!(
+                (v - r).abs() < 5e-3 * r,
+                "{psi} psi, {f} Hz: {v} vs {r} mm/s"
+            );
         }
     }
 
@@ -1571,7 +1743,10 @@ mod tests {
         // weak (EI = 3e-4 N·m²) the links' friction holds it: every coordinate stays bit for bit
         // for 2 s. Ten times stiffer springs exceed the friction limit and the body moves.
         let run = |ei: f64| {
-            let s = Snake { ei, ..default_snake() };
+            let s = Snake {
+                ei,
+                ..default_snake()
+            };
             let mut q = vec![0.0; s.n_links + 2];
             for k in 0..s.n_links {
                 q[2 + k] = 0.5 * (k as f64 * 1.7).sin();
@@ -1586,7 +1761,11 @@ mod tests {
         assert_eq!(q, q0);
         assert!(v.iter().all(|x| *x == 0.0), "{v:?}");
         let (q0, q, _) = run(3e-3);
-        let moved = q.iter().zip(&q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let moved = q
+            .iter()
+            .zip(&q0)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(moved > 1e-2, "{moved}");
     }
 
@@ -1606,8 +1785,9 @@ mod tests {
             let t0 = i as f64 * s.dt;
             act.advance(t0, &mut torque);
             st.step(t0, &mut q, &mut v, &torque).unwrap();
-            let stuck: Vec<usize> =
-                (0..10).filter(|&c| st.qp.status[c] == Bound::Free).collect();
+            let stuck: Vec<usize> = (0..10)
+                .filter(|&c| st.qp.status[c] == Bound::Free)
+                .collect();
             if !stuck.is_empty() && stuck.len() < 10 {
                 mixed += 1;
                 for c in stuck {
@@ -1649,13 +1829,13 @@ mod tests {
             let (iters, _) = qp.solve(&a, &b, &mu, 1e-12, 4 * m + 10).expect("converged");
             prop_assert!(iters >= 1);
             qp.gradient(&a, &b);
-            for c in 0..m {
+            for (c, &muc) in mu.iter().enumerate() {
                 let (l, g) = (qp.lambda[c], qp.grad[c]);
-                prop_assert!(l.abs() <= mu[c]);
+                prop_assert!(l.abs() <= muc);
                 match qp.status[c] {
                     Bound::Free => prop_assert!(g.abs() < 1e-10, "free {c}: grad {g:e}"),
-                    Bound::Upper => prop_assert!(l == mu[c] && g <= 1e-10),
-                    Bound::Lower => prop_assert!(l == -mu[c] && g >= -1e-10),
+                    Bound::Upper => prop_assert!(l == muc && g <= 1e-10),
+                    Bound::Lower => prop_assert!(l == -muc && g >= -1e-10),
                 }
             }
             let obj = |l: &[f64]| {
@@ -1702,7 +1882,10 @@ mod tests {
         let (fine, uf) = run(1e-4);
         let scale = s.ds * s.l2 * 4.5 * PSI;
         for k in 0..4 {
-            assert!((coarse[k] - fine[k]).abs() < 1e-9 * scale, "{coarse:?} vs {fine:?}");
+            assert!(
+                (coarse[k] - fine[k]).abs() < 1e-9 * scale,
+                "{coarse:?} vs {fine:?}"
+            );
             for side in 0..2 {
                 assert!((uc[side][k] - uf[side][k]).abs() < 1e-9 * scale);
             }
@@ -1745,7 +1928,11 @@ mod tests {
         for (vi, r) in v[1..].iter().zip([20.1, 24.9]) {
             assert!(near(*vi, r), "{} mm/s vs {r}", vi * 1e3);
         }
-        assert!(!near(v[0], 8.9), "3.5 psi now meets the prototype: {}", v[0] * 1e3);
+        assert!(
+            !near(v[0], 8.9),
+            "3.5 psi now meets the prototype: {}",
+            v[0] * 1e3
+        );
     }
 
     #[test]
@@ -1938,25 +2125,12 @@ mod tests {
         let g = s.gait(PSI, 0.25).unwrap();
         assert!(s.simulate(&g, 0.0, 0.1).is_err());
         assert!(s.simulate(&g, 1.0, -0.1).is_err());
-        let tiny = Snake { dt: 1e-9, ..s.clone() };
+        let tiny = Snake {
+            dt: 1e-9,
+            ..s.clone()
+        };
         assert!(tiny.simulate(&g, 100.0, 1.0).is_err());
         let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
         assert!(p.set("dt", 0.0).is_err() || Snake::from_params(&p).is_err());
-    }
-}
-#[cfg(test)]
-mod timing {
-    #[test]
-    #[ignore]
-    fn hundred_runs() {
-        let p = crate::params::ParamSet::from_schema("snake", super::SCHEMA).unwrap();
-        let s = super::Snake::from_params(&p).unwrap();
-        let g = s.gait(4.5 * super::PSI, 0.25).unwrap();
-        let t = std::time::Instant::now();
-        let mut x = 0.0;
-        for _ in 0..200 {
-            x += s.simulate(&g, 12.0, 0.1).unwrap().mean_speed;
-        }
-        println!("{} ms/run ({x})", t.elapsed().as_secs_f64() * 1e3 / 200.0);
     }
 }
