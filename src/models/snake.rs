@@ -1857,6 +1857,31 @@ mod tests {
     }
 
     #[test]
+    fn fallback_answer_is_polished_onto_the_bounds() {
+        // The path a stalled step takes: clarabel's interior-point answer, adopted and finished
+        // by the active set, lands on the same solution with impulses exactly on their bounds.
+        let mut polished = 0;
+        for seed in 0..20 {
+            let (a, b, mu) = random_qp(seed, 10, 6);
+            let mut cold = BoxQp::new(10);
+            cold.solve(&a, &b, &mu, 1e-12, 50).unwrap();
+            let lambda = solve_box_qp_clarabel(&a, &b, &mu).unwrap();
+            let mut qp = BoxQp::new(10);
+            qp.adopt(&lambda, &mu);
+            let (iters, _) = qp.solve(&a, &b, &mu, 1e-12, 50).expect("polished");
+            polished += usize::from(iters <= 2);
+            for c in 0..10 {
+                assert_eq!(qp.status[c], cold.status[c], "seed {seed}, contact {c}");
+                if qp.status[c] != Bound::Free {
+                    assert_eq!(qp.lambda[c].abs(), mu[c]);
+                }
+            }
+        }
+        // Mostly the adopted statuses are already right: one solve and one check.
+        assert!(polished >= 15, "{polished} of 20");
+    }
+
+    #[test]
     fn actuator_torques_are_integrated_exactly_across_switches() {
         // Coarse steps with switches inside them give the same torque integral and end state
         // as steps that divide every piece finely: the exponential solution is exact.
