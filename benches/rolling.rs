@@ -1,5 +1,5 @@
 //! Rolling-robot benchmarks: one 5-s roll on a synthetic morphing table (5-ms knots, 3 × 40
-//! segments), the default contact law (docs/models.md §3), level ground, rtol 1e-6; and the
+//! segments), the default contact law (docs/models.md §3), level ground, the default 1-ms step; and the
 //! deformation table of the paper schedule at 5-ms samples (1001 shapes) with the default model.
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::models::rolling::deform::deformation_table;
@@ -47,8 +47,9 @@ fn roll_5s(c: &mut Criterion) {
     let (contact, opts) = (Contact::paper(), RollOptions::default());
     let run = roll(&table, 0.11, &contact, &opts).unwrap();
     eprintln!(
-        "rolling: {} rhs evaluations, stride {:.2} mm, max penetration {:.3} mm",
-        run.rhs_evals,
+        "rolling: {} steps, {} Newton iterations, stride {:.2} mm, max penetration {:.3} mm",
+        run.steps,
+        run.newton_iterations,
         1e3 * (run.x[run.x.len() - 1] - run.x[0]),
         1e3 * run.max_penetration
     );

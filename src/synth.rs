@@ -318,8 +318,8 @@ pub struct RollingCampaign {
     pub fps: f64,
     /// Tracker noise on x and y (m).
     pub track_noise: f64,
-    /// Relative tolerance the truth is integrated at.
-    pub rtol: f64,
+    /// Largest time step the truth is simulated with (s).
+    pub step: f64,
     /// Nominal pressures of the free-bending test (Pa), each held once per trial.
     pub bending_pressures: Vec<f64>,
     /// Free-bending trials.
@@ -330,7 +330,7 @@ pub struct RollingCampaign {
 
 impl Default for RollingCampaign {
     /// The paper's two tracks (level and 8°), two cycles each at 30 fps with 1 mm tracker noise,
-    /// the truth at rtol 1e-7; free bending at 0, 5, …, 200 kPa in two trials with 1.5 kPa on the
+    /// the truth at a quarter of the default step (0.25 ms); free bending at 0, 5, …, 200 kPa in two trials with 1.5 kPa on the
     /// pressure reading.
     fn default() -> Self {
         RollingCampaign {
@@ -338,7 +338,7 @@ impl Default for RollingCampaign {
             cycles: 2,
             fps: 30.0,
             track_noise: 1e-3,
-            rtol: 1e-7,
+            step: 0.25e-3,
             bending_pressures: (0..=40).map(|i| f64::from(i) * 5e3).collect(),
             bending_trials: 2,
             pressure_noise: 1.5e3,
@@ -396,7 +396,7 @@ pub fn rolling(
                 &Setup {
                     slope,
                     sample_dt: 1.0 / campaign.fps,
-                    rtol: campaign.rtol,
+                    step: campaign.step,
                     ..Setup::default()
                 },
             )
@@ -450,10 +450,10 @@ pub fn rolling(
             &format!(
                 "x, y + N(0, {} mm) each; {} fps; from rest with edge 2 down, rolling towards +x \
                  (uphill on a slope); x along the ground from the starting CoM, y the CoM height \
-                 above the ground line; truth integrated at rtol {:e}",
+                 above the ground line; truth stepped at {} ms",
                 campaign.track_noise * 1e3,
                 campaign.fps,
-                campaign.rtol
+                campaign.step * 1e3
             ),
         );
         com_track_rows(

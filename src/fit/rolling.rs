@@ -1,4 +1,4 @@
-//! The rolling robot's contact law from centre-of-mass tracks: μ, cn, ct (optionally kn, v_eps,
+//! The rolling robot's contact law from centre-of-mass tracks: μ, cn, ct (optionally kn,
 //! k_out) by the sum of normalised discrete Fréchet distances between measured and simulated CoM
 //! paths, several tracks (level and slopes, each with its own slope) in one fit.
 //!
@@ -81,7 +81,7 @@ use crate::models::rolling::Rolling;
 use crate::params::ParamSet;
 
 /// Parameters the contact fit may vary.
-pub const FITTABLE: [&str; 6] = ["mu", "cn", "ct", "kn", "v_eps", "k_out"];
+pub const FITTABLE: [&str; 5] = ["mu", "cn", "ct", "kn", "k_out"];
 /// Per-dataset keys of a CoM track in a rolling experiment.
 pub const DATA_KEYS: [&str; 2] = ["slope", "cycles"];
 /// Cost of an evaluation at which the model fails: far above any sum of normalised distances.

@@ -1,5 +1,6 @@
 //! Rolling stage: the robot as one rigid-body frame at its CoM carrying a time-varying shape
-//! (docs/models.md §3.3; paper eqs. 19–33).
+//! (docs/models.md §3.3; paper eqs. 19–33), stepped with the ground contact implicit in the
+//! velocities.
 //!
 //! # Equations
 //! - State (φ, x_g, y_g, φ̇, ẋ_g, ẏ_g) of a body frame at the CoM, world frame x along the ground
@@ -7,59 +8,56 @@
 //!   g = 9.81·(−sin β, −cos β) m/s²; d/dt(I·φ̇ + h) = τ_c, I = m·r_p(t)², h = ∫ρ×ρ̇ dm the
 //!   angular momentum of the shape change in the body frame (ρ: node position relative to the CoM).
 //!   `simplified` is the paper's eq. 31, I(t)·φ̈ = τ_c (drops İ and h).
-//! - Integrated in momentum form: the fourth state component is H/I₀ with H = I·φ̇ + h (I₀ = I(t₀)),
-//!   so Ḣ = τ_c and φ̇ = (H − h)/I need only h and I, never ḣ or İ. This is the same equation, but
-//!   it needs no shape acceleration (the interpolant's second derivative jumps at every knot) and a
-//!   free body conserves H to round-off.
+//! - Momentum form: the stepper carries H = I·φ̇ + h, so a step changes H by the contact's
+//!   angular impulse alone and φ̇ = (H − h)/I needs only h and I at the step's end, never ḣ or İ.
+//!   A free body conserves H exactly.
 //! - Shape: node-wise cubic Hermite interpolation of the [`ShapeTable`] in time, with three-point
-//!   (quadratic-exact) slopes, one-sided at the ends; node velocities in the body frame are the
-//!   interpolant's derivative. The driver integrates knot to knot, so no step straddles the
-//!   interpolant's breaks. Each segment keeps the mass it has in the first shape (uniform line
-//!   density there), so the material is conserved; the CoM is then a fixed linear combination of
-//!   the nodes, and I(t), h(t) are exact quadratic forms in the four Hermite basis values with one
-//!   4×4 Gram matrix per interval (precomputed in [`RollShape::new`]; ~16 ms for 1001 knots ×
-//!   120 nodes, so build a [`RollShape`] once per table in a fit). For inextensible edges
-//!   (constant segment lengths) this is exactly the paper's eqs. 11–12.
-//! - Contact (eqs. 24–28) per unit length of profile below the ground line:
-//!   f_n = max(0, kn·d − cn·v_y) (no adhesion), f_t = −μ·f_n·tanh(v_x/v_eps) − ct·v_x, on every
-//!   segment's part below ground, cut exactly at the ground line and where kn·d − cn·v_y changes
-//!   sign (depth and velocity are linear along a segment). The normal force, its torque and the
-//!   damping are polynomial there and integrated exactly; the tanh term by Gauss–Legendre with
-//!   2/4/8 points chosen from how much v_x/v_eps changes over the piece (pieces of change ≤ 1,
-//!   saturated parts |v_x/v_eps| ≥ 20 as polynomials); checked against a 4e5-point sum to 1e-6.
-//!   The torque about the CoM is summed from the same quadrature, with no equivalent contact point.
-//! - Start: the first shape turned by `phi0` (default π: the construction frame's x-axis side,
-//!   edge 1, down) at rest, its CoM at x = 0 and at the height where the normal force carries
-//!   m·g·cos β exactly (bisection on the exact penetration integral; the flanks dipping in at the
-//!   corners count). Torque and tangential balance are left to the dynamics.
+//!   (quadratic-exact) slopes, one-sided at the ends. Each segment keeps the mass it has in the
+//!   first shape (uniform line density there), so the material is conserved; the CoM is then a
+//!   fixed linear combination of the nodes, and I(t), h(t) are exact quadratic forms in the four
+//!   Hermite basis values with one 4×4 Gram matrix per interval (precomputed in
+//!   [`RollShape::new`]; build a [`RollShape`] once per table in a fit). For inextensible edges
+//!   (constant segment lengths) this is exactly the paper's eqs. 11–12. Steps divide the table's
+//!   intervals evenly, so no step straddles a break of the interpolant.
+//! - Contact (eqs. 24–28): each node carries the profile length `ℓ_i` it stands for (half of each
+//!   adjacent segment), a compliant normal law per unit length `f_n = max(0, kn·d − cn·v_n)` (no
+//!   adhesion), Coulomb friction `|f_t| ≤ μ·f_n`, and a tangential damping `−ct·v_t` while the
+//!   node is below the ground line at the step's start.
 //!
-//! # Integration and cost
-//! Two integrators, atol = 1e-3·rtol for both ([`Integrator`]):
-//! - [`crate::sim::Dopri5`]. Its steps are set by stability: while an edge sticks the
-//!   regularised friction has a slope μ·F_n/v_eps acting on the coupled slide-and-tilt mode
-//!   (1/m + h_c²/I ≈ 13.6 1/kg), ≈ 7e3 1/s (the 6×6 Jacobian on a resting edge has eigenvalues
-//!   −7.5e3, −1.8e3 ± 3.9e3i, −0.8e3 ± 2.3e3i), so explicit steps are ≈ 0.4 ms and the cost
-//!   grows as 1/v_eps.
-//! - [`crate::sim::Ros34pw2`] with a forward-difference Jacobian of f (5 extra evaluations per
-//!   step; f(t, y) is shared with the first stage). It steps through resting phases in 2–3 steps
-//!   per 5-ms knot, but while the shape morphs on a sticking edge, and while rolling, the motion
-//!   itself carries kHz content (the penalty contact's modes above, kept excited; a single step
-//!   of 24 µs from the state at 0.7 s has a true local error ≈ 4× the tolerance, measured against
-//!   Dopri5 at rtol 1e-13): the order-3 method then needs ≈ 24-µs steps where Dopri5's order 5
-//!   gets by with ≈ 0.14 ms.
+//! # Time stepping (SAP)
+//! One step of length h from t₀ is the convex problem of Castro, Permenter & Han's SAP ("An
+//! unconstrained convex formulation of compliant contact", IEEE T-RO 2023) in the three
+//! velocities v = (φ̇, ẋ_g, ẏ_g) at t₀ + h:
 //!
-//! Measured on the paper schedule (default contact, level, rtol 1e-6, 5-ms table; evaluations
-//! include the Jacobian's): v_eps = 1 mm/s, Dopri5 98k vs W 509k (W 175k at rtol 1e-4);
-//! v_eps = 0.1 mm/s, 559k vs 657k; v_eps = 0.01 mm/s, 3.9M vs 743k. Hence
-//! [`Integrator::Auto`] (the default): Dopri5 up to μ·g/v_eps = [`W_STIFFNESS`], the W-method
-//! beyond, so the defaults are integrated exactly as before. Both give the same strides to
-//! 0.06 mm at rtol 1e-6 and 0.01 mm at 1e-7…1e-9 (level 106.21, 2°…10°: 66.59, 42.83, 27.94,
-//! 23.09, 11.41 mm, simplified 111.10 mm). Bench (`cargo bench --bench rolling`, synthetic table,
-//! Dopri5): 83.8k evaluations, 127–137 ms per 5-s roll on this shared 2-core machine when
-//! lightly loaded, 190 ms at a load average of 6 (the code before the W option: the same);
-//! SciPy prototype ≈ 7 s. The W-method needs 97k evaluations there. The 50-ms target is not reached at the
-//! defaults: ≈ 77% of Dopri5's evaluations are spent at its stability limit in resting phases,
-//! where a per-interval switch to the W-method would save ≈ 20%.
+//! `v⁺ = argmin ½‖v − v*‖²_A + Σ_i ½‖P_F(y_i(v))‖²_{R_i} + Σ_{i below} ½·h·ct·ℓ_i·v_t,i²`,
+//!
+//! with A = diag(I(t₀+h), m, m), v* the free motion (H unchanged, gravity's impulse added), the
+//! node's contact velocity `v_c = J_i·v + b_i` (J_i from the lever arm R(φ₀)·ρ_i(t₀+h); b_i the
+//! shape's own displacement over the step, R(φ₀)·(ρ_i(t₀+h) − ρ_i(t₀))/h), and
+//! `y_i = −R_i⁻¹·(v_c − v̂)` projected onto the friction cone in the R_i norm. The normal
+//! regularisation is the compliance itself: `R_n = 1/(h·(h·k + c))`, `v̂_n = −k·φ₀/(h·k + c)`
+//! with k = kn·ℓ_i, c = cn·ℓ_i and φ₀ the node's height at t₀, so inside the cone
+//! `γ_n = h·(k·d⁺ − c·v_n)`, the compliant law at the penetration d⁺ the step predicts. The
+//! friction regularisation is SAP's `R_t = σ·w_t`, σ = 10⁻³, w_t the node's tangential Delassus
+//! entry `J_t·A⁻¹·J_tᵀ`: a sticking node slips at `R_t·γ_t`, ≈ 10⁻⁷ m/s under the robot's weight
+//! on a 20° slope (tested), four decades below what the former regularised tanh law allowed at
+//! its v_eps = 1 mm/s, so a stuck body stays put. Sliding, the cone projection lifts a node by
+//! ≈ (h + cn/kn)·μ·|v_t| (≈ 60 µm at 0.1 m/s): SAP's price for convexity.
+//! The problem is strictly convex and C¹ with a piecewise-smooth gradient; Newton with the
+//! generalised Hessian `A + Σ J_iᵀ·G_i·J_i` (3×3) and Armijo backtracking converges in a few
+//! iterations, warm-started from the last step. Positions follow by the semi-implicit Euler
+//! update `q⁺ = q₀ + h·v⁺`, so the scheme is first order in h; the cone projection's regions
+//! are SAP's (stick, slide, separate).
+//!
+//! A node pushes exactly when `φ₀ < (h + cn/kn)·(μ·|v_t| − v_n)`; only nodes within
+//! `(h + cn/kn)·(1 + μ)·V` of the ground (V bounds a node's speed in the step) enter the
+//! problem, and after the solve every other node is checked against that condition, the step
+//! solved again with it when it would have pushed.
+//!
+//! # Cost and accuracy
+//! The step follows the shape actuation: [`DEFAULT_STEP`] = 1 ms, five steps per 5-ms table
+//! interval; the penalty contact's kHz modes are inside the implicit solve, not the step size.
+//! Measured figures are in docs/models.md §3.3 and the bench `cargo bench --bench rolling`.
 //!
 //! # Parameters ([`Contact`], SI inside)
 //! | name | unit | default | range | meaning |
@@ -69,43 +67,32 @@
 //! | cn | N·s/mm² | 2e-3 | 0–1 | ground normal damping per mm |
 //! | mu | – | 0.5 | 0.05–2 | Coulomb friction |
 //! | ct | N·s/mm² | 2e-6 | 0–1e-2 | tangential damping per mm |
-//! | v_eps | mm/s | 1 | 0.01–10 | friction regularisation |
 //!
-//! Hand-written because no crate integrates a distributed penalty contact along a moving
-//! polyline; the integrator is the crate's own.
+//! Hand-written because no crate steps a rigid body with a morphing profile through SAP's
+//! convex contact problem; the problem has three unknowns, so a dense 3×3 Newton is all it
+//! needs (clarabel would solve the same conic problem with far more overhead per step).
 
 use std::f64::consts::PI;
 
-use nalgebra::{Matrix6, Vector6, LU, U6};
+use nalgebra::{Matrix3, Vector3};
 
 use super::{Point, ShapeTable};
 use crate::error::{Error, Result};
-use crate::sim::{Dopri5, OdeSystem, Ros34pw2, Tolerances, WSystem};
 
 /// Gravitational acceleration (m/s²).
 pub const G: f64 = 9.81;
-/// The integration gives up after this many steps in one run.
-pub const MAX_STEPS: usize = 2_000_000;
+/// The default (largest) time step (s).
+pub const DEFAULT_STEP: f64 = 1e-3;
+/// The most time steps in one run.
+pub const MAX_STEPS: usize = 50_000_000;
 /// At most this many output samples in one run.
 pub const MAX_SAMPLES: usize = 10_000_000;
+/// SAP's friction regularisation: R_t = σ·w_t.
+const SIGMA: f64 = 1e-3;
+/// Newton iterations per step before the step fails.
+const MAX_NEWTON: usize = 100;
 
-// |u| beyond which tanh(u) is ±1 to double precision (1 − tanh 20 ≈ 8e-18).
-const U_SAT: f64 = 20.0;
-
-// Gauss–Legendre abscissae (positive half) and weights on [−1, 1] (Abramowitz & Stegun 25.4.30).
-const GL2: [(f64, f64); 1] = [(0.577_350_269_189_625_8, 1.0)];
-const GL4: [(f64, f64); 2] = [
-    (0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
-    (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
-];
-const GL8: [(f64, f64); 4] = [
-    (0.183_434_642_495_649_8, 0.362_683_783_378_362),
-    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
-    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
-];
-
-/// Ground contact law per unit length of profile below ground (SI).
+/// Ground contact law per unit length of profile (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Contact {
     /// Normal stiffness kn (N/m per m of profile, i.e. N/m²).
@@ -116,60 +103,32 @@ pub struct Contact {
     pub mu: f64,
     /// Tangential damping ct (N·s/m²).
     pub ct: f64,
-    /// Friction regularisation speed v_eps (m/s).
-    pub v_eps: f64,
 }
 
 impl Contact {
-    /// The defaults of docs/models.md §3: kn 10 N/mm², cn 2e-3 N·s/mm², μ 0.5, ct 2e-6 N·s/mm²,
-    /// v_eps 1 mm/s.
+    /// The defaults of docs/models.md §3: kn 10 N/mm², cn 2e-3 N·s/mm², μ 0.5, ct 2e-6 N·s/mm².
     pub fn paper() -> Self {
         Contact {
             kn: 1.0e7,
             cn: 2.0e3,
             mu: 0.5,
             ct: 2.0,
-            v_eps: 1.0e-3,
         }
     }
 
     fn check(&self) -> Result<()> {
         let ok = |v: f64, positive: bool| v.is_finite() && (v > 0.0 || (!positive && v == 0.0));
-        if ok(self.kn, true)
-            && ok(self.cn, false)
-            && ok(self.mu, false)
-            && ok(self.ct, false)
-            && ok(self.v_eps, true)
-        {
+        if ok(self.kn, true) && ok(self.cn, false) && ok(self.mu, false) && ok(self.ct, false) {
             Ok(())
         } else {
             Err(Error::Invalid(format!(
-                "rolling contact: need finite kn > 0, cn ≥ 0, mu ≥ 0, ct ≥ 0, v_eps > 0 \
-                 (got kn {}, cn {}, mu {}, ct {}, v_eps {} in SI)",
-                self.kn, self.cn, self.mu, self.ct, self.v_eps
+                "rolling contact: need finite kn > 0, cn ≥ 0, mu ≥ 0, ct ≥ 0 \
+                 (got kn {}, cn {}, mu {}, ct {} in SI)",
+                self.kn, self.cn, self.mu, self.ct
             )))
         }
     }
 }
-
-/// The time integrator of the rolling stage (see the module doc for when each wins).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Integrator {
-    /// [`Integrator::RosenbrockW`] when the friction's stiffness μ·g/v_eps exceeds
-    /// [`W_STIFFNESS`], else [`Integrator::Dopri5`] (the default).
-    #[default]
-    Auto,
-    /// Explicit Dormand–Prince 5(4); steps limited by the friction's stiffness (≈ 0.4 ms at the
-    /// defaults), so its cost grows as 1/v_eps.
-    Dopri5,
-    /// Rosenbrock–W ROS34PW2 with a finite-difference 6×6 Jacobian refreshed every step; steps
-    /// follow accuracy alone, so its cost hardly depends on v_eps.
-    RosenbrockW,
-}
-
-/// Friction stiffness μ·g/v_eps (1/s) above which [`Integrator::Auto`] takes the W-method: the
-/// measured break-even lies near v_eps = 0.1 mm/s at μ = 0.5 (μ·g/v_eps ≈ 5e4 1/s).
-pub const W_STIFFNESS: f64 = 5e4;
 
 /// How to run the rolling stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,15 +137,13 @@ pub struct RollOptions {
     pub slope: f64,
     /// The paper's eq. 31: I·φ̈ = τ, dropping İ and the shape's own angular momentum h.
     pub simplified: bool,
-    /// Relative tolerance of the integrator (absolute tolerance: `rtol`·1e-3 in SI units).
-    pub rtol: f64,
+    /// Largest time step (s); each table interval is divided into equal steps no longer.
+    pub step: f64,
     /// Output sampling interval (s).
     pub sample_dt: f64,
     /// Body angle at the start (rad): the rotation from the construction frame to the world;
     /// π (the default) turns the construction x axis side (edge 1) down onto the ground.
     pub phi0: f64,
-    /// The time integrator (default [`Integrator::Auto`]).
-    pub integrator: Integrator,
 }
 
 impl Default for RollOptions {
@@ -194,10 +151,9 @@ impl Default for RollOptions {
         RollOptions {
             slope: 0.0,
             simplified: false,
-            rtol: 1e-6,
+            step: DEFAULT_STEP,
             sample_dt: 0.01,
             phi0: PI,
-            integrator: Integrator::default(),
         }
     }
 }
@@ -213,10 +169,11 @@ pub struct RollRun {
     pub y: Vec<f64>,
     /// Body angle φ (rad), unwrapped.
     pub phi: Vec<f64>,
-    /// Right-hand-side evaluations spent.
-    pub rhs_evals: usize,
-    /// Deepest penetration of the profile into the ground at the output samples (m). Trial
-    /// stages of rejected steps are not counted: they are not states the motion passes through.
+    /// Time steps taken.
+    pub steps: usize,
+    /// Newton iterations over all steps.
+    pub newton_iterations: usize,
+    /// Deepest penetration of any node into the ground at the steps' ends (m).
     pub max_penetration: f64,
 }
 
@@ -234,8 +191,8 @@ pub fn stride(run: &RollRun) -> f64 {
 /// reuse it across contact parameters.
 ///
 /// # Errors
-/// [`Error::Invalid`] for a malformed table or bad parameters, [`Error::Integration`] when the
-/// integration fails.
+/// [`Error::Invalid`] for a malformed table or bad parameters, [`Error::Integration`] when a
+/// step's contact problem does not converge.
 pub fn roll(
     table: &ShapeTable,
     mass: f64,
@@ -259,6 +216,11 @@ pub struct RollShape {
     gram: Vec<[f64; 10]>,
     // Interval k: h = (1/Δ)·Σ_{q<r} K_qr·(B_q·B'_r − B_r·B'_q), pairs in SKEW order.
     skew: Vec<[f64; 6]>,
+    // Length of profile each node stands for in the ground contact (m): half of each adjacent
+    // segment in the first shape, the same material share as its mass.
+    support: Vec<f64>,
+    // Largest node distance from the CoM over the table (m).
+    reach: f64,
 }
 
 const SYM: [(usize, usize); 10] = [
@@ -481,6 +443,10 @@ impl RollShape {
             gram.push(g);
             skew.push(h);
         }
+        let support = (0..n)
+            .map(|i| 0.5 * (lens[(i + n - 1) % n] + lens[i]))
+            .collect();
+        let reach = rel.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max);
         Ok(RollShape {
             t: t.clone(),
             n,
@@ -489,6 +455,8 @@ impl RollShape {
             rel_slope,
             gram,
             skew,
+            support,
+            reach,
         })
     }
 
@@ -512,12 +480,27 @@ impl RollShape {
             / dt
     }
 
-    /// Runs the rolling stage from rest on the ground (see the module doc for the start).
+    /// Node `i`'s position relative to the CoM (body axes) on interval `k` at basis values `b`.
+    fn node(&self, k: usize, i: usize, b: &[f64; 4]) -> Point {
+        let n = self.n;
+        let dt = self.t[k + 1] - self.t[k];
+        let (ra, rb) = (self.rel[k * n + i], self.rel[(k + 1) * n + i]);
+        let (sa, sb) = (self.rel_slope[k * n + i], self.rel_slope[(k + 1) * n + i]);
+        let (b1, b3) = (b[1] * dt, b[3] * dt);
+        [
+            b[0] * ra[0] + b1 * sa[0] + b[2] * rb[0] + b3 * sb[0],
+            b[0] * ra[1] + b1 * sa[1] + b[2] * rb[1] + b3 * sb[1],
+        ]
+    }
+
+    /// Runs the rolling stage from rest on the ground (see the module doc for the start), and
+    /// samples it every `opts.sample_dt` by linear interpolation between steps.
     ///
     /// # Errors
-    /// [`Error::Invalid`] for bad contact parameters or options (non-finite, |slope| ≥ 90°,
-    /// rtol outside (0, 0.1), sample_dt ≤ 0, more than [`MAX_SAMPLES`] samples);
-    /// [`Error::Integration`] when the integration fails.
+    /// [`Error::Invalid`] for bad contact parameters or options (non-finite, |slope| ≥ 90°, a
+    /// step that is not finite and > 0 or gives more than [`MAX_STEPS`] steps, sample_dt ≤ 0,
+    /// more than [`MAX_SAMPLES`] samples); [`Error::Integration`] when a step's contact problem
+    /// does not converge.
     pub fn roll(&self, contact: &Contact, opts: &RollOptions) -> Result<RollRun> {
         contact.check()?;
         if !(opts.slope.is_finite() && opts.slope.abs() < PI / 2.0 && opts.phi0.is_finite()) {
@@ -526,80 +509,86 @@ impl RollShape {
                 opts.slope, opts.phi0
             )));
         }
+        let t0 = self.t[0];
+        let span = self.t[self.t.len() - 1] - t0;
+        let dt = opts.sample_dt;
+        let count = span / dt;
+        if !(dt.is_finite() && dt > 0.0 && count < MAX_SAMPLES as f64) {
+            return Err(Error::Invalid(format!(
+                "rolling: sample_dt must be positive and give ≤ {MAX_SAMPLES} samples over {span} s (got {dt} s)"
+            )));
+        }
+        let mut samples: Vec<f64> = (0..=(count + 1e-9).floor() as usize)
+            .map(|i| t0 + i as f64 * dt)
+            .collect();
+        if samples.last().is_some_and(|&l| l < t0 + span - 1e-9 * dt) {
+            samples.push(t0 + span);
+        }
         let (sb, cb) = opts.slope.sin_cos();
-        let gravity = [-G * sb, -G * cb];
-        let yg = self.resting_height(opts.phi0, contact, self.mass * G * cb)?;
         let setup = Setup {
-            gravity,
+            gravity: [-G * sb, -G * cb],
             simplified: opts.simplified,
-            rtol: opts.rtol,
-            sample_dt: opts.sample_dt,
-            integrator: match opts.integrator {
-                Integrator::Auto if contact.mu * G / contact.v_eps > W_STIFFNESS => {
-                    Integrator::RosenbrockW
-                }
-                Integrator::Auto => Integrator::Dopri5,
-                chosen => chosen,
-            },
+            step: opts.step,
         };
+        let yg = self.resting_height(opts.phi0, contact, self.mass * G * cb)?;
         let mut run = RollRun {
-            t: Vec::new(),
-            x: Vec::new(),
-            y: Vec::new(),
-            phi: Vec::new(),
-            rhs_evals: 0,
+            t: Vec::with_capacity(samples.len()),
+            x: Vec::with_capacity(samples.len()),
+            y: Vec::with_capacity(samples.len()),
+            phi: Vec::with_capacity(samples.len()),
+            steps: 0,
+            newton_iterations: 0,
             max_penetration: 0.0,
         };
-        let (evals, pen) = self.simulate(
+        let mut next = 0;
+        let mut last: Option<(f64, [f64; 6])> = None;
+        let stats = self.simulate(
             contact,
             &setup,
             [opts.phi0, 0.0, yg, 0.0, 0.0, 0.0],
             |t, s| {
-                run.t.push(t);
-                run.phi.push(s[0]);
-                run.x.push(s[1]);
-                run.y.push(s[2]);
+                while let Some(&ts) = samples.get(next) {
+                    if ts > t + 1e-9 * dt {
+                        break;
+                    }
+                    let (tp, sp) = last.unwrap_or((t, *s));
+                    let u = if t > tp {
+                        ((ts - tp) / (t - tp)).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    let lerp = |a: f64, b: f64| a + u * (b - a);
+                    run.t.push(ts);
+                    run.phi.push(lerp(sp[0], s[0]));
+                    run.x.push(lerp(sp[1], s[1]));
+                    run.y.push(lerp(sp[2], s[2]));
+                    next += 1;
+                }
+                last = Some((t, *s));
             },
         )?;
-        run.rhs_evals = evals;
-        run.max_penetration = pen;
+        run.steps = stats.steps;
+        run.newton_iterations = stats.newton_iterations;
+        run.max_penetration = stats.max_penetration;
         Ok(run)
     }
 
     /// CoM height that puts the first shape, turned by `phi`, in vertical static equilibrium
-    /// (normal force = `load`) on the ground line.
+    /// (normal force = `load`) on the ground line under the node law.
     fn resting_height(&self, phi: f64, contact: &Contact, load: f64) -> Result<f64> {
         let (s, c) = phi.sin_cos();
         let qy: Vec<f64> = self.rel[..self.n]
             .iter()
             .map(|p| s * p[0] + c * p[1])
             .collect();
-        let qx: Vec<f64> = self.rel[..self.n]
-            .iter()
-            .map(|p| c * p[0] - s * p[1])
-            .collect();
         let lowest = qy.iter().copied().fold(f64::INFINITY, f64::min);
-        let n = self.n;
-        let mut total = 0.0;
-        for j in 0..n {
-            let jn = (j + 1) % n;
-            total += (qx[jn] - qx[j]).hypot(qy[jn] - qy[j]);
-        }
-        // Normal force with the lowest point at depth `depth`: exact for linear depth per segment.
+        let total: f64 = self.support.iter().sum();
+        // Normal force with the lowest node at depth `depth`.
         let force = |depth: f64| -> f64 {
-            let yg = -lowest - depth;
-            let mut f = 0.0;
-            for j in 0..n {
-                let jn = (j + 1) % n;
-                let (da, db) = (-(yg + qy[j]), -(yg + qy[jn]));
-                if let Some((s0, s1)) = positive_part(da, db, 0.0, 1.0) {
-                    let len = (qx[jn] - qx[j]).hypot(qy[jn] - qy[j]);
-                    let d0 = da + s0 * (db - da);
-                    let d1 = da + s1 * (db - da);
-                    f += contact.kn * len * (s1 - s0) * 0.5 * (d0 + d1);
-                }
-            }
-            f
+            qy.iter()
+                .zip(&self.support)
+                .map(|(&y, &l)| contact.kn * l * (lowest + depth - y).max(0.0))
+                .sum()
         };
         // The force never exceeds kn·depth·(whole length), so this depth is a lower bound.
         let mut lo = 0.0;
@@ -629,462 +618,416 @@ impl RollShape {
         Ok(-lowest - 0.5 * (lo + hi))
     }
 
-    /// Integrates from the table's first time to its last from `start` = (φ, x_g, y_g, φ̇, ẋ_g,
-    /// ẏ_g), calling `on_sample(t, state)` at every sample; returns (rhs evaluations, deepest
-    /// penetration).
+    /// Steps from the table's first time to its last from `start` = (φ, x_g, y_g, φ̇, ẋ_g, ẏ_g),
+    /// calling `on_step(t, state)` at the start and after every step (state with φ̇).
     fn simulate(
         &self,
         contact: &Contact,
         setup: &Setup,
         start: [f64; 6],
-        mut on_sample: impl FnMut(f64, &[f64; 6]),
-    ) -> Result<(usize, f64)> {
-        if !(setup.rtol > 0.0 && setup.rtol < 0.1) {
+        mut on_step: impl FnMut(f64, &[f64; 6]),
+    ) -> Result<Stats> {
+        let h_max = setup.step;
+        let span = self.t[self.t.len() - 1] - self.t[0];
+        if !(h_max.is_finite() && h_max > 0.0 && span / h_max < MAX_STEPS as f64) {
             return Err(Error::Invalid(format!(
-                "rolling: rtol must lie in (0, 0.1) (got {})",
-                setup.rtol
+                "rolling: the time step must be finite, > 0 and give ≤ {MAX_STEPS} steps over \
+                 {span} s (got {h_max} s)"
             )));
         }
-        let t0 = self.t[0];
-        let t_end = self.t[self.t.len() - 1];
-        let span = t_end - t0;
-        let dt = setup.sample_dt;
-        let count = span / dt;
-        if !(dt.is_finite() && dt > 0.0 && count < MAX_SAMPLES as f64) {
-            return Err(Error::Invalid(format!(
-                "rolling: sample_dt must be positive and give ≤ {MAX_SAMPLES} samples over {span} s (got {dt} s)"
-            )));
-        }
-        let mut samples: Vec<f64> = (0..=(count + 1e-9).floor() as usize)
-            .map(|i| t0 + i as f64 * dt)
-            .collect();
-        if samples.last().is_some_and(|&l| l < t_end - 1e-9 * dt) {
-            samples.push(t_end);
-        }
-
-        let (b, db) = hermite(0.0);
-        let i_ref = self.inertia(0, &b);
-        let mut sys = Rolling {
-            shape: self,
-            contact: *contact,
-            gravity: setup.gravity,
-            simplified: setup.simplified,
-            i_ref,
-            k: 0,
-            q: vec![[0.0; 2]; self.n],
-            depth: 0.0,
-            jac: Matrix6::zeros(),
-            lu: None,
-            jac_evals: 0,
-            t_jac: t0,
-            cached: None,
+        let n = self.n;
+        let m = self.mass;
+        let mut stats = Stats::default();
+        let mut solver = StepSolver::new(contact);
+        let (b0, db0) = hermite(0.0);
+        let (mut phi, mut x, mut y) = (start[0], start[1], start[2]);
+        let (mut w, mut vx, mut vy) = (start[3], start[4], start[5]);
+        // H = I·φ̇ + h (or φ̇ itself when simplified).
+        let mut big_h = if setup.simplified {
+            w
+        } else {
+            self.inertia(0, &b0) * w + self.spin(0, &b0, &db0)
         };
+        let mut rho0: Vec<Point> = (0..n).map(|i| self.node(0, i, &b0)).collect();
+        let mut rho1 = rho0.clone();
+        on_step(self.t[0], &start);
         let mut deepest: f64 = 0.0;
-        let mut scratch = [0.0; 6];
-        let mut y = start;
-        if !setup.simplified {
-            y[3] = (i_ref * start[3] + self.spin(0, &b, &db)) / i_ref;
-        }
-        let tol = Tolerances {
-            rtol: setup.rtol,
-            atol: setup.rtol * 1e-3,
-        };
-        let mut ode = Stepper::new(setup.integrator, tol)?;
-        let mut t = t0;
-        let mut next = 0;
         for k in 0..self.t.len() - 1 {
-            sys.k = k;
-            let tk1 = self.t[k + 1];
-            let last = k + 2 == self.t.len();
-            // Samples within round-off of a knot are taken at the knot.
-            let eps = 1e-9 * (tk1 - self.t[k]);
-            while let Some(&ts) = samples.get(next) {
-                if ts > tk1 + eps && !last {
-                    break;
+            let interval = self.t[k + 1] - self.t[k];
+            let pieces = ((interval / h_max) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+            let h = interval / pieces as f64;
+            for j in 0..pieces {
+                let tau = (j + 1) as f64 / pieces as f64;
+                let (b, db) = hermite(tau);
+                for (i, r) in rho1.iter_mut().enumerate() {
+                    *r = self.node(k, i, &b);
                 }
-                let target = ts.min(tk1);
-                if target > t + eps {
-                    ode.integrate(&mut sys, t, target, &mut y)?;
-                    t = target;
+                let inertia = self.inertia(k, &b);
+                let spin = self.spin(k, &b, &db);
+                let star = if setup.simplified {
+                    [big_h, vx + h * setup.gravity[0], vy + h * setup.gravity[1]]
+                } else {
+                    [
+                        (big_h - spin) / inertia,
+                        vx + h * setup.gravity[0],
+                        vy + h * setup.gravity[1],
+                    ]
+                };
+                let (s, c) = phi.sin_cos();
+                let rot = |p: Point| -> Point { [c * p[0] - s * p[1], s * p[0] + c * p[1]] };
+                solver.begin([inertia, m, m], star, h);
+                let mut shape_speed2: f64 = 0.0;
+                for i in 0..n {
+                    let q0 = rot(rho0[i]);
+                    let height = y + q0[1];
+                    deepest = deepest.max(-height);
+                    let a = rot(rho1[i]);
+                    let d = sub(a, q0);
+                    let bv = [d[0] / h, d[1] / h];
+                    shape_speed2 = shape_speed2.max(bv[0] * bv[0] + bv[1] * bv[1]);
+                    solver.node(height, a, bv, self.support[i]);
                 }
-                sys.rhs(t, &y, &mut scratch)?;
-                deepest = deepest.max(sys.depth);
-                on_sample(ts, &sys.physical(t, &y));
-                next += 1;
+                let speed = 2.0
+                    * (star[1].hypot(star[2]) + star[0].abs() * self.reach + shape_speed2.sqrt())
+                    + 1.0;
+                let v = solver
+                    .solve(speed, [w, vx, vy])
+                    .ok_or_else(|| Error::Integration {
+                        t: self.t[k] + (j as f64) * h,
+                        reason: format!(
+                            "rolling: the contact problem of a {h:e}-s step did not converge \
+                             in {MAX_NEWTON} Newton iterations"
+                        ),
+                    })?;
+                stats.newton_iterations += solver.iterations;
+                stats.steps += 1;
+                [w, vx, vy] = v;
+                big_h = if setup.simplified {
+                    w
+                } else {
+                    inertia * w + spin
+                };
+                phi += h * w;
+                x += h * vx;
+                y += h * vy;
+                std::mem::swap(&mut rho0, &mut rho1);
+                on_step(self.t[k] + tau * interval, &[phi, x, y, w, vx, vy]);
             }
-            if tk1 > t + eps {
-                ode.integrate(&mut sys, t, tk1, &mut y)?;
-            }
-            t = tk1;
         }
-        Ok((ode.rhs_evals() + sys.jac_evals, deepest))
+        let (s, c) = phi.sin_cos();
+        for r in &rho0 {
+            deepest = deepest.max(-(y + s * r[0] + c * r[1]));
+        }
+        stats.max_penetration = deepest;
+        Ok(stats)
     }
 }
 
-/// Settings of one integration beyond the contact law.
+/// Settings of one run beyond the contact law.
 struct Setup {
     gravity: Point,
     simplified: bool,
-    rtol: f64,
-    sample_dt: f64,
-    integrator: Integrator,
+    step: f64,
 }
 
-/// One of the two integrators, behind the driver's single call.
-enum Stepper {
-    Explicit(Box<Dopri5>),
-    W(Box<Ros34pw2>),
+/// Counters of one run.
+#[derive(Debug, Default)]
+struct Stats {
+    steps: usize,
+    newton_iterations: usize,
+    max_penetration: f64,
 }
 
-impl Stepper {
-    fn new(integrator: Integrator, tol: Tolerances) -> Result<Self> {
-        Ok(match integrator {
-            Integrator::Dopri5 | Integrator::Auto => {
-                Stepper::Explicit(Box::new(Dopri5::new(6, tol, MAX_STEPS)?))
-            }
-            Integrator::RosenbrockW => Stepper::W(Box::new(Ros34pw2::new(6, tol, MAX_STEPS)?)),
-        })
-    }
+/// One node in a step's contact problem: its contact Jacobian rows over v = (φ̇, ẋ_g, ẏ_g),
+/// tangential (p, 1, 0) and normal (q, 0, 1) with (p, q) = (−a_y, a_x) for the lever arm a, the
+/// shape's own velocity, and SAP's regularisation.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    p: f64,
+    q: f64,
+    bt: f64,
+    bn: f64,
+    rt: f64,
+    rn: f64,
+    // √R_t, √R_n and μ·√(R_t/R_n): the projection's scaled coordinates.
+    st: f64,
+    sn: f64,
+    mt: f64,
+    vhat: f64,
+    // h·ct·ℓ while below the ground line at the step's start, else 0.
+    damp: f64,
+}
 
-    fn integrate(&mut self, sys: &mut Rolling, t0: f64, t1: f64, y: &mut [f64]) -> Result<()> {
-        match self {
-            Stepper::Explicit(ode) => ode.integrate(sys, t0, t1, y),
-            Stepper::W(ode) => ode.integrate(sys, t0, t1, y),
-        }
-    }
+/// A node's response at one contact velocity: impulse (tangential, normal), generalised
+/// Hessian −∂γ/∂v_c (tt, tn, nn) and cost ½‖γ‖²_R.
+struct Response {
+    gt: f64,
+    gn: f64,
+    tt: f64,
+    tn: f64,
+    nn: f64,
+    cost: f64,
+}
 
-    /// Evaluations of f by the integrator's stages (the Jacobian's are counted by the system).
-    fn rhs_evals(&self) -> usize {
-        match self {
-            Stepper::Explicit(ode) => ode.stats().rhs_evals,
-            Stepper::W(ode) => ode.stats().rhs_evals,
-        }
+/// SAP's projection of y = −R⁻¹·(v_c − v̂) onto the friction cone in the R norm, for node `nd`
+/// at contact velocity (`vt`, `vn`).
+fn project(mu: f64, nd: &Node, vt: f64, vn: f64) -> Response {
+    let (rt, rn) = (nd.rt, nd.rn);
+    let yt = -vt / rt;
+    let yn = -(vn - nd.vhat) / rn;
+    let (ty, ny) = (nd.st * yt.abs(), nd.sn * yn);
+    let mt = nd.mt;
+    if ty <= mt * ny {
+        // Stiction: γ = y.
+        return Response {
+            gt: yt,
+            gn: yn,
+            tt: 1.0 / rt,
+            tn: 0.0,
+            nn: 1.0 / rn,
+            cost: 0.5 * (rt * yt * yt + rn * yn * yn),
+        };
+    }
+    if mt * ty <= -ny {
+        return Response {
+            gt: 0.0,
+            gn: 0.0,
+            tt: 0.0,
+            tn: 0.0,
+            nn: 0.0,
+            cost: 0.0,
+        };
+    }
+    // Sliding: the projection onto the cone's surface.
+    let scale = 1.0 / (1.0 + mt * mt);
+    let gn = (ny + mt * ty) * scale / nd.sn;
+    let u = yt.signum();
+    let gt = mu * u * gn;
+    let f = scale / rn;
+    Response {
+        gt,
+        gn,
+        tt: f * mu * mu,
+        tn: f * mu * u,
+        nn: f,
+        cost: 0.5 * (rt * gt * gt + rn * gn * gn),
     }
 }
 
-/// The ODE: y = (φ, x_g, y_g, H/I₀, ẋ_g, ẏ_g) with H = I·φ̇ + h (or φ̇ itself when simplified).
-struct Rolling<'a> {
-    shape: &'a RollShape,
+/// The per-step convex problem (module doc), for the nodes near the ground.
+struct StepSolver {
     contact: Contact,
-    gravity: Point,
-    simplified: bool,
-    i_ref: f64,
-    // The table interval being integrated: the driver never lets a step straddle a knot.
-    k: usize,
-    // Node positions relative to the CoM, in world axes.
-    q: Vec<Point>,
-    // Deepest penetration (m) at the last evaluation.
-    depth: f64,
-    // J̃ = ∂f/∂y from the last `set_jacobian`, and the LU of I − g·J̃ for the last g.
-    jac: Matrix6<f64>,
-    lu: Option<(f64, LU<f64, U6, U6>)>,
-    // Evaluations of f spent on Jacobians, the time of the last one, and f(t, y) there.
-    jac_evals: usize,
-    t_jac: f64,
-    cached: Option<Cached>,
+    a: [f64; 3],
+    star: [f64; 3],
+    h: f64,
+    // Every node this step: (height at t₀, lever arm, shape velocity, profile length).
+    all: Vec<(f64, Point, Point, f64)>,
+    // The nodes in the problem, and whether each of `all` is among them.
+    near: Vec<Node>,
+    taken: Vec<bool>,
+    iterations: usize,
 }
 
-/// f at one (t, y), with the penetration depth it found.
-#[derive(Clone, Copy)]
-struct Cached {
-    t: f64,
-    y: [f64; 6],
-    f: [f64; 6],
-    depth: f64,
-}
-
-impl Rolling<'_> {
-    /// φ̇ from the state on interval `self.k` at basis values `b`, `db`.
-    fn phidot(&self, y: &[f64], b: &[f64; 4], db: &[f64; 4]) -> (f64, f64) {
-        let inertia = self.shape.inertia(self.k, b);
-        let w = if self.simplified {
-            y[3]
-        } else {
-            (y[3] * self.i_ref - self.shape.spin(self.k, b, db)) / inertia
-        };
-        (w, inertia)
+impl StepSolver {
+    fn new(contact: &Contact) -> Self {
+        StepSolver {
+            contact: *contact,
+            a: [1.0; 3],
+            star: [0.0; 3],
+            h: 1.0,
+            all: Vec::new(),
+            near: Vec::new(),
+            taken: Vec::new(),
+            iterations: 0,
+        }
     }
 
-    fn basis(&self, t: f64) -> ([f64; 4], [f64; 4]) {
-        let sh = self.shape;
-        let (t0, t1) = (sh.t[self.k], sh.t[self.k + 1]);
-        hermite(((t - t0) / (t1 - t0)).clamp(0.0, 1.0))
+    fn begin(&mut self, a: [f64; 3], star: [f64; 3], h: f64) {
+        self.a = a;
+        self.star = star;
+        self.h = h;
+        self.all.clear();
+        self.near.clear();
+        self.taken.clear();
+        self.iterations = 0;
     }
 
-    /// The state with φ̇ in place of the angular momentum.
-    fn physical(&self, t: f64, y: &[f64]) -> [f64; 6] {
-        let (b, db) = self.basis(t);
-        let (w, _) = self.phidot(y, &b, &db);
-        [y[0], y[1], y[2], w, y[4], y[5]]
-    }
-}
-
-impl OdeSystem for Rolling<'_> {
-    fn dim(&self) -> usize {
-        6
+    /// Adds a node at `height` above the ground at t₀, lever arm `arm` (world axes, from the
+    /// CoM, at t₀ + h), shape velocity `shape` and profile length `len`.
+    fn node(&mut self, height: f64, arm: Point, shape: Point, len: f64) {
+        self.all.push((height, arm, shape, len));
+        self.taken.push(false);
     }
 
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
-        if let Some(c) = self.cached.take() {
-            if c.t == t && c.y[..] == y[..] {
-                dy.copy_from_slice(&c.f);
-                self.depth = c.depth;
-                return Ok(());
+    /// Brings node `i` of `all` into the problem.
+    fn take(&mut self, i: usize) {
+        let (height, arm, shape, len) = self.all[i];
+        let c = &self.contact;
+        let h = self.h;
+        let (k, damping) = (c.kn * len, c.cn * len);
+        let wt = arm[1] * arm[1] / self.a[0] + 1.0 / self.a[1];
+        let rt = SIGMA * wt;
+        let rn = 1.0 / (h * (h * k + damping));
+        self.near.push(Node {
+            p: -arm[1],
+            q: arm[0],
+            bt: shape[0],
+            bn: shape[1],
+            rt,
+            rn,
+            st: rt.sqrt(),
+            sn: rn.sqrt(),
+            mt: c.mu * (rt / rn).sqrt(),
+            vhat: -k * height / (h * k + damping),
+            damp: if height < 0.0 { h * c.ct * len } else { 0.0 },
+        });
+        self.taken[i] = true;
+    }
+
+    /// Cost, gradient and Hessian (upper triangle: 00, 01, 02, 11, 12, 22) at `v`.
+    fn eval(&self, v: &[f64; 3]) -> (f64, [f64; 3], [f64; 6]) {
+        let mu = self.contact.mu;
+        let dv = [0, 1, 2].map(|i| v[i] - self.star[i]);
+        let mut cost = 0.5 * (0..3).map(|i| self.a[i] * dv[i] * dv[i]).sum::<f64>();
+        let mut g = [0, 1, 2].map(|i| self.a[i] * dv[i]);
+        let mut hm = [self.a[0], 0.0, 0.0, self.a[1], 0.0, self.a[2]];
+        for nd in &self.near {
+            let vt = nd.p * v[0] + v[1] + nd.bt;
+            let vn = nd.q * v[0] + v[2] + nd.bn;
+            let r = project(mu, nd, vt, vn);
+            cost += r.cost + 0.5 * nd.damp * vt * vt;
+            let ft = r.gt - nd.damp * vt;
+            g[0] -= nd.p * ft + nd.q * r.gn;
+            g[1] -= ft;
+            g[2] -= r.gn;
+            let tt = r.tt + nd.damp;
+            hm[0] += tt * nd.p * nd.p + 2.0 * r.tn * nd.p * nd.q + r.nn * nd.q * nd.q;
+            hm[1] += tt * nd.p + r.tn * nd.q;
+            hm[2] += r.tn * nd.p + r.nn * nd.q;
+            hm[3] += tt;
+            hm[4] += r.tn;
+            hm[5] += r.nn;
+        }
+        (cost, g, hm)
+    }
+
+    /// The cost's first and second derivatives along `dv` at `v + alpha·dv`.
+    fn along(&self, v: &[f64; 3], dv: &[f64; 3], alpha: f64) -> (f64, f64) {
+        let mu = self.contact.mu;
+        let w = [0, 1, 2].map(|i| v[i] + alpha * dv[i]);
+        let (mut d, mut dd) = (0.0, 0.0);
+        for i in 0..3 {
+            d += self.a[i] * (w[i] - self.star[i]) * dv[i];
+            dd += self.a[i] * dv[i] * dv[i];
+        }
+        for nd in &self.near {
+            let vt = nd.p * w[0] + w[1] + nd.bt;
+            let vn = nd.q * w[0] + w[2] + nd.bn;
+            let (et, en) = (nd.p * dv[0] + dv[1], nd.q * dv[0] + dv[2]);
+            let r = project(mu, nd, vt, vn);
+            d -= (r.gt - nd.damp * vt) * et + r.gn * en;
+            dd += (r.tt + nd.damp) * et * et + 2.0 * r.tn * et * en + r.nn * en * en;
+        }
+        (d, dd)
+    }
+
+    /// Solves the step from the guess `warm`, with the nodes within reach of the ground for
+    /// node speeds up to `speed` (m/s); `None` when Newton does not converge.
+    ///
+    /// A node pushes (γ_n > 0: it is not in the polar cone) exactly when
+    /// `height < (h + cn/kn)·(μ·|v_t| − v_n)`, so nodes above `(h + cn/kn)·(1 + μ)·speed` are
+    /// left out, and checked against that condition after the solve.
+    fn solve(&mut self, speed: f64, warm: [f64; 3]) -> Option<[f64; 3]> {
+        let c = self.contact;
+        let reach = self.h + c.cn / c.kn;
+        let margin = reach * (1.0 + c.mu) * speed;
+        for i in 0..self.all.len() {
+            if self.all[i].0 < margin {
+                self.take(i);
             }
         }
-        let sh = self.shape;
-        let n = sh.n;
-        let k = self.k;
-        let dt = sh.t[k + 1] - sh.t[k];
-        let (b, db) = self.basis(t);
-        let (w, inertia) = self.phidot(y, &b, &db);
-        let (s, c) = y[0].sin_cos();
-        let (yg, vg) = (y[2], [y[4], y[5]]);
-        let (r0, r1) = (
-            &sh.rel[k * n..(k + 1) * n],
-            &sh.rel[(k + 1) * n..(k + 2) * n],
-        );
-        let (s0, s1) = (
-            &sh.rel_slope[k * n..(k + 1) * n],
-            &sh.rel_slope[(k + 1) * n..(k + 2) * n],
-        );
-        let (b1, b3) = (b[1] * dt, b[3] * dt);
-        let nodes = r0.iter().zip(s0).zip(r1.iter().zip(s1));
-        for (q, ((ra, sa), (rb, sb))) in self.q.iter_mut().zip(nodes) {
-            let rx = b[0] * ra[0] + b1 * sa[0] + b[2] * rb[0] + b3 * sb[0];
-            let ry = b[0] * ra[1] + b1 * sa[1] + b[2] * rb[1] + b3 * sb[1];
-            *q = [c * rx - s * ry, s * rx + c * ry];
-        }
-        let (d0, d2) = (db[0] / dt, db[2] / dt);
-        // World velocity of node i: ṙ_g + ω×(Rρ) + R·ρ̇.
-        let velocity = |i: usize, q: Point| -> Point {
-            let vx = d0 * r0[i][0] + db[1] * s0[i][0] + d2 * r1[i][0] + db[3] * s1[i][0];
-            let vy = d0 * r0[i][1] + db[1] * s0[i][1] + d2 * r1[i][1] + db[3] * s1[i][1];
-            [
-                vg[0] - w * q[1] + c * vx - s * vy,
-                vg[1] + w * q[0] + s * vx + c * vy,
-            ]
-        };
-        let mut load = [0.0; 3];
-        let mut cached: Option<(usize, Point)> = None;
-        self.depth = 0.0;
-        for j in 0..n {
-            let jn = if j + 1 == n { 0 } else { j + 1 };
-            let (qa, qb) = (self.q[j], self.q[jn]);
-            if yg + qa[1] >= 0.0 && yg + qb[1] >= 0.0 {
-                continue;
+        let mut v = warm;
+        loop {
+            v = self.newton(v)?;
+            // A node left out that would push: add it and solve again.
+            let mut added = false;
+            for i in 0..self.all.len() {
+                let (height, arm, shape, _) = self.all[i];
+                if self.taken[i] {
+                    continue;
+                }
+                let vt = -arm[1] * v[0] + v[1] + shape[0];
+                let vn = arm[0] * v[0] + v[2] + shape[1];
+                if height < reach * (c.mu * vt.abs() - vn) {
+                    self.take(i);
+                    added = true;
+                }
             }
-            self.depth = self.depth.max(-(yg + qa[1].min(qb[1])));
-            let va = match cached {
-                Some((i, v)) if i == j => v,
-                _ => velocity(j, qa),
+            if !added {
+                return Some(v);
+            }
+        }
+    }
+
+    /// Newton's method with SAP's exact line search: the cost along the Newton direction is
+    /// convex and C¹, so its minimiser is the root of the directional derivative, found by
+    /// safeguarded Newton–bisection. (Armijo backtracking zig-zags between the stick and slide
+    /// regions of a node, where the Hessian jumps, and stalls.)
+    fn newton(&mut self, mut v: [f64; 3]) -> Option<[f64; 3]> {
+        // Converged when the step is below 1e-9 of the velocity scale (with a floor of 1 mm/s),
+        // measured in the A norm: the sticking nodes' stiff 1/R_t terms leave round-off of
+        // ≈ 1e-12 m/s.
+        let scale = self.a[1].sqrt()
+            * (self.star[1].hypot(self.star[2])
+                + self.star[0].abs() * (self.a[0] / self.a[1]).sqrt()
+                + 1e-3);
+        for _ in 0..MAX_NEWTON {
+            self.iterations += 1;
+            let (_, g, h) = self.eval(&v);
+            let hm = Matrix3::new(h[0], h[1], h[2], h[1], h[3], h[4], h[2], h[4], h[5]);
+            let dv = hm.cholesky()?.solve(&Vector3::from(g)) * -1.0;
+            let dv = [dv[0], dv[1], dv[2]];
+            let size = (0..3)
+                .map(|i| self.a[i] * dv[i] * dv[i])
+                .sum::<f64>()
+                .sqrt();
+            if size <= 1e-9 * scale {
+                return Some([v[0] + dv[0], v[1] + dv[1], v[2] + dv[2]]);
+            }
+            let d0 = (0..3).map(|i| g[i] * dv[i]).sum::<f64>();
+            if d0 >= 0.0 {
+                // Round-off: no descent left.
+                return Some(v);
+            }
+            let (d1, dd1) = self.along(&v, &dv, 1.0);
+            let alpha = if d1 <= 0.0 {
+                1.0
+            } else {
+                let (mut lo, mut hi) = (0.0, 1.0);
+                let (mut alpha, mut d, mut dd) = (1.0, d1, dd1);
+                for _ in 0..50 {
+                    if d > 0.0 {
+                        hi = alpha;
+                    } else {
+                        lo = alpha;
+                    }
+                    let newton = alpha - d / dd;
+                    alpha = if dd > 0.0 && newton > lo && newton < hi {
+                        newton
+                    } else {
+                        0.5 * (lo + hi)
+                    };
+                    (d, dd) = self.along(&v, &dv, alpha);
+                    if d.abs() <= 1e-10 * -d0 || hi - lo <= 1e-12 {
+                        break;
+                    }
+                }
+                alpha
             };
-            let vb = velocity(jn, qb);
-            cached = Some((jn, vb));
-            let l = segment_load(&self.contact, yg, qa, qb, va, vb);
-            for (acc, v) in load.iter_mut().zip(l) {
-                *acc += v;
-            }
+            v = [0, 1, 2].map(|i| v[i] + alpha * dv[i]);
         }
-        let m = sh.mass;
-        dy[0] = w;
-        dy[1] = vg[0];
-        dy[2] = vg[1];
-        dy[3] = if self.simplified {
-            load[2] / inertia
-        } else {
-            load[2] / self.i_ref
-        };
-        dy[4] = load[0] / m + self.gravity[0];
-        dy[5] = load[1] / m + self.gravity[1];
-        Ok(())
+        None
     }
-}
-
-/// Forward-difference J̃: the contact loads do not depend on x_g, so five evaluations of f
-/// beyond f(t, y) give the whole matrix; f(t, y) itself is kept for the first stage, which
-/// evaluates it next.
-impl WSystem for Rolling<'_> {
-    fn set_jacobian(&mut self, t: f64, y: &[f64]) -> Result<()> {
-        let mut f0 = [0.0; 6];
-        let mut f1 = [0.0; 6];
-        self.rhs(t, y, &mut f0)?;
-        let base = Cached {
-            t,
-            y: [y[0], y[1], y[2], y[3], y[4], y[5]],
-            f: f0,
-            depth: self.depth,
-        };
-        let mut yp = [0.0; 6];
-        yp.copy_from_slice(y);
-        self.jac = Matrix6::zeros();
-        // Scales below which a state is "zero": 1 rad, the CoM height's order (0.1 m), and the
-        // friction's velocity scale v_eps (over 0.1 m for the angular rate).
-        let v_eps = self.contact.v_eps;
-        let scale = [1.0, 0.0, 0.1, 10.0 * v_eps, v_eps, v_eps];
-        for j in [0, 2, 3, 4, 5] {
-            let h = 1e-7 * (y[j].abs() + scale[j]);
-            yp[j] = y[j] + h;
-            self.rhs(t, &yp, &mut f1)?;
-            yp[j] = y[j];
-            for i in 0..6 {
-                self.jac[(i, j)] = (f1[i] - f0[i]) / h;
-            }
-        }
-        // Nothing depends on x_g; d(x_g)/dt = ẋ_g exactly.
-        self.jac[(1, 4)] = 1.0;
-        // Five of the six evaluations are the Jacobian's; f(t, y) is the first stage's.
-        self.jac_evals += 5;
-        self.depth = base.depth;
-        self.cached = Some(base);
-        self.t_jac = t;
-        self.lu = None;
-        Ok(())
-    }
-
-    fn solve_shifted(&mut self, g: f64, b: &mut [f64]) -> Result<()> {
-        if self.lu.as_ref().is_none_or(|(gl, _)| *gl != g) {
-            let m = Matrix6::identity() - self.jac * g;
-            self.lu = Some((g, m.lu()));
-        }
-        let Some((_, lu)) = &self.lu else {
-            return Err(Error::Invalid("rolling: no factorisation".into()));
-        };
-        let mut v = Vector6::from_column_slice(b);
-        if !lu.solve_mut(&mut v) {
-            return Err(Error::Integration {
-                t: self.t_jac,
-                reason: format!("rolling: I − g·J̃ is singular (g = {g:e} s)"),
-            });
-        }
-        b.copy_from_slice(v.as_slice());
-        Ok(())
-    }
-}
-
-/// The sub-interval of [lo, hi] where the linear function with values `fa` at 0 and `fb` at 1
-/// is positive.
-fn positive_part(fa: f64, fb: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
-    let (a, b) = match (fa > 0.0, fb > 0.0) {
-        (true, true) => (lo, hi),
-        (false, false) => return None,
-        (true, false) => (lo, hi.min(fa / (fa - fb))),
-        (false, true) => (lo.max(fa / (fa - fb)), hi),
-    };
-    (b > a).then_some((a, b))
-}
-
-/// Calls `f(s, weight)` at Gauss–Legendre points of a rule for ∫ₐᵇ p(s)·tanh(u(s)) ds with p a
-/// polynomial of degree ≤ 3 and u linear (u(a) = `ua`, u(b) = `ub`).
-///
-/// Pieces where |u| ≥ U_SAT are polynomial (tanh = ±1) and get 2 points (exact); the rest is cut
-/// into pieces over which u changes by ≤ 1, and each gets 2, 4 or 8 points as u changes by
-/// ≤ 0.02, 0.25 or 1. tanh's nearest poles lie π/2 off the real axis, so the Gauss–Legendre
-/// error bound (∝ ρ^(−2n), ρ the Bernstein ellipse through the pole) stays below ≈ 1e-12 of the
-/// integrand's size for each choice.
-fn tanh_quad(a: f64, b: f64, ua: f64, ub: f64, mut f: impl FnMut(f64, f64)) {
-    let mut cuts = [a, a, a, b];
-    let mut count = 1;
-    if ub != ua {
-        let mut inner = [(U_SAT - ua) / (ub - ua), (-U_SAT - ua) / (ub - ua)];
-        if inner[0] > inner[1] {
-            inner.swap(0, 1);
-        }
-        for x in inner {
-            let s = a + x * (b - a);
-            if s > a && s < b {
-                cuts[count] = s;
-                count += 1;
-            }
-        }
-    }
-    cuts[count] = b;
-    let u = |s: f64| ua + (s - a) / (b - a) * (ub - ua);
-    for w in cuts[..=count].windows(2) {
-        let (lo, hi) = (w[0], w[1]);
-        let (u_lo, u_hi) = (u(lo), u(hi));
-        if (0.5 * (u_lo + u_hi)).abs() >= U_SAT {
-            gauss(&GL2, lo, hi, &mut f);
-            continue;
-        }
-        let du = (u_hi - u_lo).abs();
-        let pieces = du.ceil().max(1.0) as usize;
-        let per = du / pieces as f64;
-        let rule: &[(f64, f64)] = if per <= 0.02 {
-            &GL2
-        } else if per <= 0.25 {
-            &GL4
-        } else {
-            &GL8
-        };
-        let h = (hi - lo) / pieces as f64;
-        for p in 0..pieces {
-            let x0 = lo + p as f64 * h;
-            gauss(rule, x0, x0 + h, &mut f);
-        }
-    }
-}
-
-/// tanh through one exponential (libm's tanh costs about twice as much); ±1 beyond U_SAT.
-fn tanh(u: f64) -> f64 {
-    if u.abs() >= U_SAT {
-        return u.signum();
-    }
-    let e = (2.0 * u).exp();
-    (e - 1.0) / (e + 1.0)
-}
-
-/// Gauss–Legendre rule `rule` (positive half) on [lo, hi].
-fn gauss(rule: &[(f64, f64)], lo: f64, hi: f64, f: &mut impl FnMut(f64, f64)) {
-    let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-    for &(x, w) in rule {
-        f(mid - half * x, half * w);
-        f(mid + half * x, half * w);
-    }
-}
-
-/// Force (x, y) and torque about the CoM of the ground on one profile segment, whose end points
-/// lie at `qa`, `qb` from the CoM (world axes, CoM height `yg`) and move at `va`, `vb`.
-///
-/// Depth, normal pressure and velocity are linear along the segment. The part below ground and
-/// the part where the pressure kn·d − cn·v_y is positive are cut exactly; the normal force and
-/// its torque (polynomial) and the friction term (tanh) are integrated by [`tanh_quad`]'s rule,
-/// the tangential damping (polynomial, degree 2) by two-point Gauss–Legendre, which is exact.
-fn segment_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point) -> [f64; 3] {
-    let mut out = [0.0; 3];
-    let (dx, dy) = (qb[0] - qa[0], qb[1] - qa[1]);
-    let len = (dx * dx + dy * dy).sqrt();
-    let (ya, yb) = (yg + qa[1], yg + qb[1]);
-    let Some((s0, s1)) = positive_part(-ya, -yb, 0.0, 1.0) else {
-        return out;
-    };
-    let lerp = |a: f64, b: f64, s: f64| a + s * (b - a);
-    let mut add = |s: f64, weight: f64, ft: f64, fnorm: f64| {
-        let (qx, qy) = (lerp(qa[0], qb[0], s), lerp(qa[1], qb[1], s));
-        let w = weight * len;
-        out[0] += w * ft;
-        out[1] += w * fnorm;
-        out[2] += w * (qx * fnorm - qy * ft);
-    };
-    let pa = -c.kn * ya - c.cn * va[1];
-    let pb = -c.kn * yb - c.cn * vb[1];
-    if let Some((n0, n1)) = positive_part(pa, pb, s0, s1) {
-        let (ua, ub) = (
-            lerp(va[0], vb[0], n0) / c.v_eps,
-            lerp(va[0], vb[0], n1) / c.v_eps,
-        );
-        tanh_quad(n0, n1, ua, ub, |s, weight| {
-            let p = lerp(pa, pb, s);
-            let ft = -c.mu * p * tanh(lerp(va[0], vb[0], s) / c.v_eps);
-            add(s, weight, ft, p);
-        });
-    }
-    if c.ct > 0.0 {
-        gauss(&GL2, s0, s1, &mut |s, weight| {
-            add(s, weight, -c.ct * lerp(va[0], vb[0], s), 0.0);
-        });
-    }
-    out
 }
 
 #[cfg(test)]
@@ -1094,7 +1037,6 @@ mod tests {
 
     const L: f64 = 0.2;
     const MASS: f64 = 0.11;
-    const BOTH: [Integrator; 2] = [Integrator::Dopri5, Integrator::RosenbrockW];
 
     /// Equilateral triangle in the construction frame, `k` segments per edge, no repeated node.
     fn triangle(k: usize) -> Vec<Point> {
@@ -1130,81 +1072,12 @@ mod tests {
             .collect()
     }
 
-    fn quiet(mu: f64, v_eps: f64) -> Contact {
+    fn quiet(mu: f64) -> Contact {
         Contact {
             cn: 0.0,
             ct: 0.0,
             mu,
-            v_eps,
             ..Contact::paper()
-        }
-    }
-
-    /// Brute-force midpoint sum of the contact law along one segment.
-    fn brute_load(c: &Contact, yg: f64, qa: Point, qb: Point, va: Point, vb: Point) -> [f64; 3] {
-        let len = (qb[0] - qa[0]).hypot(qb[1] - qa[1]);
-        let n = 400_000;
-        let mut out = [0.0; 3];
-        for i in 0..n {
-            let s = (i as f64 + 0.5) / n as f64;
-            let q = [qa[0] + s * (qb[0] - qa[0]), qa[1] + s * (qb[1] - qa[1])];
-            let v = [va[0] + s * (vb[0] - va[0]), va[1] + s * (vb[1] - va[1])];
-            let d = -(yg + q[1]);
-            if d <= 0.0 {
-                continue;
-            }
-            let fnorm = (c.kn * d - c.cn * v[1]).max(0.0);
-            let ft = -c.mu * fnorm * (v[0] / c.v_eps).tanh() - c.ct * v[0];
-            let w = len / n as f64;
-            out[0] += w * ft;
-            out[1] += w * fnorm;
-            out[2] += w * (q[0] * fnorm - q[1] * ft);
-        }
-        out
-    }
-
-    #[test]
-    fn segment_integrals_match_a_brute_force_sum() {
-        let c = Contact {
-            v_eps: 1e-5,
-            ..Contact::paper()
-        };
-        // Crossing the ground line, friction changing sign sharply, damping clipping the
-        // pressure near the entry point; then a gently varying case.
-        let cases = [
-            (
-                [0.01, -0.001],
-                [0.015, 0.0005],
-                [-0.002, 0.004],
-                [0.003, -0.001],
-            ),
-            (
-                [0.01, -0.0004],
-                [0.012, -0.0002],
-                [0.01, 0.0],
-                [0.0102, 0.0],
-            ),
-            (
-                [-0.03, -0.0001],
-                [-0.02, 0.0003],
-                [-0.5, -0.01],
-                [0.4, 0.02],
-            ),
-        ];
-        for (qa, qb, va, vb) in cases {
-            let got = segment_load(&c, 0.0, qa, qb, va, vb);
-            let want = brute_load(&c, 0.0, qa, qb, va, vb);
-            let scale = want[1].abs() * (1.0 + c.mu);
-            for d in 0..2 {
-                assert!(
-                    (got[d] - want[d]).abs() < 1e-6 * scale,
-                    "{d}: {got:?} vs {want:?}"
-                );
-            }
-            assert!(
-                (got[2] - want[2]).abs() < 1e-6 * scale * 0.03,
-                "{got:?} vs {want:?}"
-            );
         }
     }
 
@@ -1219,6 +1092,8 @@ mod tests {
         let (c, rp) = mass_properties(&triangle(40));
         assert!((c[0] - 0.1).abs() < 1e-12 && (c[1] + L / (2.0 * 3f64.sqrt())).abs() < 1e-12);
         assert!((rp - L / 6f64.sqrt()).abs() < 1e-12);
+        // Every node stands for its share of the profile: 3L in all.
+        assert!((shape.support.iter().sum::<f64>() - 3.0 * L).abs() < 1e-15);
     }
 
     #[test]
@@ -1230,10 +1105,9 @@ mod tests {
             &RollOptions::default(),
         )
         .unwrap();
-        // The edge carries kn·D·L and the two flanks dipping in at 60° add kn·D²/sin 60°.
-        let (kn, sin60) = (Contact::paper().kn, 3f64.sqrt() / 2.0);
-        let (a, b, w) = (kn / sin60, kn * L, MASS * G);
-        let depth = 2.0 * w / (b + (b * b + 4.0 * a * w).sqrt());
+        // The edge's 41 nodes (corners included) stand for 41·L/40 of profile, all at one depth.
+        let kn = Contact::paper().kn;
+        let depth = MASS * G / (kn * 41.0 * L / 40.0);
         let height = L / (2.0 * 3f64.sqrt()) - depth;
         assert!(
             (run.y[0] - height).abs() < 1e-9 * depth,
@@ -1241,24 +1115,30 @@ mod tests {
             run.y[0]
         );
         assert!(
-            (run.max_penetration - depth).abs() < 1e-3 * depth,
+            (run.max_penetration - depth).abs() < 1e-6 * depth,
             "{:e} vs {depth:e}",
             run.max_penetration
         );
         for i in 0..run.t.len() {
-            assert!(run.x[i].abs() < 1e-10, "x {}", run.x[i]);
-            assert!((run.y[i] - height).abs() < 1e-10);
-            assert!((run.phi[i] - PI).abs() < 1e-9);
+            assert!(run.x[i].abs() < 1e-12, "x {}", run.x[i]);
+            assert!((run.y[i] - height).abs() < 1e-12);
+            assert!((run.phi[i] - PI).abs() < 1e-12);
         }
+        assert_eq!(run.steps, 2000);
         assert_eq!(stride(&run), run.x[run.x.len() - 1] - run.x[0]);
     }
 
-    fn on_slope(deg: f64, contact: &Contact, duration: f64) -> RollRun {
+    fn on_slope(deg: f64, contact: &Contact, duration: f64, step: f64) -> RollRun {
         let opts = RollOptions {
             slope: deg.to_radians(),
+            step,
             ..RollOptions::default()
         };
         roll(&rigid(duration), MASS, contact, &opts).unwrap()
+    }
+
+    fn turn(r: &RollRun) -> f64 {
+        r.phi.iter().map(|p| (p - PI).abs()).fold(0.0, f64::max)
     }
 
     #[test]
@@ -1267,90 +1147,94 @@ mod tests {
             mu: 3.0,
             ..Contact::paper()
         };
-        let stays = on_slope(58.0, &c, 1.0);
-        let turn = |r: &RollRun| r.phi.iter().map(|p| (p - PI).abs()).fold(0.0, f64::max);
+        let stays = on_slope(58.0, &c, 1.0, DEFAULT_STEP);
         assert!(turn(&stays) < 1e-3, "58°: turned {}", turn(&stays));
-        let tips = on_slope(62.0, &c, 1.0);
+        let tips = on_slope(62.0, &c, 1.0, DEFAULT_STEP);
         assert!(turn(&tips) > 2.0, "62°: turned {}", turn(&tips));
         // Rolling downhill: toward −x, counter-clockwise.
         assert!(stride(&tips) < -0.05 && tips.phi[tips.phi.len() - 1] > PI + 2.0);
-        assert!(tips.max_penetration < 3e-2 * L, "{}", tips.max_penetration);
+        // The next edge lands hard on 62°: the corner node's compliance kn·ℓ takes ≈ 0.6 mm.
+        assert!(tips.max_penetration < 1e-2 * L, "{}", tips.max_penetration);
     }
 
     #[test]
-    fn the_two_integrators_agree_on_tipping_over_a_corner() {
-        // Not chaotic: one pivot about the downhill corner, then sliding; both runs at rtol 1e-8.
+    fn tipping_converges_at_first_order_in_the_step() {
+        // One pivot about the downhill corner from rest (a turn of 0.8 rad by 0.5 s): the state
+        // at 0.5 s for steps 2, 1, 0.5, 0.25 ms. The scheme is first order, but the pivot grows
+        // exponentially from its unstable start and amplifies the start-up error, so successive
+        // differences shrink by 1.3–1.4 rather than 2.
         let c = Contact {
             mu: 3.0,
             ..Contact::paper()
         };
-        let run = |integrator| {
-            let opts = RollOptions {
-                slope: 62f64.to_radians(),
-                rtol: 1e-8,
-                integrator,
-                ..RollOptions::default()
-            };
-            roll(&rigid(0.6), MASS, &c, &opts).unwrap()
+        let at = |step: f64| {
+            let r = on_slope(62.0, &c, 0.5, step);
+            let i = r.t.len() - 1;
+            [r.x[i], r.y[i], L * r.phi[i]]
         };
-        let (d, w) = (run(Integrator::Dopri5), run(Integrator::RosenbrockW));
-        let worst = (0..d.t.len())
-            .map(|i| {
-                (d.x[i] - w.x[i])
-                    .abs()
-                    .max((d.y[i] - w.y[i]).abs())
-                    .max(L * (d.phi[i] - w.phi[i]).abs())
-            })
-            .fold(0.0, f64::max);
-        eprintln!(
-            "tipping: largest difference {worst:e} m, turned {} rad",
-            d.phi[d.phi.len() - 1] - PI
-        );
-        assert!(d.phi[d.phi.len() - 1] > PI + 1.0, "did not tip");
-        assert!(worst < 1e-6, "integrators differ by {worst:e} m");
-    }
-
-    #[test]
-    fn creeps_at_the_regularised_friction_speed_on_a_shallow_slope() {
-        // μ·cos β·tanh(v/v_eps) = sin β on a flat edge: v = v_eps·atanh(tan β / μ). At
-        // v_eps = 0.01 mm/s `Auto` takes the W-method (μ·g/v_eps ≈ 5e5 1/s).
-        for v_eps in [1e-3, 1e-5] {
-            let c = Contact {
-                ct: 0.0,
-                v_eps,
-                ..Contact::paper()
-            };
-            let beta = 20f64.to_radians();
-            let run = on_slope(20.0, &c, 1.5);
-            let v_exact = c.v_eps * (beta.tan() / c.mu).atanh();
-            let (i0, i1) = (50, 150);
-            let v = (run.x[i1] - run.x[i0]) / (run.t[i1] - run.t[i0]);
-            assert!((v + v_exact).abs() < 1e-3 * v_exact, "{v} vs −{v_exact}");
+        let runs: Vec<_> = [2e-3, 1e-3, 5e-4, 2.5e-4].iter().map(|&h| at(h)).collect();
+        let diff =
+            |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|d| (a[d] - b[d]).abs()).fold(0.0, f64::max);
+        let d: Vec<f64> = runs.windows(2).map(|w| diff(&w[0], &w[1])).collect();
+        eprintln!("tipping: successive differences {d:?} m");
+        assert!(d[2] < 1e-3, "{d:?}");
+        for w in d.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(ratio > 1.2 && ratio < 3.0, "{d:?}");
         }
     }
 
-    /// Kinetic + gravitational + contact-spring energy of a rigid (constant) shape.
+    #[test]
+    fn a_body_below_its_friction_limit_does_not_move() {
+        // tan 20° = 0.364 < μ = 0.5: exact Coulomb sticks. SAP's friction regularisation lets a
+        // sticking node slip at R_t·γ_t, ≈ 1e-7 m/s here (module doc); the tanh law with
+        // v_eps = 1 mm/s crept at 0.9 mm/s.
+        let c = Contact {
+            ct: 0.0,
+            ..Contact::paper()
+        };
+        let run = on_slope(20.0, &c, 1.5, DEFAULT_STEP);
+        let creep = run.x.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        eprintln!("20°: largest displacement {creep:e} m");
+        assert!(creep < 1e-6, "crept {creep:e} m");
+        assert!(turn(&run) < 1e-5, "turned {}", turn(&run));
+    }
+
+    #[test]
+    fn a_body_beyond_its_friction_limit_slides_at_the_coulomb_rate() {
+        // tan 30° = 0.577 > μ = 0.5: a flat edge slides with a = g·(sin β − μ·cos β) and no tilt
+        // (a 60° triangle tips only beyond 60°).
+        let c = quiet(0.5);
+        let beta = 30f64.to_radians();
+        let run = on_slope(30.0, &c, 1.0, DEFAULT_STEP);
+        let a = G * (beta.sin() - c.mu * beta.cos());
+        let i = run.t.len() - 1;
+        let exact = -0.5 * a * run.t[i] * run.t[i];
+        eprintln!("30°: x(1 s) {} vs {exact} m", run.x[i]);
+        assert!(
+            (run.x[i] - exact).abs() < 3e-3 * exact.abs(),
+            "{} vs {exact}",
+            run.x[i]
+        );
+        assert!(turn(&run) < 1e-3, "tilted {}", turn(&run));
+    }
+
+    /// Kinetic + gravitational + contact-spring energy of a rigid (constant) shape, with the
+    /// state's φ̇ (index 3).
     fn energy(shape: &RollShape, c: &Contact, g: Point, s: &[f64; 6]) -> f64 {
         let (b, _) = hermite(0.0);
         let inertia = shape.inertia(0, &b);
         let kinetic = 0.5 * MASS * (s[4] * s[4] + s[5] * s[5]) + 0.5 * inertia * s[3] * s[3];
         let potential = -MASS * (g[0] * s[1] + g[1] * s[2]);
         let (sn, cs) = s[0].sin_cos();
-        let y: Vec<f64> = shape.rel[..shape.n]
+        let spring: f64 = shape.rel[..shape.n]
             .iter()
-            .map(|p| s[2] + sn * p[0] + cs * p[1])
-            .collect();
-        let mut spring = 0.0;
-        for j in 0..shape.n {
-            let jn = (j + 1) % shape.n;
-            let d = sub(shape.rel[jn], shape.rel[j]);
-            let len = d[0].hypot(d[1]);
-            if let Some((s0, s1)) = positive_part(-y[j], -y[jn], 0.0, 1.0) {
-                let d0 = -(y[j] + s0 * (y[jn] - y[j]));
-                let d1 = -(y[j] + s1 * (y[jn] - y[j]));
-                spring += 0.5 * c.kn * len * (s1 - s0) * (d0 * d0 + d0 * d1 + d1 * d1) / 3.0;
-            }
-        }
+            .zip(&shape.support)
+            .map(|(p, l)| {
+                let d = (-(s[2] + sn * p[0] + cs * p[1])).max(0.0);
+                0.5 * c.kn * l * d * d
+            })
+            .sum();
         kinetic + potential + spring
     }
 
@@ -1361,214 +1245,217 @@ mod tests {
         start: [f64; 6],
     ) -> (Vec<f64>, Vec<[f64; 6]>, f64) {
         let (mut ts, mut states) = (Vec::new(), Vec::new());
-        let (_, pen) = shape
+        let stats = shape
             .simulate(c, setup, start, |t, s| {
                 ts.push(t);
                 states.push(*s);
             })
             .unwrap();
-        (ts, states, pen)
+        (ts, states, stats.max_penetration)
+    }
+
+    /// A rigid triangle tilted 20° off an edge, its lowest corner 5 mm up, dropped on level
+    /// frictionless ground without damping: largest energy gain and the energy lost by 0.5 s,
+    /// over the drop's m·g·5 mm (the tilt releases more when the edge lands: the loss can
+    /// exceed 1), and the deepest penetration.
+    fn bouncing(step: f64) -> (f64, f64, f64) {
+        let shape = RollShape::new(&rigid(0.5), MASS).unwrap();
+        let c = quiet(0.0);
+        let setup = Setup {
+            gravity: [0.0, -G],
+            simplified: false,
+            step,
+        };
+        let phi = PI + 0.35;
+        let (sn, cs) = phi.sin_cos();
+        let lowest = shape.rel[..shape.n]
+            .iter()
+            .map(|p| sn * p[0] + cs * p[1])
+            .fold(f64::INFINITY, f64::min);
+        let start = [phi, 0.0, 0.005 - lowest, 0.0, 0.0, 0.0];
+        let (_, states, pen) = trace(&shape, &c, &setup, start);
+        let g = setup.gravity;
+        let e0 = energy(&shape, &c, g, &states[0]);
+        let drop = MASS * G * 0.005;
+        let gain = states
+            .iter()
+            .map(|s| energy(&shape, &c, g, s) - e0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let loss = e0 - energy(&shape, &c, g, &states[states.len() - 1]);
+        (gain / drop, loss / drop, pen)
     }
 
     #[test]
-    fn frictionless_bouncing_conserves_energy() {
-        for integrator in BOTH {
-            let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
-            let c = quiet(0.0, 1e-3);
-            let setup = Setup {
-                gravity: [0.0, -G],
-                simplified: false,
-                rtol: 1e-9,
-                sample_dt: 1e-3,
-                integrator,
-            };
-            // Tilted 20° off an edge, lowest corner 5 mm up: it lands on the corner and rocks.
-            let phi = PI + 0.35;
-            let (sn, cs) = phi.sin_cos();
-            let lowest = shape.rel[..shape.n]
-                .iter()
-                .map(|p| sn * p[0] + cs * p[1])
-                .fold(f64::INFINITY, f64::min);
-            let start = [phi, 0.0, 0.005 - lowest, 0.0, 0.0, 0.0];
-            let (_, states, pen) = trace(&shape, &c, &setup, start);
-            let g = setup.gravity;
-            let e0 = energy(&shape, &c, g, &states[0]);
-            let drop = MASS * G * 0.005;
-            let worst = states
-                .iter()
-                .map(|s| (energy(&shape, &c, g, s) - e0).abs())
-                .fold(0.0, f64::max);
-            assert!(
-                worst < 1e-6 * drop * 100.0,
-                "energy error {worst:e} J of {drop:e}"
-            );
-            assert!(pen > 1e-4 && pen < 1e-2 * L, "penetration {pen:e}");
+    fn frictionless_bouncing_only_loses_energy_and_less_so_for_smaller_steps() {
+        // The implicit contact dissipates at impacts (it cannot gain energy), by an amount that
+        // vanishes with the step: the energy test of a rigid body for a first-order implicit
+        // scheme. An undamped stiff contact is the worst case: at 25 µs steps (60 per contact
+        // period) the impacts still lose most of their energy (2.5 drops by 0.5 s).
+        let runs: Vec<_> = [1e-4, 5e-5, 2.5e-5].iter().map(|&h| bouncing(h)).collect();
+        eprintln!("bouncing (gain, loss, penetration): {runs:?}");
+        for (gain, _, pen) in &runs {
+            assert!(*gain < 1e-6, "energy gained {gain:e} of the drop");
+            assert!(*pen > 1e-5 && *pen < 1e-2 * L, "penetration {pen:e}");
+        }
+        for w in runs.windows(2) {
+            assert!(w[1].1 < 0.75 * w[0].1, "{runs:?}");
         }
     }
 
     #[test]
-    fn tipping_with_sticking_friction_conserves_energy() {
-        for integrator in BOTH {
+    fn tipping_with_sticking_friction_keeps_its_energy() {
+        // Pivoting on a sticking corner does no work: energy is kept to the scheme's first
+        // order, the error shrinking with the step.
+        let worst = |step: f64| {
             let shape = RollShape::new(&rigid(1.0), MASS).unwrap();
-            let c = quiet(3.0, 1e-4);
+            let c = quiet(3.0);
             let beta = 62f64.to_radians();
             let g = [-G * beta.sin(), -G * beta.cos()];
             let setup = Setup {
                 gravity: g,
                 simplified: false,
-                rtol: 1e-9,
-                sample_dt: 1e-3,
-                integrator,
+                step,
             };
             let yg = shape.resting_height(PI, &c, MASS * G * beta.cos()).unwrap();
             let (_, states, pen) = trace(&shape, &c, &setup, [PI, 0.0, yg, 0.0, 0.0, 0.0]);
             let e0 = energy(&shape, &c, g, &states[0]);
             // Until the next edge nears the ground (a turn of 120° about the corner).
             let pivoting: Vec<_> = states.iter().take_while(|s| s[0] - PI < 1.7).collect();
-            let released = e0
-                - energy(&shape, &c, g, &{
-                    let mut s = *pivoting[pivoting.len() - 1];
-                    s[3] = 0.0;
-                    s[4] = 0.0;
-                    s[5] = 0.0;
-                    s
-                });
-            let worst = pivoting
+            assert!(pivoting.len() < states.len(), "did not tip");
+            let mut rest = *pivoting[pivoting.len() - 1];
+            rest[3] = 0.0;
+            rest[4] = 0.0;
+            rest[5] = 0.0;
+            let released = e0 - energy(&shape, &c, g, &rest);
+            let err = pivoting
                 .iter()
                 .map(|s| (energy(&shape, &c, g, s) - e0).abs())
                 .fold(0.0, f64::max);
-            assert!(pivoting.len() < states.len(), "did not tip");
-            assert!(
-                worst < 1e-3 * released,
-                "energy error {worst:e} J of {released:e}"
-            );
             assert!(pen < 1e-2 * L, "penetration {pen:e}");
-        }
+            err / released
+        };
+        let (a, b) = (worst(1e-3), worst(5e-4));
+        eprintln!("tipping: energy error {a:e}, {b:e} of the released energy");
+        assert!(a < 0.03 && b < 0.6 * a, "{a:e} {b:e}");
     }
 
-    fn free_setup(simplified: bool, integrator: Integrator) -> Setup {
+    fn free_setup(simplified: bool, step: f64) -> Setup {
         Setup {
             gravity: [0.0, 0.0],
             simplified,
-            rtol: 1e-10,
-            sample_dt: 0.01,
-            integrator,
+            step,
         }
+    }
+
+    /// Largest error of φ against `exact` over a free flight of `shape` from `start`.
+    fn free_error(
+        shape: &RollShape,
+        simplified: bool,
+        step: f64,
+        start: [f64; 6],
+        exact: impl Fn(f64) -> f64,
+    ) -> f64 {
+        let (ts, states, _) = trace(
+            shape,
+            &Contact::paper(),
+            &free_setup(simplified, step),
+            start,
+        );
+        ts.iter()
+            .zip(&states)
+            .map(|(&t, s)| (s[0] - exact(t)).abs())
+            .fold(0.0, f64::max)
     }
 
     #[test]
     fn scaling_about_the_com_spins_like_a_skater() {
-        for integrator in BOTH {
-            // s(t) = 1 + αt about the CoM: I ∝ s², h = 0, so I·φ̇ is conserved and
-            // φ = φ0 + ω0·t/(1 + αt); the simplified model keeps φ̇ = ω0.
-            let alpha = 0.5;
-            let (c, _) = mass_properties(&triangle(20));
-            let tab = table(grid(1.0, 11), |t| {
-                let s = 1.0 + alpha * t;
-                triangle(20)
-                    .iter()
-                    .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
-                    .collect()
-            });
-            let shape = RollShape::new(&tab, MASS).unwrap();
-            let w0 = 2.0;
-            let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
-            let (ts, full, _) = trace(
-                &shape,
-                &Contact::paper(),
-                &free_setup(false, integrator),
-                start,
-            );
-            let (_, simple, _) = trace(
-                &shape,
-                &Contact::paper(),
-                &free_setup(true, integrator),
-                start,
-            );
-            for (i, &t) in ts.iter().enumerate() {
-                assert!((full[i][0] - (0.3 + w0 * t / (1.0 + alpha * t))).abs() < 1e-8);
-                assert!((simple[i][0] - (0.3 + w0 * t)).abs() < 1e-8);
-            }
-        }
+        // s(t) = 1 + αt about the CoM: I ∝ s², h = 0, so I·φ̇ is conserved and
+        // φ = φ0 + ω0·t/(1 + αt); the simplified model keeps φ̇ = ω0 (exact for any step).
+        let alpha = 0.5;
+        let (c, _) = mass_properties(&triangle(20));
+        let tab = table(grid(1.0, 11), |t| {
+            let s = 1.0 + alpha * t;
+            triangle(20)
+                .iter()
+                .map(|p| [c[0] + s * (p[0] - c[0]), c[1] + s * (p[1] - c[1])])
+                .collect()
+        });
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        let w0 = 2.0;
+        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+        let full = |h| {
+            free_error(&shape, false, h, start, |t| {
+                0.3 + w0 * t / (1.0 + alpha * t)
+            })
+        };
+        let (e1, e2) = (full(1e-3), full(5e-4));
+        eprintln!("skater: φ error {e1:e}, {e2:e} rad");
+        assert!(e1 < 2e-3 && (e1 / e2 - 2.0).abs() < 0.2, "{e1:e} {e2:e}");
+        let simple = free_error(&shape, true, 1e-3, start, |t| 0.3 + w0 * t);
+        assert!(simple < 1e-12, "{simple:e}");
     }
 
     #[test]
     fn a_shape_spun_in_its_frame_leaves_a_free_body_still() {
-        for integrator in BOTH {
-            // Zero total angular momentum: the world shape keeps its orientation, φ + Ωt = φ0.
-            let omega = 3.0;
-            let (c, _) = mass_properties(&triangle(20));
-            let tab = table(grid(1.0, 201), |t| {
-                let (s, co) = (omega * t).sin_cos();
-                triangle(20)
-                    .iter()
-                    .map(|p| {
-                        let d = sub(*p, c);
-                        [c[0] + co * d[0] - s * d[1], c[1] + s * d[0] + co * d[1]]
-                    })
-                    .collect()
-            });
-            let shape = RollShape::new(&tab, MASS).unwrap();
-            // H = 0 exactly: the table's one-sided end slope misses Ω by ≈ (Ω·Δt)²/3.
-            let (b, db) = hermite(0.0);
-            let w0 = -shape.spin(0, &b, &db) / shape.inertia(0, &b);
-            assert!((w0 + omega).abs() < 1e-4 * omega);
-            let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
-            let (ts, full, _) = trace(
-                &shape,
-                &Contact::paper(),
-                &free_setup(false, integrator),
-                start,
-            );
-            for (i, &t) in ts.iter().enumerate() {
-                assert!(
-                    (full[i][0] - (0.3 - omega * t)).abs() < 1e-7,
-                    "{t}: {}",
-                    full[i][0]
-                );
-            }
-        }
+        // Zero total angular momentum: the world shape keeps its orientation, φ + Ωt = φ0. The
+        // stepper carries H exactly, so φ̇ = −h/I at every step: only the interpolant's error.
+        let omega = 3.0;
+        let (c, _) = mass_properties(&triangle(20));
+        let tab = table(grid(1.0, 201), |t| {
+            let (s, co) = (omega * t).sin_cos();
+            triangle(20)
+                .iter()
+                .map(|p| {
+                    let d = sub(*p, c);
+                    [c[0] + co * d[0] - s * d[1], c[1] + s * d[0] + co * d[1]]
+                })
+                .collect()
+        });
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        // H = 0 exactly: the table's one-sided end slope misses Ω by ≈ (Ω·Δt)²/3.
+        let (b, db) = hermite(0.0);
+        let w0 = -shape.spin(0, &b, &db) / shape.inertia(0, &b);
+        assert!((w0 + omega).abs() < 1e-4 * omega);
+        let start = [0.3, 0.0, 10.0, w0, 0.0, 0.0];
+        let err = free_error(&shape, false, 1e-3, start, |t| 0.3 - omega * t);
+        assert!(err < 1e-5, "{err:e}");
     }
 
     #[test]
     fn an_asymmetric_shape_change_keeps_zero_world_angular_momentum() {
-        for integrator in BOTH {
-            // Edge 1 bulges with an antisymmetric profile; the reaction rotation must keep the
-            // world angular momentum (from finite differences of world node positions) at zero.
-            let k = 20;
-            let shape_at = |t: f64| -> Vec<Point> {
-                let amp = 0.02 * (1.0 - (2.0 * PI * t).cos()) / 2.0;
-                let mut nodes = triangle(k);
-                for (i, p) in nodes.iter_mut().enumerate().take(k) {
-                    p[1] -= amp * (2.0 * PI * i as f64 / k as f64).sin();
-                }
-                nodes
-            };
-            let dt = 1e-3;
-            let tab = table(grid(1.0, 201), shape_at);
-            let shape = RollShape::new(&tab, MASS).unwrap();
-            let setup = Setup {
-                sample_dt: dt,
-                ..free_setup(false, integrator)
-            };
+        // Edge 1 bulges with an antisymmetric profile; the reaction rotation must keep the
+        // world angular momentum (from finite differences of world node positions) at zero, to
+        // the scheme's first order.
+        let k = 20;
+        let shape_at = |t: f64| -> Vec<Point> {
+            let amp = 0.02 * (1.0 - (2.0 * PI * t).cos()) / 2.0;
+            let mut nodes = triangle(k);
+            for (i, p) in nodes.iter_mut().enumerate().take(k) {
+                p[1] -= amp * (2.0 * PI * i as f64 / k as f64).sin();
+            }
+            nodes
+        };
+        let tab = table(grid(1.0, 201), shape_at);
+        let shape = RollShape::new(&tab, MASS).unwrap();
+        let n = 3 * k;
+        let first = shape_at(0.0);
+        let seg_mass: Vec<f64> = {
+            let lens: Vec<f64> = (0..n)
+                .map(|j| {
+                    let d = sub(first[(j + 1) % n], first[j]);
+                    d[0].hypot(d[1])
+                })
+                .collect();
+            let total: f64 = lens.iter().sum();
+            lens.iter().map(|l| MASS * l / total).collect()
+        };
+        let run = |step: f64| -> (f64, f64, f64) {
             let (ts, states, _) = trace(
                 &shape,
                 &Contact::paper(),
-                &setup,
+                &free_setup(false, step),
                 [0.0, 0.0, 10.0, 0.0, 0.0, 0.0],
             );
-            let n = 3 * k;
-            let first = shape_at(0.0);
-            let seg_mass: Vec<f64> = {
-                let lens: Vec<f64> = (0..n)
-                    .map(|j| {
-                        let d = sub(first[(j + 1) % n], first[j]);
-                        d[0].hypot(d[1])
-                    })
-                    .collect();
-                let total: f64 = lens.iter().sum();
-                lens.iter().map(|l| MASS * l / total).collect()
-            };
             let world = |i: usize| -> Vec<Point> {
                 let nodes = shape_at(ts[i]);
                 let mut c = [0.0; 2];
@@ -1593,14 +1480,10 @@ mod tests {
             let (mut worst, mut scale, mut turned) = (0.0f64, 0.0f64, 0.0f64);
             let i_body = MASS * L * L / 6.0;
             for (i, st) in states.iter().enumerate().take(ts.len() - 1).skip(1) {
+                let dt = ts[i + 1] - ts[i - 1];
                 let (wm, w0, wp) = (world(i - 1), world(i), world(i + 1));
                 let v: Vec<Point> = (0..n)
-                    .map(|j| {
-                        [
-                            (wp[j][0] - wm[j][0]) / (2.0 * dt),
-                            (wp[j][1] - wm[j][1]) / (2.0 * dt),
-                        ]
-                    })
+                    .map(|j| [(wp[j][0] - wm[j][0]) / dt, (wp[j][1] - wm[j][1]) / dt])
                     .collect();
                 let rg = [st[1], st[2]];
                 let mut ang = 0.0;
@@ -1617,11 +1500,15 @@ mod tests {
                 scale = scale.max(i_body * st[3].abs());
                 turned = turned.max(st[0].abs());
             }
-            assert!(turned > 0.01, "no reaction rotation ({turned})");
-            assert!(
-                worst < 1e-3 * scale,
-                "angular momentum {worst:e} vs {scale:e}"
-            );
-        }
+            (worst, scale, turned)
+        };
+        let (w1, scale, turned) = run(1e-3);
+        let (w2, _, _) = run(5e-4);
+        eprintln!("asymmetric: angular momentum {w1:e}, {w2:e} of {scale:e}");
+        assert!(turned > 0.01, "no reaction rotation ({turned})");
+        assert!(
+            w1 < 1e-2 * scale && w2 < 0.7 * w1,
+            "{w1:e} {w2:e} vs {scale:e}"
+        );
     }
 }

@@ -36,7 +36,6 @@
 //! | cn | N·s/mm² | 2e-3 | 0–1 | ground normal damping per mm |
 //! | mu | – | 0.5 | 0.05–2 | Coulomb friction |
 //! | ct | N·s/mm² | 2e-6 | 0–1e-2 | tangential damping per mm |
-//! | v_eps | mm/s | 1 | 0.01–10 | friction regularisation |
 //!
 //! `contact_ratio` is the penalty stiffness k_c (MPa) over the section's static moment S_p (mm³).
 //! Its unit was first specified as 1/mm³, but `M/S_p = contact_ratio·∬δ` is a pressure, so the
@@ -152,15 +151,6 @@ pub const SCHEMA: &[ParamSpec] = &[
         1e-2,
         "tangential damping per mm",
     ),
-    spec(
-        "v_eps",
-        "mm/s",
-        1e-3,
-        1.0,
-        0.01,
-        10.0,
-        "friction regularisation",
-    ),
 ];
 
 /// The rolling robot's physical parameters, SI.
@@ -184,8 +174,6 @@ pub struct Rolling {
     pub mu: f64,
     /// Tangential damping per length of profile (N·s/m²).
     pub ct: f64,
-    /// Friction regularisation speed (m/s).
-    pub v_eps: f64,
 }
 
 impl Rolling {
@@ -205,7 +193,6 @@ impl Rolling {
             cn: p.get("cn")?,
             mu: p.get("mu")?,
             ct: p.get("ct")?,
-            v_eps: p.get("v_eps")?,
         };
         m.check()?;
         Ok(m)
@@ -219,7 +206,7 @@ impl Rolling {
         Self::from_params(&ParamSet::from_schema("rolling", SCHEMA)?)
     }
 
-    /// Checks that the values are physical: positive length, mass, K_out and v_eps, a
+    /// Checks that the values are physical: positive length, mass and K_out, a
     /// non-negative penalty, damping and friction, and a free-bending cubic that increases on
     /// κ ≥ 0 (so that κ = f⁻¹(P) exists for every P > c0). c0 may be negative: an actuator
     /// curved at rest, `f(κ_rest) = 0` (docs/models.md §3).
@@ -231,7 +218,6 @@ impl Rolling {
             ("edge_length", self.edge_length),
             ("mass", self.mass),
             ("k_out", self.k_out),
-            ("v_eps", self.v_eps),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

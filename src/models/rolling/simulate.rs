@@ -50,7 +50,6 @@ pub fn contact(model: &Rolling) -> Contact {
         cn: model.cn,
         mu: model.mu,
         ct: model.ct,
-        v_eps: model.v_eps,
     }
 }
 
@@ -65,8 +64,8 @@ pub struct Setup {
     pub simplified: bool,
     /// Output sample interval (s).
     pub sample_dt: f64,
-    /// Relative tolerance of the rolling stage's integrator.
-    pub rtol: f64,
+    /// Largest time step of the rolling stage (s).
+    pub step: f64,
 }
 
 impl Setup {
@@ -98,14 +97,14 @@ impl Setup {
 
 impl Default for Setup {
     /// Level ground, edge 2 down (the paper's start), full angular momentum, 30 fps (a video
-    /// frame), the rolling stage's default tolerance.
+    /// frame), the rolling stage's default step.
     fn default() -> Self {
         Setup {
             slope: 0.0,
             ground_edge: 2,
             simplified: false,
             sample_dt: 1.0 / 30.0,
-            rtol: RollOptions::default().rtol,
+            step: RollOptions::default().step,
         }
     }
 }
@@ -138,8 +137,8 @@ pub struct Trajectory {
     pub cycles: Vec<Cycle>,
     /// Deepest penetration of the profile into the ground at the samples (m).
     pub max_penetration: f64,
-    /// Right-hand-side evaluations of the rolling stage.
-    pub rhs_evals: usize,
+    /// Time steps of the rolling stage.
+    pub steps: usize,
 }
 
 /// A robot and schedule prepared for any number of contact-parameter runs: the deformation table
@@ -272,10 +271,9 @@ impl Prepared {
         let opts = RollOptions {
             slope: -setup.slope,
             simplified: setup.simplified,
-            rtol: setup.rtol,
+            step: setup.step,
             sample_dt: setup.sample_dt,
             phi0,
-            ..RollOptions::default()
         };
         let run = self.shape.roll(contact, &opts)?;
         let x: Vec<f64> = run.x.iter().map(|x| -x).collect();
@@ -302,7 +300,7 @@ impl Prepared {
             pressures,
             cycles,
             max_penetration: run.max_penetration,
-            rhs_evals: run.rhs_evals,
+            steps: run.steps,
         })
     }
 }
