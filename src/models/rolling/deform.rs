@@ -84,6 +84,8 @@ use crate::fit::cubic::CubicFit;
 
 /// Largest pressure change (Pa) in one continuation piece.
 pub const MAX_STEP: f64 = 5e3;
+/// Target of a branch knot's predictor error (1/m of segment curvature).
+const KNOT_TOL: f64 = 2e-3;
 
 const K: usize = NODES_PER_EDGE;
 /// Contact samples per segment.
@@ -96,6 +98,10 @@ const N: usize = 3 * K;
 const CHUNK: usize = 8;
 /// Newton iterations per solve.
 const MAX_ITER: usize = 40;
+/// Newton iterations per branch knot: from the predictor a knot converges in a few; one that
+/// does not is cheaper retried at half the spacing (near lost closure that saves ≈ 5k
+/// residuals a table).
+const BRANCH_ITER: usize = 12;
 /// Step halvings in the line search.
 const MAX_HALVINGS: usize = 12;
 /// Halvings of a pressure increment before giving up.
@@ -164,6 +170,12 @@ pub fn shape_at(
 /// Shapes every `dt` (≈ 5 ms; adjusted so that samples fall on 0 and the end) along `schedule`,
 /// by continuation from the undeformed robot.
 ///
+/// Each phase moves the pressures along one straight segment and the shape is quasi-static, so
+/// a phase's shapes are one continuation branch κ(w) over the ramp weight w (module doc,
+/// "Table"), solved once at adaptive knots ([`Branch`]) and interpolated at the samples. A phase
+/// that retraces the previous one's segment backwards (a release after a bend) reuses its
+/// branch reversed; a hold repeats the shape.
+///
 /// # Errors
 /// [`Error::Invalid`] for a `dt` that is not finite and > 0, more than 10⁶ samples, or an
 /// unphysical model.
@@ -189,26 +201,52 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
         feasible: Vec::with_capacity(steps + 1),
         pressures: Vec::with_capacity(steps + 1),
     };
+    let mut branches: Vec<Branch> = Vec::new();
+    // How the current phase's shapes are found, and which branch end (index, at its end) the
+    // state at the phase's start is.
+    let mut phase: Option<(usize, Source)> = None;
     let mut state = State::undeformed();
-    // The previous sample's solution, for a secant predictor along the pressure path.
-    let mut previous: Option<([f64; 3], Vec<f64>)> = None;
-    let mut last_reached = false;
+    let mut origin: Option<(usize, bool)> = None;
     for k in 0..=steps {
         let t = duration * k as f64 / steps as f64;
+        let (i, w) = schedule.phase_at(t);
         let p = schedule.pressures(t);
-        let guess = previous
-            .as_ref()
-            .and_then(|(p0, k0)| secant_guess(p0, k0, &state, p));
-        let old = (state.pressures, state.kappa.clone());
-        let solved = guess.and_then(|g| sys.solve_from(&state, &g, p));
-        let (next, reached) = match solved {
-            Some(s) => (s, true),
-            None => sys.continue_to(state, p),
+        if phase.as_ref().is_none_or(|(j, _)| *j != i) {
+            // Leaving phase j: the state at its end becomes the next one's start.
+            if let Some((_, src)) = phase.take() {
+                (state, origin) = src.end(&branches, state, origin);
+            }
+            let (from, to) = (schedule.start_of(i), schedule.phases()[i].targets);
+            let src = if from == to {
+                Source::Hold
+            } else {
+                match origin {
+                    Some((b, true)) if branches[b].from == to && branches[b].to == from => {
+                        Source::Reversed(b)
+                    }
+                    Some((b, false)) if branches[b].from == from && branches[b].to == to => {
+                        Source::Forward(b)
+                    }
+                    _ if state.blocked.is_none() => {
+                        branches.push(sys.branch(&state, from, to));
+                        Source::Forward(branches.len() - 1)
+                    }
+                    _ => Source::Samples,
+                }
+            };
+            phase = Some((i, src));
+        }
+        let (kappa, reached) = match phase.as_ref().map(|(_, s)| s) {
+            Some(Source::Forward(b)) => branches[*b].at(w),
+            Some(Source::Reversed(b)) => branches[*b].at(1.0 - w),
+            Some(Source::Samples) => {
+                let (next, reached) = sys.continue_to(state.clone(), p);
+                state = next;
+                (state.kappa.clone(), reached)
+            }
+            _ => (state.kappa.clone(), state.blocked.is_none()),
         };
-        previous = (reached && last_reached).then_some(old);
-        last_reached = reached;
-        state = next;
-        let geo = sys.geometry(&state.kappa).ok_or_else(|| {
+        let geo = sys.geometry(&kappa).ok_or_else(|| {
             Error::Invalid(format!("deformation table: no closed shape at t = {t} s"))
         })?;
         table.t.push(t);
@@ -219,32 +257,134 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
     Ok(table)
 }
 
-/// The secant prediction κ₁ + (κ₁ − κ₀)·r for the next pressures `p`, from the solutions κ₀ at
-/// `p0` and κ₁ (`state`) and the ratio r of the pressure increments; `None` unless both
-/// increments are non-zero, parallel (cos ≥ 0.99), within one continuation piece, and the state
-/// is not blocked. Where the path is smooth it halves the Newton iterations of a warm start.
-fn secant_guess(p0: &[f64; 3], k0: &[f64], state: &State, p: [f64; 3]) -> Option<Vec<f64>> {
-    if state.blocked.is_some() || k0.len() != state.kappa.len() {
-        return None;
+/// How a phase's shapes are found.
+enum Source {
+    /// Pressures held: the phase's starting shape throughout.
+    Hold,
+    /// Branch `b` read forwards, w = λ.
+    Forward(usize),
+    /// Branch `b` read backwards, λ = 1 − w (the phase retraces its segment).
+    Reversed(usize),
+    /// Sample by sample from a held shape whose segment is not retraced (continuation from it
+    /// to each sample's pressures, as [`shape_at`] does).
+    Samples,
+}
+
+impl Source {
+    /// The state at the phase's end from the state at its start, and which branch end it is.
+    fn end(
+        &self,
+        branches: &[Branch],
+        state: State,
+        origin: Option<(usize, bool)>,
+    ) -> (State, Option<(usize, bool)>) {
+        match self {
+            Source::Hold => (state, origin),
+            Source::Forward(b) => (branches[*b].last.clone(), Some((*b, true))),
+            Source::Reversed(b) => (branches[*b].first.clone(), Some((*b, false))),
+            Source::Samples => (state, None),
+        }
     }
-    let p1 = state.pressures;
-    let a = [0, 1, 2].map(|i| p1[i] - p0[i]);
-    let b = [0, 1, 2].map(|i| p[i] - p1[i]);
-    let dot = |u: &[f64; 3], v: &[f64; 3]| (0..3).map(|i| u[i] * v[i]).sum::<f64>();
-    let (aa, bb, ab) = (dot(&a, &a), dot(&b, &b), dot(&a, &b));
-    let span = b.iter().fold(0.0, |m: f64, d| m.max(d.abs()));
-    if !(aa > 0.0 && bb > 0.0 && ab >= 0.99 * (aa * bb).sqrt() && span <= MAX_STEP) {
-        return None;
-    }
-    let r = (bb / aa).sqrt();
-    Some(
-        state
-            .kappa
+}
+
+/// A continuation branch along the pressure segment `from → to`: the curvatures at knots
+/// λ₀ = 0 < λ₁ < … ≤ 1 (pressures `from + (to − from)·λ`), solved from the state at `from`.
+/// `reach` is the last knot: 1, or where closure was lost.
+#[derive(Debug, Clone)]
+struct Branch {
+    from: [f64; 3],
+    to: [f64; 3],
+    lambda: Vec<f64>,
+    kappa: Vec<Vec<f64>>,
+    // Knots where the law has a kink (an edge's pressure crosses the threshold c0): the
+    // interpolant restarts there, one-sided on each side.
+    breaks: Vec<usize>,
+    reach: f64,
+    // The states at λ = 0 and at `reach` (blocked when short of 1), for the next phase.
+    first: State,
+    last: State,
+}
+
+impl Branch {
+    /// The curvatures at λ and whether λ is on the branch (else the held shape at `reach`):
+    /// cubic Hermite in λ through the knots, with three-point slopes (one-sided at the ends).
+    fn at(&self, lambda: f64) -> (Vec<f64>, bool) {
+        let total = self.lambda.len();
+        if lambda > self.reach * (1.0 + 1e-12) || total == 1 {
+            let on = lambda <= self.reach;
+            return (self.kappa[total - 1].clone(), on);
+        }
+        let j = self
+            .lambda
+            .partition_point(|&l| l <= lambda)
+            .clamp(1, total - 1)
+            - 1;
+        // The piece between kinks that holds interval j.
+        let lo = self
+            .breaks
             .iter()
-            .zip(k0)
-            .map(|(k1, k0)| k1 + (k1 - k0) * r)
-            .collect(),
-    )
+            .rev()
+            .find(|&&b| b <= j)
+            .copied()
+            .unwrap_or(0);
+        let hi = self
+            .breaks
+            .iter()
+            .find(|&&b| b > j)
+            .copied()
+            .unwrap_or(total - 1);
+        let lam = &self.lambda[lo..=hi];
+        let kap = &self.kappa[lo..=hi];
+        let m = lam.len();
+        let j = j - lo;
+        let (l0, l1) = (lam[j], lam[j + 1]);
+        let d = l1 - l0;
+        let u = ((lambda - l0) / d).clamp(0.0, 1.0);
+        let slope = |i: usize| -> Vec<f64> {
+            let secant = |a: usize| -> Vec<f64> {
+                let h = lam[a + 1] - lam[a];
+                (0..N).map(|q| (kap[a + 1][q] - kap[a][q]) / h).collect()
+            };
+            if m == 2 {
+                return secant(0);
+            }
+            let mix = |a: Vec<f64>, wa: f64, b: Vec<f64>, wb: f64| -> Vec<f64> {
+                a.iter().zip(&b).map(|(x, y)| wa * x + wb * y).collect()
+            };
+            if i == 0 {
+                let (h0, h1) = (lam[1] - lam[0], lam[2] - lam[1]);
+                mix(
+                    secant(0),
+                    (2.0 * h0 + h1) / (h0 + h1),
+                    secant(1),
+                    -h0 / (h0 + h1),
+                )
+            } else if i == m - 1 {
+                let (h0, h1) = (lam[m - 2] - lam[m - 3], lam[m - 1] - lam[m - 2]);
+                mix(
+                    secant(m - 2),
+                    (2.0 * h1 + h0) / (h0 + h1),
+                    secant(m - 3),
+                    -h1 / (h0 + h1),
+                )
+            } else {
+                let (h0, h1) = (lam[i] - lam[i - 1], lam[i + 1] - lam[i]);
+                mix(secant(i - 1), h1 / (h0 + h1), secant(i), h0 / (h0 + h1))
+            }
+        };
+        let (s0, s1) = (slope(j), slope(j + 1));
+        let (u2, u3) = (u * u, u * u * u);
+        let (h00, h10, h01, h11) = (
+            2.0 * u3 - 3.0 * u2 + 1.0,
+            u3 - 2.0 * u2 + u,
+            -2.0 * u3 + 3.0 * u2,
+            u3 - u2,
+        );
+        let kappa = (0..N)
+            .map(|q| h00 * kap[j][q] + h10 * d * s0[q] + h01 * kap[j + 1][q] + h11 * d * s1[q])
+            .collect();
+        (kappa, true)
+    }
 }
 
 /// The constitutive law of one segment: curvature (1/m) at pressure `p` and effective pressure
@@ -490,17 +630,19 @@ impl System {
     /// Jacobian `inv`: a fresh one is inverted once, and Broyden's good update is applied to the
     /// inverse by Sherman–Morrison, H += (s − H·y)·sᵀH / (sᵀH·y), which equals updating J by
     /// (y − J·s)·sᵀ/(sᵀs) and solving, at O(N²) instead of an O(N³) factorisation per iteration.
+    /// At most `max_iter` iterations.
     fn newton(
         &self,
         x: &[f64],
         inv: Option<DMatrix<f64>>,
+        max_iter: usize,
     ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
         let tol = 1e-6 / self.length;
         let mut x = DVector::from_column_slice(x);
         let mut f = self.residual(x.as_slice())?;
         let mut inv = inv;
         let mut fresh = false;
-        for _ in 0..MAX_ITER {
+        for _ in 0..max_iter {
             if f.amax() <= tol {
                 return Some((x.as_slice().to_vec(), inv));
             }
@@ -553,23 +695,111 @@ impl System {
         (f.amax() <= tol).then(|| (x.as_slice().to_vec(), inv))
     }
 
-    /// One Newton solve at `target` from the curvatures `guess`, with `state`'s inverse Jacobian;
-    /// `None` when it does not converge (the caller then continues from `state` itself).
-    fn solve_from(&self, state: &State, guess: &[f64], target: [f64; 3]) -> Option<State> {
-        let sys = System {
+    /// The continuation branch from `start` (solved at `from`) along the segment to `to`.
+    ///
+    /// Knots at most [`MAX_STEP`] apart in pressure; each is predicted by linear extrapolation
+    /// through the last two knots and corrected by [`System::newton`]. The next knot's spacing
+    /// follows the predictor's error e (≈ ½κ''·Δλ²): ×√([`KNOT_TOL`]/e), within ×0.5…×2, so
+    /// the interpolation error between knots (≈ e/8 for a cubic through them, measured below)
+    /// stays near [`KNOT_TOL`]/8. A failed knot is retried at half the spacing, and the spacing
+    /// never grows again; at the [`MAX_SPLITS`]-th failure closure counts as lost at the last
+    /// knot.
+    fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3]) -> Branch {
+        let mut sys = System {
             length: self.length,
             f: self.f.clone(),
             k_out: self.k_out,
             ratio: self.ratio,
-            pressures: target,
+            pressures: from,
         };
-        let (kappa, jacobian) = sys.newton(guess, state.jacobian.clone())?;
-        Some(State {
-            pressures: target,
-            kappa,
+        let span = (0..3).fold(0.0, |m: f64, i| m.max((to[i] - from[i]).abs()));
+        let most = (MAX_STEP / span).min(1.0);
+        let mut out = Branch {
+            from,
+            to,
+            lambda: vec![0.0],
+            kappa: vec![start.kappa.clone()],
+            breaks: Vec::new(),
+            reach: 0.0,
+            first: start.clone(),
+            last: start.clone(),
+        };
+        let c0 = self.f.c[0];
+        let mut kinks: Vec<f64> = (0..3)
+            .filter(|&i| to[i] != from[i])
+            .map(|i| (c0 - from[i]) / (to[i] - from[i]))
+            .filter(|l| *l > 1e-9 && *l < 1.0 - 1e-9)
+            .collect();
+        kinks.sort_by(f64::total_cmp);
+        let mut jacobian = start.jacobian.clone();
+        let (mut lambda, mut step, mut splits) = (0.0, most, 0);
+        while lambda < 1.0 {
+            let mut next = if lambda + step > 1.0 - 1e-9 {
+                1.0
+            } else {
+                lambda + step
+            };
+            let kink = kinks
+                .iter()
+                .copied()
+                .find(|&l| l > lambda + 1e-12 && l <= next);
+            if let Some(l) = kink {
+                next = l;
+            }
+            sys.pressures = [0, 1, 2].map(|i| from[i] + (to[i] - from[i]) * next);
+            let m = out.lambda.len();
+            let last = &out.kappa[m - 1];
+            let piece = out.breaks.last().map_or(m, |&b| m - b);
+            let guess: Option<Vec<f64>> = (piece >= 2).then(|| {
+                let r = (next - lambda) / (lambda - out.lambda[m - 2]);
+                last.iter()
+                    .zip(&out.kappa[m - 2])
+                    .map(|(k1, k0)| k1 + (k1 - k0) * r)
+                    .collect()
+            });
+            let from_here: &[f64] = guess.as_deref().unwrap_or(last);
+            let solved = sys.newton(from_here, jacobian.clone(), BRANCH_ITER);
+            match solved {
+                Some((kappa, inv)) => {
+                    let error = guess.as_ref().map_or(0.0, |g| {
+                        g.iter()
+                            .zip(&kappa)
+                            .fold(0.0, |e: f64, (a, b)| e.max((a - b).abs()))
+                    });
+                    let grow = if error > 0.0 {
+                        (KNOT_TOL / error).sqrt().clamp(0.5, 2.0)
+                    } else {
+                        2.0
+                    };
+                    // After a failure the spacing only shrinks: closure is near.
+                    let grow = if splits > 0 { grow.min(1.0) } else { grow };
+                    step = (step * grow).min(most);
+                    jacobian = inv;
+                    lambda = next;
+                    out.lambda.push(next);
+                    out.kappa.push(kappa);
+                    if kink.is_some() {
+                        out.breaks.push(out.lambda.len() - 1);
+                    }
+                }
+                None if splits < MAX_SPLITS => {
+                    splits += 1;
+                    step *= 0.5;
+                    jacobian = None;
+                }
+                None => break,
+            }
+        }
+        let m = out.lambda.len();
+        out.reach = out.lambda[m - 1];
+        let reach = out.reach;
+        out.last = State {
+            pressures: [0, 1, 2].map(|i| from[i] + (to[i] - from[i]) * reach),
+            kappa: out.kappa[m - 1].clone(),
             jacobian,
-            blocked: None,
-        })
+            blocked: (reach < 1.0).then(|| [0, 1, 2].map(|i| to[i] - from[i])),
+        };
+        out
     }
 
     /// Continues `state` to `target` pressures in pieces of at most [`MAX_STEP`], halving a piece
@@ -603,7 +833,7 @@ impl System {
                 [0, 1, 2].map(|i| from[i] + delta[i] * next_u)
             };
             sys.pressures = p;
-            match sys.newton(&state.kappa, state.jacobian.clone()) {
+            match sys.newton(&state.kappa, state.jacobian.clone(), MAX_ITER) {
                 Some((kappa, jacobian)) => {
                     state = State {
                         pressures: p,
@@ -796,11 +1026,14 @@ mod tests {
         (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
     }
 
-    /// Whether segments ab and cd cross properly.
+    /// Whether segments ab and cd cross properly: each pair of ends strictly on both sides of
+    /// the other segment, by more than 1e-12 m² (a 5-mm segment 0.2 nm off the line), so that
+    /// round-off on a straight edge's collinear segments is no crossing.
     fn crosses(a: Point, b: Point, c: Point, d: Point) -> bool {
         let (d1, d2) = (cross(a, b, c), cross(a, b, d));
         let (d3, d4) = (cross(c, d, a), cross(c, d, b));
-        d1 * d2 < 0.0 && d3 * d4 < 0.0
+        let apart = |x: f64, y: f64| x * y < 0.0 && x.abs().min(y.abs()) > 1e-12;
+        apart(d1, d2) && apart(d3, d4)
     }
 
     /// Number of proper crossings between non-adjacent segments of one edge.
@@ -897,10 +1130,10 @@ mod tests {
         assert!(lost.iter().all(|&t| t > 1.5 && t < 3.5));
         // No interpenetration beyond the penalty's: ≤ 1 mm (L/200), none inside an edge.
         let mut worst: f64 = 0.0;
-        for n in &table.nodes {
+        for (k, n) in table.nodes.iter().enumerate() {
             worst = worst.max(max_depth(n));
-            for e in edges(n) {
-                assert_eq!(self_crossings(&e), 0);
+            for (i, e) in edges(n).iter().enumerate() {
+                assert_eq!(self_crossings(e), 0, "t = {} edge {i}", table.t[k]);
             }
         }
         eprintln!("largest penetration {:.3} mm", worst * 1e3);
@@ -932,6 +1165,51 @@ mod tests {
         }
     }
 
+    /// The branch table against the plain continuation it replaces: every sample solved by
+    /// continuation from the previous one ([`System::continue_to`], 5-kPa pieces). Same
+    /// feasibility flags but where closure is lost within one sample of the other, and nodes
+    /// within 50 µm (41 µm measured, where edge 2's contact sets in at ≈ 1.4 s; the largest
+    /// node move between 5-ms samples is 2.8 mm).
+    #[test]
+    fn branch_table_matches_sample_by_sample_continuation() {
+        let m = model();
+        let s = Schedule::paper();
+        let started = std::time::Instant::now();
+        let table = deformation_table(&m, &s, 5e-3).unwrap();
+        eprintln!("branch table in {:.2?} (not asserted)", started.elapsed());
+        let sys = System::new(&m);
+        let mut state = State::undeformed();
+        let (mut worst, mut held, mut flags, mut at) = (0.0f64, 0.0f64, 0, 0.0);
+        for (k, &t) in table.t.iter().enumerate() {
+            let (next, reached) = sys.continue_to(state, s.pressures(t));
+            state = next;
+            let nodes = sys.geometry(&state.kappa).unwrap().nodes();
+            if reached != table.feasible[k] {
+                flags += 1;
+                continue;
+            }
+            let d = nodes
+                .iter()
+                .zip(&table.nodes[k])
+                .fold(0.0f64, |w, (a, b)| w.max((a[0] - b[0]).hypot(a[1] - b[1])));
+            if reached {
+                if d > worst {
+                    at = t;
+                }
+                worst = worst.max(d);
+            } else {
+                held = held.max(d);
+            }
+        }
+        eprintln!(
+            "largest node difference {:.2} µm (at {at} s), held shapes {:.2} µm, {flags} flags differ",
+            worst * 1e6,
+            held * 1e6
+        );
+        assert!(flags <= 2, "{flags} feasibility flags differ");
+        assert!(worst < 5e-5, "nodes differ by {worst:e} m");
+    }
+
     #[test]
     fn continuation_keeps_edge_2_from_spiralling() {
         let m = model();
@@ -960,7 +1238,7 @@ mod tests {
             "{}",
             free[K] * 0.2 * 180.0 / PI
         );
-        match sys.newton(&free, None) {
+        match sys.newton(&free, None, MAX_ITER) {
             None => eprintln!("cold start: no convergence"),
             Some((kappa, _)) => {
                 let cold = State {
@@ -984,9 +1262,12 @@ mod tests {
 
     #[test]
     fn a_ramped_edge_follows_its_free_arcs() {
-        // Edge 1 alone ramped to 0.06 MPa (cosine over 0.2 s, no contact): the secant predictor
-        // is used on every ramp sample, and every shape must still be the free arc, κ = f⁻¹(P),
-        // here by bisection on the paper's cubic (1/mm, MPa).
+        // Edge 1 alone ramped to 0.06 MPa (cosine over 0.2 s, no contact): the samples between
+        // the branch's knots are interpolated, and every shape must still be the free arc,
+        // κ = f⁻¹(P), here by bisection on the paper's cubic (1/mm, MPa), to the interpolation's
+        // tolerance on arcs of κ < 6.4 1/m: KNOT_TOL/8 in κ where the knots are spaced by the
+        // predictor's error, ≈ 2× that in the interval after the threshold's kink, where the
+        // one-sided slope of the new piece is coarser (5.6e-4 1/m measured).
         let m = model();
         let s = Schedule::new(vec![Phase::new(0.2, [0.06e6, 0.0, 0.0])]).unwrap();
         let table = deformation_table(&m, &s, 0.01).unwrap();
@@ -999,9 +1280,9 @@ mod tests {
             let kappa = paper_curvature(target);
             let (_, r) = circle(nodes[0], nodes[K / 2], nodes[K]);
             assert!(
-                (r * kappa - 1.0).abs() < 1e-5,
-                "P = {target} MPa: r = {r}, 1/κ = {}",
-                1.0 / kappa
+                (1.0 / r - kappa).abs() < KNOT_TOL / 2.0,
+                "P = {target} MPa: 1/r = {}, κ = {kappa}",
+                1.0 / r
             );
             arcs += 1;
         }

@@ -153,12 +153,22 @@ impl Schedule {
 
     /// Edge pressures at time `t` (Pa): 0 before 0, the last targets after the end.
     pub fn pressures(&self, t: f64) -> [f64; 3] {
-        let mut start = [0.0; 3];
+        let (k, w) = self.phase_at(t);
+        let from = self.start_of(k);
+        let to = self.phases[k].targets;
+        [0, 1, 2].map(|i| from[i] + (to[i] - from[i]) * w)
+    }
+
+    /// The phase at time `t` (s) and how far its ramp has gone, `w ∈ [0, 1]`: the pressures are
+    /// `start + (targets − start)·w` with `start` = [`Schedule::start_of`]. Before 0 the first
+    /// phase at w = 0; after the end the last at w = 1. Each phase moves the pressures along one
+    /// straight segment, so the quasi-static shape depends on w alone, not on the ramp's timing.
+    pub fn phase_at(&self, t: f64) -> (usize, f64) {
         if t.is_nan() || t <= 0.0 {
-            return start;
+            return (0, 0.0);
         }
         let mut t0 = 0.0;
-        for ph in &self.phases {
+        for (k, ph) in self.phases.iter().enumerate() {
             if t < t0 + ph.duration {
                 let ramp_time = ph.ramp.time.map_or(ph.duration, |r| r.min(ph.duration));
                 let u = ((t - t0) / ramp_time).clamp(0.0, 1.0);
@@ -166,16 +176,20 @@ impl Schedule {
                     RampShape::Cosine => 0.5 * (1.0 - (std::f64::consts::PI * u).cos()),
                     RampShape::Linear => u,
                 };
-                let mut p = [0.0; 3];
-                for i in 0..3 {
-                    p[i] = start[i] + (ph.targets[i] - start[i]) * w;
-                }
-                return p;
+                return (k, w);
             }
-            start = ph.targets;
             t0 += ph.duration;
         }
-        start
+        (self.phases.len() - 1, 1.0)
+    }
+
+    /// The pressures phase `k` starts from (Pa): the previous phase's targets, 0 for the first.
+    pub fn start_of(&self, k: usize) -> [f64; 3] {
+        if k == 0 {
+            [0.0; 3]
+        } else {
+            self.phases[k - 1].targets
+        }
     }
 
     /// Reads a schedule file (format in the module doc), pressures limited to [`DEFAULT_LIMIT`].
