@@ -521,6 +521,57 @@ mod tests {
         assert_eq!(at(&t, &v, 9.0), 30.0);
     }
 
+    /// The stride per cycle of the paper's schedule with the defaults, at `slope_deg` and time
+    /// step `step` (s).
+    fn paper_stride(prep: &Prepared, slope_deg: f64, step: f64) -> Cycle {
+        let model = Rolling::paper().unwrap();
+        let setup = Setup {
+            slope: slope_deg.to_radians(),
+            step,
+            ..Setup::default()
+        };
+        let run = prep.run(&contact(&model), &setup).unwrap();
+        assert!(
+            run.max_penetration < 0.5e-3,
+            "{slope_deg}°: penetration {} mm",
+            run.max_penetration * 1e3
+        );
+        run.cycles[0]
+    }
+
+    /// Halving the step moves the level and 8° strides by under 1 mm (docs/models.md §3.3:
+    /// 102.8 → 102.5 mm and 25.5 → 25.6 mm from 1 to 0.5 ms).
+    #[test]
+    fn strides_converge_in_the_step() {
+        let prep = Prepared::new(&Rolling::paper().unwrap(), &Schedule::paper(), 1).unwrap();
+        for deg in [0.0, 8.0] {
+            let (a, b) = (
+                paper_stride(&prep, deg, 1e-3),
+                paper_stride(&prep, deg, 0.5e-3),
+            );
+            eprintln!("{deg}°: {:.2} → {:.2} mm", a.stride * 1e3, b.stride * 1e3);
+            assert!(a.rolled && b.rolled);
+            assert!((a.stride - b.stride).abs() < 1e-3, "{a:?} {b:?}");
+        }
+    }
+
+    /// The slope strides of the penalty-contact model (66.6 / 42.8 / 27.9 / 23.1 mm at
+    /// 2 / 4 / 6 / 8°) within 10 % or 3 mm, whichever is larger.
+    #[test]
+    fn slope_strides_stay_close_to_the_penalty_model() {
+        let prep = Prepared::new(&Rolling::paper().unwrap(), &Schedule::paper(), 1).unwrap();
+        for (deg, before) in [(2.0, 66.6), (4.0, 42.8), (6.0, 27.9), (8.0, 23.1)] {
+            let c = paper_stride(&prep, deg, RollOptions::default().step);
+            let mm = c.stride * 1e3;
+            eprintln!("{deg}°: {mm:.2} mm (penalty model {before} mm)");
+            assert!(c.rolled, "{deg}°: {c:?}");
+            assert!(
+                (mm - before).abs() <= (0.1 * before).max(3.0),
+                "{deg}°: {mm} mm"
+            );
+        }
+    }
+
     /// The headline numbers of docs/models.md §3 with the defaults and the paper's schedule:
     /// level stride within 10 % of the paper's 106 mm, a roll on 8° (positive stride, −120°
     /// turn), the slope sweep monotone in stride, and a maximum slope of at least the paper's 8°.
