@@ -38,15 +38,24 @@
 //!   same iterates up to rounding, O(N²) per iteration instead of an LU). Converged when
 //!   ‖F‖∞ ≤ 10⁻⁶/L.
 //! - **Continuation.** The solution follows the pressure history: each solve starts from the
-//!   previous state (curvatures and Jacobian; in [`deformation_table`], from the secant
-//!   prediction through the two previous samples when the pressure increments are parallel and
-//!   small, falling back to the plain warm start when that does not converge), and a pressure increment is split into pieces of at
-//!   most [`MAX_STEP`] (halved further when a piece does not converge, down to 1/1024 of the
-//!   increment). Without it Newton accepts a self-intersecting spiral: edge 2 alone at 0.2 MPa
-//!   would curl 566° (κ = f⁻¹(0.2 MPa) = 0.0494 1/mm over 200 mm).
+//!   previous state (curvatures and Jacobian), and a pressure increment is split into pieces of
+//!   at most [`MAX_STEP`] (halved further when a piece does not converge). Without it Newton
+//!   accepts a self-intersecting spiral: edge 2 alone at 0.2 MPa would curl 566°
+//!   (κ = f⁻¹(0.2 MPa) = 0.0494 1/mm over 200 mm).
 //! - **Closure lost.** When no piece converges (in practice: the corners would collide), the
 //!   last feasible shape is kept and flagged; the next solve resumes from it.
-//!
+//! - **Table: one branch per phase.** A phase moves the pressures along one straight segment
+//!   (the ramp only sets the speed), and the shape is quasi-static, so a phase's shapes are one
+//!   continuation branch κ(λ) over the segment, λ ∈ [0, 1]. [`deformation_table`] solves it at
+//!   adaptive knots (at most [`MAX_STEP`] apart; predicted by linear extrapolation through the
+//!   last two knots, the spacing set by the predictor's error; a forced knot where an edge's
+//!   pressure crosses the threshold c0, the law's kink) and interpolates each sample by cubic
+//!   Hermite in λ. A phase that retraces the previous segment backwards (the release after a
+//!   bend, the last release after the first stiffening) reads the same branch backwards:
+//!   continuation back from the branch's end, or from the shape held where closure was lost,
+//!   follows the same branch (the path is reversible, tested). A hold repeats the shape. A phase
+//!   starting from a held shape whose segment is not a retrace falls back to sample-by-sample
+//!   continuation.
 //! # What it gives on the paper schedule (defaults, 5 ms samples)
 //! Construction frame, mm (corner 1 at the origin): 0 s and 5 s undeformed, CoM (100, −57.7),
 //! r_p 81.65; 1 s and 4 s (edge 1 at 0.06 MPa, an arc turning 73°) corner 2 (186.7, 0), corner 3
@@ -60,14 +69,16 @@
 //! 0.48 mm, largest node move between samples 2.9 mm.
 //!
 //! # Cost
-//! Counted on the paper table (1001 samples): 10.2k residual evaluations before this
-//! version's changes (6.2k of them in 52 finite-difference Jacobians), 1734 Newton
-//! iterations each with a 120×120 LU; timing counters put ≈ 70% of the time in residuals
-//! (mostly the contact search, the geometry ≈ 20% of a residual) and ≈ 25% in the LUs. Now: no
-//! LU per iteration, the Jacobian's columns in parallel, and the secant predictor (used on 745
-//! samples) cut the residuals to 8.7k. Nodes agree with the previous code to 1.7e-8 m on every
-//! sample, with the same feasibility flags. `cargo bench --bench rolling -- deformation` on this
-//! shared 2-core machine at a load average of ≈ 7: 2.19 s before, 1.50 s now.
+//! The paper table (1001 samples) took 8.7k residual evaluations sample by sample (≈ 1.4 s,
+//! 0.9–1.5 s as measured across schedules). With branches (counted with a residual counter):
+//! phase 1 ≈ 10 residuals (no contact); phase 2 ≈ 2.5k up to closure loss at λ ≈ 0.961, of
+//! which ≈ 0.6k are the 120-residual finite-difference Jacobians, and ≈ 1.8k more in the four
+//! failed knots that locate it; phases 3 and 4 none; phase 5 ≈ 15. ≈ 4.3k residuals in all,
+//! 0.59 s for one `Prepared::new` (timed on this shared 2-core machine at a load average of
+//! ≈ 3). A residual costs ≈ 140 µs, most of it the edge–edge contact search (≈ 70 % by the
+//! earlier counters), so the 0.1-s target needs a cheaper residual as well as fewer of them. Nodes agree with sample-by-sample continuation to 41 µm
+//! (tested, `branch_table_matches_sample_by_sample_continuation`) with the same feasibility
+//! flags.
 //!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
@@ -172,7 +183,7 @@ pub fn shape_at(
 ///
 /// Each phase moves the pressures along one straight segment and the shape is quasi-static, so
 /// a phase's shapes are one continuation branch κ(w) over the ramp weight w (module doc,
-/// "Table"), solved once at adaptive knots ([`Branch`]) and interpolated at the samples. A phase
+/// "Table: one branch per phase"), solved once at adaptive knots ([`Branch`]) and interpolated at the samples. A phase
 /// that retraces the previous one's segment backwards (a release after a bend) reuses its
 /// branch reversed; a hold repeats the shape.
 ///

@@ -57,7 +57,16 @@
 //! # Cost and accuracy
 //! The step follows the shape actuation: [`DEFAULT_STEP`] = 1 ms, five steps per 5-ms table
 //! interval; the penalty contact's kHz modes are inside the implicit solve, not the step size.
-//! Measured figures are in docs/models.md §3.3 and the bench `cargo bench --bench rolling`.
+//! On the paper schedule (defaults, level) a 5-s roll is 5000 steps and 12.8k Newton iterations
+//! (2.6 a step), ≈ 40 ms on this shared 2-core machine at a load average of 3–7 (the former
+//! Dopri5: 84k right-hand sides, 137 ms). Level / 8° strides for steps of 2, 1, 0.5, 0.25 ms:
+//! 106.9 / 25.1, 102.9 / 25.5, 102.5 / 25.6, 102.7 / 25.3 mm. The plateau is the implicit
+//! scheme's: at ms steps an impact of a landing corner is inelastic, while the contact's own
+//! restitution (cn gives a damping ratio ≈ 0.4) appears only once the 1.5-ms contact period
+//! is resolved: 103.0, 104.0, 104.2 mm at 100, 50, 25 µs (with the sample-by-sample table,
+//! which gave 102.8 mm at 1 ms), towards the penalty model's 106.2 mm.
+//! The rocking during the hold (2–3.6 s) is less lively than with the resolved contact, and the
+//! level stride ends 3 % shorter.
 //!
 //! # Parameters ([`Contact`], SI inside)
 //! | name | unit | default | range | meaning |
