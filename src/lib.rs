@@ -20,9 +20,10 @@
 //!    [`models::rolling::deform`], driving a rigid-body rolling stage with distributed ground
 //!    contact, [`models::rolling::dynamics`], over whole schedule cycles,
 //!    [`models::rolling::simulate`]).
-//! 5. **Integrators.** [`sim`]: the crate's own Dormand–Prince 5(4) ([`sim::Dopri5`], the rolling
-//!    stage's default) and Rosenbrock–W ([`sim::Ros34pw2`], for the snake's stiff friction, and
-//!    for the rolling stage when its friction is very stiff); docs/models.md §4 says why.
+//! 5. **Time-stepping.** Each dynamic model owns its step, because each is a different convex
+//!    problem: the snake's exact anisotropic Coulomb friction as a Moreau midpoint step with a box
+//!    QP per step ([`models::snake`]), the rolling robot's contact as a SAP-style convex step in
+//!    the velocities ([`models::rolling::dynamics`]); docs/models.md §2 and §3 say why.
 //! 6. **Metrics.** [`metrics`]: the discrete Fréchet distance between tracks, its optimal
 //!    coupling, arc-length resampling and the normalisations reports state.
 //! 7. **Fitting.** [`fit`] picks a route by model and data: bounded Levenberg–Marquardt
@@ -61,7 +62,6 @@ pub mod optimise;
 pub mod params;
 pub mod pipeline;
 pub mod report;
-pub mod sim;
 pub mod synth;
 pub mod units;
 

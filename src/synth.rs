@@ -328,7 +328,9 @@ pub struct RollingCampaign {
 
 impl Default for RollingCampaign {
     /// The paper's two tracks (level and 8°), two cycles each at 30 fps with 1 mm tracker noise,
-    /// the truth at a quarter of the default step (0.25 ms); free bending at 0, 5, …, 200 kPa in two trials with 1.5 kPa on the
+    /// the truth at the rolling stage's default step, the fit's own discretisation (the step is
+    /// first order, so a finer truth would be a slightly different model to the fit:
+    /// docs/models.md §3.3); free bending at 0, 5, …, 200 kPa in two trials with 1.5 kPa on the
     /// pressure reading.
     fn default() -> Self {
         RollingCampaign {
@@ -336,7 +338,7 @@ impl Default for RollingCampaign {
             cycles: 2,
             fps: 30.0,
             track_noise: 1e-3,
-            step: 0.25e-3,
+            step: crate::models::rolling::dynamics::DEFAULT_STEP,
             bending_pressures: (0..=40).map(|i| f64::from(i) * 5e3).collect(),
             bending_trials: 2,
             pressure_noise: 1.5e3,

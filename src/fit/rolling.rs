@@ -1152,10 +1152,11 @@ mod tests {
         // from 1/30 s in the last digits, so the integrator's steps differ (≈ 0.1 µm here).
         let c0 = obj.cost(&truth).unwrap();
         assert!(c0 < 1e-5, "{c0}");
-        // μ = 0.35 shortens the level stride by ≈ 18 mm (docs/models.md §3: 88.1 against 106.2 mm);
-        // the track's box is ≈ 120 × 30 mm, so the normalised distance is several per cent.
+        // μ = 0.2 shortens the level stride by ≈ 13 mm (`sorofit simulate rolling --set mu=0.2`:
+        // 90.1 against 102.9 mm); the track's box is ≈ 120 × 30 mm, so the normalised distance is
+        // several per cent.
         let mut low = truth.clone();
-        low.set("mu", 0.35).unwrap();
+        low.set("mu", 0.2).unwrap();
         let c = obj.cost(&low).unwrap();
         assert!(c > 0.05 && c < 0.2, "{c}");
     }
