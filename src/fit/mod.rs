@@ -127,12 +127,6 @@ pub trait Objective: Sync {
     fn gating(&self) -> &'static [&'static str] {
         &[]
     }
-    /// Whether the solver should take central differences (∛ε steps) rather than forward ones
-    /// (√ε): for residuals that carry a little numerical noise, such as an adaptive
-    /// integration's accept/reject decisions, which a √ε step would amplify into the slope.
-    fn central_differences(&self) -> bool {
-        false
-    }
     /// The model's predictions (SI) at the data points, per block (for reports).
     ///
     /// # Errors
@@ -512,7 +506,6 @@ pub fn run(
     let (lower, upper) = base.free_bounds();
     let opts = LmOptions {
         max_evals: exp.fit.max_evals,
-        central_diff: objective.central_differences(),
         ..LmOptions::default()
     };
     let counted = Counted {
