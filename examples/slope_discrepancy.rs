@@ -125,6 +125,17 @@ fn main() -> sorofit::Result<()> {
             row(o);
         }
     }
+    println!(
+        "largest ratio of the 8° stride to the level one (paper 65/106 = 0.61), level > 10 mm:"
+    );
+    if let Some(o) = outcomes
+        .iter()
+        .filter(|o| o.level > 10.0)
+        .max_by(|a, b| (a.eight / a.level).total_cmp(&(b.eight / b.level)))
+    {
+        row(o);
+        println!("ratio {:.3}", o.eight / o.level);
+    }
     println!("largest 8° stride anywhere:");
     if let Some(o) = outcomes.iter().max_by(|a, b| a.eight.total_cmp(&b.eight)) {
         row(o);
