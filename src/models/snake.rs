@@ -1870,10 +1870,10 @@ mod tests {
             qp.adopt(&lambda, &mu);
             let (iters, _) = qp.solve(&a, &b, &mu, 1e-12, 50).expect("polished");
             polished += usize::from(iters <= 2);
-            for c in 0..10 {
+            for (c, &bound) in mu.iter().enumerate() {
                 assert_eq!(qp.status[c], cold.status[c], "seed {seed}, contact {c}");
                 if qp.status[c] != Bound::Free {
-                    assert_eq!(qp.lambda[c].abs(), mu[c]);
+                    assert_eq!(qp.lambda[c].abs(), bound);
                 }
             }
         }
