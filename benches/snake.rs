@@ -1,5 +1,6 @@
-//! Snake benchmarks: one 12-s run from rest (N = 5, defaults) at 4.5 psi, 1/4 Hz, and the full fit of the shipped experiment `fits/snake.toml` (nine CoM
-//! tracks, a sweep, two priors).
+//! Snake benchmarks: one 12-s run from rest (N = 5, defaults) at 4.5 psi, 1/4 Hz, plain and with
+//! the forward sensitivities of the shipped fit's four free parameters, and the full fit of the
+//! shipped experiment `fits/snake.toml` (nine CoM tracks, a sweep, two priors).
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
 use sorofit::fit::{self, snake::SnakeObjective};
@@ -11,6 +12,16 @@ fn simulate_12s(c: &mut Criterion) {
     c.bench_function("snake/simulate_12s/N=5/4.5psi/0.25Hz", |b| {
         b.iter(|| s.simulate(std::hint::black_box(&gait), 12.0, 0.1).unwrap())
     });
+    let free = ["Ut", "Un", "tau_a", "dS"];
+    c.bench_function(
+        "snake/simulate_12s_sensitivities/N=5/4.5psi/0.25Hz/4",
+        |b| {
+            b.iter(|| {
+                s.simulate_with_sensitivities(std::hint::black_box(&gait), 12.0, 0.1, &free)
+                    .unwrap()
+            })
+        },
+    );
 }
 
 fn fit_shipped(c: &mut Criterion) {

@@ -4,9 +4,62 @@
 //! Truth and fit use the model's defaults, the exact-Coulomb time-stepping at its default step.
 
 use sorofit::experiment::Experiment;
-use sorofit::fit::{self, snake::SnakeObjective};
+use sorofit::fit::lsq::EvalError;
+use sorofit::fit::{self, snake::SnakeObjective, Block, Objective};
 use sorofit::models;
+use sorofit::params::ParamSet;
 use sorofit::synth::{self, SnakeCampaign};
+
+/// The snake's objective without its sensitivities: the fit falls back to forward differences,
+/// the route it took before them.
+struct Differenced<'a>(&'a SnakeObjective);
+
+impl Objective for Differenced<'_> {
+    fn blocks(&self) -> &[Block] {
+        self.0.blocks()
+    }
+    fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> Result<(), EvalError> {
+        self.0.raw_residuals(p, out)
+    }
+}
+
+#[test]
+fn shipped_fit_with_sensitivities_agrees_with_finite_differences() {
+    // The bound: values and 95 % intervals move by at most 5 % of their interval widths
+    // when the Jacobian comes from forward sensitivities instead of forward differences.
+    let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
+    let exp = Experiment::read(&toml).unwrap();
+    let obj = SnakeObjective::new(&exp).unwrap();
+    let sens = fit::run(&exp, &obj, &|_| {}).unwrap().result;
+    let diff = fit::run(&exp, &Differenced(&obj), &|_| {}).unwrap().result;
+    assert!(sens.converged && diff.converged);
+    for name in ["Ut", "Un", "tau_a", "dS"] {
+        let (a, b) = (&sens.params[name], &diff.params[name]);
+        let ci = |v: &serde_json::Value| -> [f64; 3] {
+            let c = v["ci95"].as_array().unwrap();
+            [
+                v["value"].as_f64().unwrap(),
+                c[0].as_f64().unwrap(),
+                c[1].as_f64().unwrap(),
+            ]
+        };
+        let (a, b) = (ci(a), ci(b));
+        let width = b[2] - b[1];
+        for k in 0..3 {
+            assert!(
+                (a[k] - b[k]).abs() <= 0.05 * width,
+                "{name}: {a:?} with sensitivities vs {b:?} by differences"
+            );
+        }
+    }
+    // The sensitivities replace p runs per Jacobian by one.
+    assert!(
+        sens.evaluations < diff.evaluations,
+        "{} vs {}",
+        sens.evaluations,
+        diff.evaluations
+    );
+}
 
 #[test]
 fn recovers_friction_lag_and_gain_from_tracks() {

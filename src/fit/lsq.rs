@@ -35,7 +35,9 @@
 //! [`LsqReport::at_bound`] says which parameters end exactly at a bound.
 //!
 //! # Finite differences
-//! Forward differences by default, central on request; the step for parameter `j` is
+//! Residuals that supply their own Jacobian ([`Residuals::jacobian`]) are differentiated by it,
+//! one evaluation per Jacobian; for the others, forward differences by default, central on
+//! request; the step for parameter `j` is
 //! `hⱼ = √ε · max(|xⱼ|, typⱼ)` (`∛ε` for central), with `typⱼ` one hundredth of `|x0ⱼ|` (or of
 //! the bound width when `x0ⱼ = 0`, else 1) so a parameter passing through zero keeps a sensible
 //! step. A step that would leave the box is taken on the other side; one whose evaluation fails
@@ -89,6 +91,14 @@ pub trait Residuals: Sync {
     /// [`EvalError`] when the residuals cannot be computed at `x` (e.g. the model integration
     /// failed); the fitter rejects that point.
     fn eval(&self, x: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+
+    /// The Jacobian ∂r/∂x at `x` (`len × x.len()`), for residuals that can differentiate
+    /// themselves (a simulation with forward sensitivities); `None`, the default, has the solver
+    /// take finite differences. A capability in the argmin style: the solver asks, and falls
+    /// back to differences when the answer is `None`, an error, or not finite.
+    fn jacobian(&self, _x: &[f64]) -> Option<Result<DMatrix<f64>, EvalError>> {
+        None
+    }
 }
 
 /// Stopping rules and difference scheme for [`minimise`].
@@ -623,6 +633,13 @@ impl FiniteDiff<'_> {
     ) -> Result<DMatrix<f64>, (DMatrix<f64>, usize)> {
         let n = r.len();
         let p = x.len();
+        if let Some(analytic) = self.f.jacobian(x) {
+            counts.evaluations += 1;
+            match analytic {
+                Ok(j) if j.shape() == (n, p) && j.iter().all(|v| v.is_finite()) => return Ok(j),
+                _ => counts.failed_evaluations += 1,
+            }
+        }
         let columns: Vec<Column> = (0..p)
             .into_par_iter()
             .map(|j| self.column(x, r.as_slice(), j))

@@ -133,6 +133,16 @@ pub trait Objective: Sync {
     fn central_differences(&self) -> bool {
         false
     }
+    /// The Jacobian of [`Objective::raw_residuals`] with respect to the free parameters `free`
+    /// (SI, one column each, in that order) at `p`, for objectives whose model has sensitivities;
+    /// `None`, the default, has the solver take finite differences.
+    fn jacobian(
+        &self,
+        _p: &ParamSet,
+        _free: &[&str],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        None
+    }
     /// The model's predictions (SI) at the data points, per block (for reports).
     ///
     /// # Errors
@@ -191,6 +201,33 @@ impl Residuals for Weighted<'_> {
         } else {
             Err(EvalError("non-finite residual".into()))
         }
+    }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let p = match self.base.with_free(x) {
+            Ok(p) => p,
+            Err(e) => return Some(Err(EvalError(e.to_string()))),
+        };
+        let free = self.base.free_names();
+        let raw = match self.objective.jacobian(&p, &free)? {
+            Ok(j) => j,
+            Err(e) => return Some(Err(e)),
+        };
+        if raw.shape() != (self.weights.len(), x.len()) {
+            return Some(Err(EvalError("Jacobian of the wrong shape".into())));
+        }
+        let mut jac = nalgebra::DMatrix::zeros(self.len(), x.len());
+        for (i, w) in self.weights.iter().enumerate() {
+            for j in 0..x.len() {
+                jac[(i, j)] = raw[(i, j)] * w;
+            }
+        }
+        for (k, (j, _, sd)) in self.priors.iter().enumerate() {
+            jac[(self.weights.len() + k, *j)] = 1.0 / sd;
+        }
+        Some(Ok(jac))
     }
 }
 
@@ -947,6 +984,19 @@ impl Residuals for Pinned<'_> {
     fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
         self.f.eval(&self.full(x), out)
     }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let kept: Vec<usize> = (0..self.dim)
+            .filter(|i| !self.fixed.iter().any(|(j, _)| j == i))
+            .collect();
+        Some(
+            self.f
+                .jacobian(&self.full(x))?
+                .map(|j| j.select_columns(kept.iter())),
+        )
+    }
 }
 
 /// One point of a profile: the pinned value, the least cost over the other parameters, and the
@@ -1396,6 +1446,17 @@ impl Residuals for Counted<'_> {
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         (self.progress)(n + 1);
         self.inner.eval(x, out)
+    }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let jac = self.inner.jacobian(x)?;
+        let n = self
+            .count
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        (self.progress)(n + 1);
+        Some(jac)
     }
 }
 

@@ -23,6 +23,7 @@
 //! absolute friction coefficients need a pull test (`prior = [mean, sd]` on Ut, Un) and the fit
 //! reports the confound as correlation when it is left out.
 
+use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::lsq::EvalError;
@@ -32,7 +33,7 @@ use crate::data::{Amplitude, Data, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::{Experiment, TrackObjective};
 use crate::metrics::{normalised_frechet, Normalise};
-use crate::models::snake::{Gait, Snake, PSI};
+use crate::models::snake::{Gait, Snake, DIFFERENTIABLE, PSI};
 use crate::params::ParamSet;
 
 /// Simulation output interval for track residuals (s). The CoM moves at ≈ 20 mm/s and turns
@@ -191,6 +192,98 @@ impl SnakeObjective {
     }
 }
 
+/// One simulation of the objective: a trial of a track (its gait, frame times and measured
+/// displacements) or a sweep point (its gait and duration).
+enum Job<'a> {
+    Trial(&'a Gait, &'a [f64], &'a [f64]),
+    Speed(&'a Gait, f64),
+}
+
+impl SnakeObjective {
+    /// The simulations behind the residuals, in residual order.
+    fn jobs(&self) -> Vec<Job<'_>> {
+        self.targets
+            .iter()
+            .flat_map(|t| -> Vec<Job> {
+                match t {
+                    Target::Track {
+                        gait,
+                        times,
+                        measured,
+                    } => times
+                        .iter()
+                        .zip(measured)
+                        .map(|(ts, m)| Job::Trial(gait, ts, m))
+                        .collect(),
+                    Target::Sweep { gaits, duration } => {
+                        gaits.iter().map(|g| Job::Speed(g, *duration)).collect()
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// The residuals' Jacobian by the model's forward sensitivities: one run per trial or sweep
+    /// point, as for the residuals. A trial's rows are the interpolated CoM sensitivities less
+    /// their mean over the trial (the profiled-out translation moves with the path); a sweep
+    /// point's row is its mean speed's.
+    fn sensitivity_jacobian(
+        &self,
+        p: &ParamSet,
+        free: &[&str],
+    ) -> std::result::Result<DMatrix<f64>, EvalError> {
+        let model = Snake::from_params(p).map_err(|e| EvalError(e.to_string()))?;
+        let jobs = self.jobs();
+        let err = |e: Error| EvalError(e.to_string());
+        let rows: Vec<std::result::Result<Vec<Vec<f64>>, EvalError>> = jobs
+            .par_iter()
+            .map(|job| match job {
+                Job::Trial(gait, ts, _) => {
+                    let end = ts.last().copied().unwrap_or(0.0);
+                    let (_, sens) = model
+                        .simulate_with_sensitivities(gait, end.max(SIM_DT), SIM_DT, free)
+                        .map_err(err)?;
+                    let mut rows = vec![vec![0.0; free.len()]; 2 * ts.len()];
+                    for (coord, samples) in [&sens.x, &sens.y].into_iter().enumerate() {
+                        for j in 0..free.len() {
+                            let col: Vec<f64> = samples.iter().map(|r| r[j]).collect();
+                            let at: Vec<f64> =
+                                ts.iter().map(|t| interp(&col, SIM_DT, *t)).collect();
+                            let mean = at.iter().sum::<f64>() / at.len().max(1) as f64;
+                            for (i, a) in at.iter().enumerate() {
+                                rows[2 * i + coord][j] = a - mean;
+                            }
+                        }
+                    }
+                    Ok(rows)
+                }
+                Job::Speed(gait, duration) => model
+                    .simulate_with_sensitivities(gait, *duration, *duration, free)
+                    .map(|(_, sens)| vec![sens.mean_speed])
+                    .map_err(err),
+            })
+            .collect();
+        let n: usize = self.blocks.iter().map(|b| b.observed.len()).sum();
+        let mut jac = DMatrix::zeros(n, free.len());
+        let mut i = 0;
+        for r in rows {
+            for row in r? {
+                if i >= n {
+                    return Err(EvalError("more predictions than data".into()));
+                }
+                for (j, v) in row.iter().enumerate() {
+                    jac[(i, j)] = *v;
+                }
+                i += 1;
+            }
+        }
+        if i != n {
+            return Err(EvalError("fewer predictions than data".into()));
+        }
+        Ok(jac)
+    }
+}
+
 /// Linear interpolation of `(ts, ys)` (ts uniform from 0 with step `dt`) at `t`.
 fn interp(ys: &[f64], dt: f64, t: f64) -> f64 {
     let u = (t / dt).max(0.0);
@@ -212,6 +305,19 @@ impl Objective for SnakeObjective {
         self.frechet
     }
 
+    /// Least squares only: the Fréchet distance is a min–max over the path, not differentiable
+    /// where its maximising pair changes, and keeps its central differences.
+    fn jacobian(
+        &self,
+        p: &ParamSet,
+        free: &[&str],
+    ) -> Option<std::result::Result<DMatrix<f64>, EvalError>> {
+        if self.frechet || !free.iter().all(|n| DIFFERENTIABLE.contains(n)) {
+            return None;
+        }
+        Some(self.sensitivity_jacobian(p, free))
+    }
+
     fn notes(&self) -> Vec<String> {
         if self.frechet {
             vec![
@@ -227,30 +333,7 @@ impl Objective for SnakeObjective {
     fn raw_residuals(&self, p: &ParamSet, out: &mut [f64]) -> std::result::Result<(), EvalError> {
         let model = Snake::from_params(p).map_err(|e| EvalError(e.to_string()))?;
         // One simulation per trial or sweep point, all in parallel.
-        enum Job<'a> {
-            Trial(&'a Gait, &'a [f64], &'a [f64]),
-            Speed(&'a Gait, f64),
-        }
-        let jobs: Vec<Job> = self
-            .targets
-            .iter()
-            .flat_map(|t| -> Vec<Job> {
-                match t {
-                    Target::Track {
-                        gait,
-                        times,
-                        measured,
-                    } => times
-                        .iter()
-                        .zip(measured)
-                        .map(|(ts, m)| Job::Trial(gait, ts, m))
-                        .collect(),
-                    Target::Sweep { gaits, duration } => {
-                        gaits.iter().map(|g| Job::Speed(g, *duration)).collect()
-                    }
-                }
-            })
-            .collect();
+        let jobs = self.jobs();
         let results: Vec<std::result::Result<Vec<f64>, EvalError>> = jobs
             .par_iter()
             .map(|job| match job {
@@ -364,6 +447,66 @@ impl SnakeObjective {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use crate::fit::Objective;
+
+    #[test]
+    fn sensitivity_jacobian_matches_central_differences_of_the_residuals() {
+        // The shipped experiment (nine tracks, a sweep) at its fitted values: every residual's
+        // derivative in Ut, Un, dS and tau_a from one sensitivity run per trial against central
+        // differences of the residuals. Over 6,500 residuals from 16 runs, steps of 1e-5 and
+        // 1e-4 relative already move some run onto other active sets (the columns then disagree
+        // by 1e-4–2e-3); at 1e-6 none does and they agree to 4e-9–7e-9 (rounding), so 1e-7
+        // passes exact derivatives only.
+        let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
+        let exp = Experiment::read(&toml).unwrap();
+        let obj = SnakeObjective::new(&exp).unwrap();
+        let mut p = exp.params.clone();
+        for (name, v) in [
+            ("Ut", 0.0903),
+            ("Un", 0.603),
+            ("dS", 1.096e-4),
+            ("tau_a", 0.799),
+        ] {
+            p.set(name, v).unwrap();
+        }
+        let free = p.free_names();
+        let jac = obj
+            .jacobian(&p, &free)
+            .expect("least squares has one")
+            .unwrap();
+        let n = jac.nrows();
+        assert_eq!(
+            n,
+            obj.blocks().iter().map(|b| b.observed.len()).sum::<usize>()
+        );
+        for (j, name) in free.iter().enumerate() {
+            let v = p.get(name).unwrap();
+            let step = 1e-6 * v;
+            let at = |x: f64| {
+                let mut q = p.clone();
+                q.set(name, x).unwrap();
+                let mut r = vec![0.0; n];
+                obj.raw_residuals(&q, &mut r).unwrap();
+                r
+            };
+            let (up, down) = (at(v + step), at(v - step));
+            let (mut worst, mut big) = (0.0f64, 0.0f64);
+            for i in 0..n {
+                let d = (up[i] - down[i]) / (2.0 * step);
+                worst = worst.max((jac[(i, j)] - d).abs());
+                big = big.max(d.abs());
+            }
+            assert!(
+                big > 0.0 && worst < 1e-7 * big,
+                "{name}: {worst:e} of {big:e}"
+            );
+        }
+        // A parameter the sensitivities do not follow (the gait's phase lag) is left to finite
+        // differences.
+        assert!(obj.jacobian(&p, &["Ut", "phase_lag"]).is_none());
+    }
+
     #[test]
     fn interpolation_is_linear_and_clamped() {
         let ys = [0.0, 1.0, 4.0];

@@ -4,6 +4,7 @@
 //! defaults and ranges, documented with the models in docs/models.md). [`schema`] is the
 //! registry the CLI, the experiment reader and `sorofit models` go through.
 
+pub mod dual;
 pub mod inchworm;
 pub mod rolling;
 pub mod snake;

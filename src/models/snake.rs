@@ -123,6 +123,7 @@
 //! Paper errata (docs/models.md §2): eqs. 11 and 12 are identical, eq. 21 treats κ as an
 //! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
 
+use super::dual::{Dual, Real, LANES};
 use crate::error::{Error, Result};
 use crate::params::{spec, ParamSet, ParamSpec};
 
@@ -463,6 +464,84 @@ impl Snake {
     /// [`MAX_SAMPLES`] samples or more than [`MAX_STEPS`] steps; [`Error::Integration`] when a
     /// step fails (a singular mass matrix, a non-finite state).
     pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
+        self.run(gait, duration, sample_dt, None)
+    }
+
+    /// [`Snake::simulate`] with the derivatives of its CoM samples and mean speed with respect to
+    /// the parameters `names` (SI, any of [`DIFFERENTIABLE`]), by forward sensitivities through
+    /// the time-stepping (module doc, Sensitivities): exact derivatives of the discrete run on
+    /// each step's final active set. Every [`LANES`] parameters take one run.
+    ///
+    /// # Errors
+    /// As [`Snake::simulate`]; [`Error::Invalid`] for a name not in [`DIFFERENTIABLE`].
+    pub fn simulate_with_sensitivities(
+        &self,
+        gait: &Gait,
+        duration: f64,
+        sample_dt: f64,
+        names: &[&str],
+    ) -> Result<(SnakeRun, Sensitivities)> {
+        let mut sens = Sensitivities {
+            names: names.iter().map(|n| n.to_string()).collect(),
+            x: Vec::new(),
+            y: Vec::new(),
+            mean_speed: Vec::new(),
+        };
+        let mut first = None;
+        for chunk in names.chunks(LANES) {
+            let phys = Phys::of(self).seeded(chunk)?;
+            let mut tr = Trace::default();
+            let run = self.run(gait, duration, sample_dt, Some((phys, &mut tr)))?;
+            let lanes = chunk.len();
+            let split = |rows: &[[f64; LANES]]| -> Vec<Vec<f64>> {
+                rows.iter().map(|r| r[..lanes].to_vec()).collect()
+            };
+            let (x, y) = (split(&tr.x), split(&tr.y));
+            // Mean speed |ΔCoM|/duration: its derivative is the unit displacement's projection.
+            let last = run.x.len() - 1;
+            let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
+            let dist = dx.hypot(dy);
+            let speed: Vec<f64> = (0..lanes)
+                .map(|l| {
+                    let (ddx, ddy) = (x[last][l] - x[0][l], y[last][l] - y[0][l]);
+                    if dist > 0.0 {
+                        (dx * ddx + dy * ddy) / (dist * duration)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            if sens.x.is_empty() {
+                sens.x = x;
+                sens.y = y;
+            } else {
+                for (all, part) in sens.x.iter_mut().zip(x).chain(sens.y.iter_mut().zip(y)) {
+                    all.extend(part);
+                }
+            }
+            sens.mean_speed.extend(speed);
+            first.get_or_insert(run);
+        }
+        let run = match first {
+            Some(run) => run,
+            None => self.simulate(gait, duration, sample_dt)?,
+        };
+        if sens.x.is_empty() {
+            sens.x = vec![Vec::new(); run.t.len()];
+            sens.y = vec![Vec::new(); run.t.len()];
+        }
+        Ok((run, sens))
+    }
+
+    /// The time-stepping loop of [`Snake::simulate`], with the sensitivities of the `tangent`
+    /// parameters (seeded in `Phys<Dual>`) traced alongside when given.
+    fn run(
+        &self,
+        gait: &Gait,
+        duration: f64,
+        sample_dt: f64,
+        tangent: Option<(Phys<Dual>, &mut Trace)>,
+    ) -> Result<SnakeRun> {
         if !(duration.is_finite() && duration > 0.0 && sample_dt.is_finite() && sample_dt > 0.0) {
             return Err(Error::Invalid(format!(
                 "snake: duration and sample interval must be > 0 s (got {duration}, {sample_dt})"
@@ -492,7 +571,9 @@ impl Snake {
         let n = self.n_links;
         let dof = n + 2;
         let switches = gait.switch_times(n - 1, duration)?;
-        let mut act = Actuators::new(self, gait, h, switches, duration);
+        let mut tangent =
+            tangent.map(|(p, tr)| (Tangents::new(p, &switches, self, gait, h, duration), tr));
+        let mut act = Actuators::new(&Phys::of(self), n - 1, gait, h, switches, duration);
         let mut stepper = Stepper::new(self, h);
         let (mut q, mut v) = (vec![0.0; dof], vec![0.0; dof]);
         let (mut q0, mut v0) = (q.clone(), v.clone());
@@ -507,6 +588,9 @@ impl Snake {
             stats: StepStats::default(),
         };
         record(self, &mut pose, 0.0, &q, &mut run);
+        if let Some((tg, tr)) = tangent.as_mut() {
+            tg.record(&q, None, tr);
+        }
         let mut next_sample = samples.iter().copied().peekable();
         let mut at = vec![0.0; dof];
         let mut torque = vec![0.0; n - 1];
@@ -521,6 +605,9 @@ impl Snake {
             v0.copy_from_slice(&v);
             act.advance(t0, &mut torque);
             stepper.step(t0, &mut q, &mut v, &torque)?;
+            if let Some((tg, _)) = tangent.as_mut() {
+                tg.step(t0, &mut stepper, &q0, &v0, &v);
+            }
             // The scheme's own path: q0 + s·v0 up to the midpoint, then on with the new v.
             let tm = t0 + 0.5 * h;
             while let Some(ts) = next_sample.next_if(|&ts| ts <= t1 + 1e-9 * h) {
@@ -533,6 +620,17 @@ impl Snake {
                 }
                 let at_ref: &[f64] = if ts >= t1 { &q } else { &at };
                 record(self, &mut pose, ts, at_ref, &mut run);
+                if let Some((tg, tr)) = tangent.as_mut() {
+                    // The same path for the sensitivities: S_q0 + s·S_v0, then S_q − s·S_v.
+                    let path = if ts >= t1 {
+                        None
+                    } else if ts <= tm {
+                        Some((true, ts - t0))
+                    } else {
+                        Some((false, -(t1 - ts)))
+                    };
+                    tg.record(at_ref, path, tr);
+                }
             }
         }
         let last = run.x.len() - 1;
@@ -570,49 +668,135 @@ fn record(s: &Snake, pose: &mut Kinematics, t: f64, q: &[f64], run: &mut SnakeRu
     run.links.push(links);
 }
 
+/// The physical parameters the stepping depends on, over `f64` for a run and over [`Dual`]
+/// (seeded in the lanes of the differentiated parameters) for its sensitivities.
+#[derive(Debug, Clone, Copy)]
+struct Phys<T> {
+    l1: T,
+    l2: T,
+    m: T,
+    j: T,
+    ut: T,
+    un: T,
+    ds: T,
+    ei: T,
+    eta: T,
+    tau_a: T,
+    tau_vent: T,
+}
+
+impl Phys<f64> {
+    fn of(s: &Snake) -> Self {
+        Phys {
+            l1: s.l1,
+            l2: s.l2,
+            m: s.m,
+            j: s.j,
+            ut: s.ut,
+            un: s.un,
+            ds: s.ds,
+            ei: s.ei,
+            eta: s.eta,
+            tau_a: s.tau_a,
+            tau_vent: s.tau_vent,
+        }
+    }
+
+    /// The same values as duals, parameter `names[i]` the variable of lane i.
+    fn seeded(&self, names: &[&str]) -> Result<Phys<Dual>> {
+        let c = Dual::cst;
+        let mut d = Phys {
+            l1: c(self.l1),
+            l2: c(self.l2),
+            m: c(self.m),
+            j: c(self.j),
+            ut: c(self.ut),
+            un: c(self.un),
+            ds: c(self.ds),
+            ei: c(self.ei),
+            eta: c(self.eta),
+            tau_a: c(self.tau_a),
+            tau_vent: c(self.tau_vent),
+        };
+        for (lane, name) in names.iter().enumerate() {
+            let slot = match *name {
+                "l1" => &mut d.l1,
+                "l2" => &mut d.l2,
+                "m" => &mut d.m,
+                "J" => &mut d.j,
+                "Ut" => &mut d.ut,
+                "Un" => &mut d.un,
+                "dS" => &mut d.ds,
+                "EI" => &mut d.ei,
+                "eta" => &mut d.eta,
+                "tau_a" => &mut d.tau_a,
+                "tau_vent" => &mut d.tau_vent,
+                other => {
+                    return Err(Error::Invalid(format!(
+                        "snake: no sensitivity with respect to `{other}` (only {})",
+                        DIFFERENTIABLE.join(", ")
+                    )))
+                }
+            };
+            *slot = Dual::seed(slot.v, lane);
+        }
+        Ok(d)
+    }
+}
+
 /// The chambers' torques u⁺, u⁻ (N·m) under the valve command, integrated exactly: the lag
 /// τ·u̇ = c − u is linear and c is constant between switches, so over a piece of length s
 /// u ends at c + (u₀ − c)·e^(−s/τ) and its integral is c·s + (u₀ − c)·τ·(1 − e^(−s/τ)). A step
 /// sees the mean torque over its span, switches inside it included, so nothing depends on where
 /// a switch falls against the step grid and the speeds are smooth in the frequency and phase lag.
-struct Actuators {
+/// Over [`Dual`] the same closed form gives the torques' derivatives in ΔS, l2, τ_a and τ_vent.
+struct Actuators<T = f64> {
     h: f64,
     /// Interval ends: the valve switches, then the duration; and the current interval.
     bounds: Vec<f64>,
     piece: usize,
-    /// Commanded torques ΔS·l2·P and lag time constants of the + and − chambers.
-    cmd: [Vec<f64>; 2],
-    tau: [Vec<f64>; 2],
-    u: [Vec<f64>; 2],
+    /// Commanded torques ΔS·l2·P, lag time constants and inflating? of the + and − chambers.
+    cmd: [Vec<T>; 2],
+    tau: [Vec<T>; 2],
+    inflating: [Vec<bool>; 2],
+    u: [Vec<T>; 2],
     /// e^(−h/τ) and τ·(1 − e^(−h/τ)) for τ_a and τ_vent: a whole step within one interval.
-    full: [(f64, f64); 2],
+    full: [(T, T); 2],
     gait: Gait,
-    scale: f64,
-    tau_a: f64,
-    tau_vent: f64,
+    scale: T,
+    tau_a: T,
+    tau_vent: T,
 }
 
-impl Actuators {
-    fn new(s: &Snake, gait: &Gait, h: f64, switches: Vec<f64>, duration: f64) -> Self {
-        let nseg = s.n_links - 1;
+impl<T: Real> Actuators<T> {
+    fn new(
+        p: &Phys<T>,
+        nseg: usize,
+        gait: &Gait,
+        h: f64,
+        switches: Vec<f64>,
+        duration: f64,
+    ) -> Self {
         let mut bounds = switches;
         bounds.push(duration);
-        let full = |tau: f64| {
-            let e = (-h / tau).exp();
-            (e, tau * (1.0 - e))
+        let full = |tau: T| {
+            let e = (T::cst(-h) / tau).exp();
+            (e, tau * (T::cst(1.0) - e))
         };
+        let z = T::cst(0.0);
         let mut a = Actuators {
             h,
             bounds,
             piece: 0,
-            cmd: [vec![0.0; nseg], vec![0.0; nseg]],
-            tau: [vec![s.tau_vent; nseg], vec![s.tau_vent; nseg]],
-            u: [vec![0.0; nseg], vec![0.0; nseg]],
-            full: [full(s.tau_a), full(s.tau_vent)],
+            cmd: [vec![z; nseg], vec![z; nseg]],
+            tau: [vec![p.tau_vent; nseg], vec![p.tau_vent; nseg]],
+            inflating: [vec![false; nseg], vec![false; nseg]],
+            u: [vec![z; nseg], vec![z; nseg]],
+            full: [full(p.tau_a), full(p.tau_vent)],
             gait: *gait,
-            scale: s.ds * s.l2,
-            tau_a: s.tau_a,
-            tau_vent: s.tau_vent,
+            scale: p.ds * p.l2,
+            tau_a: p.tau_a,
+            tau_vent: p.tau_vent,
         };
         a.set_command(0.0);
         a
@@ -626,18 +810,20 @@ impl Actuators {
             let p = self.gait.command(k, mid);
             for (side, sign) in [(0, 1.0), (1, -1.0)] {
                 let c = self.scale * (sign * p).max(0.0);
+                let on = c.re() > 0.0;
                 self.cmd[side][k] = c;
-                self.tau[side][k] = if c > 0.0 { self.tau_a } else { self.tau_vent };
+                self.inflating[side][k] = on;
+                self.tau[side][k] = if on { self.tau_a } else { self.tau_vent };
             }
         }
     }
 
     /// Advances over [t0, t0 + h] and writes each segment's mean net torque u⁺ − u⁻ there.
-    fn advance(&mut self, t0: f64, mean: &mut [f64]) {
+    fn advance(&mut self, t0: f64, mean: &mut [T]) {
         let t1 = t0 + self.h;
         // A switch within round-off of the step's end counts as on it.
         let tiny = 1e-9 * self.h;
-        mean.iter_mut().for_each(|m| *m = 0.0);
+        mean.iter_mut().for_each(|m| *m = T::cst(0.0));
         let mut s0 = t0;
         loop {
             let end = self.bounds[self.piece];
@@ -649,13 +835,13 @@ impl Actuators {
                 for (k, mk) in mean.iter_mut().enumerate() {
                     let (c, tau, u0) = (self.cmd[side][k], self.tau[side][k], self.u[side][k]);
                     let (span, e, int_factor) = if whole {
-                        let (e, f) = self.full[usize::from(tau != self.tau_a)];
+                        let (e, f) = self.full[usize::from(!self.inflating[side][k])];
                         (self.h, e, f)
                     } else {
-                        let e = (-(stop - s0) / tau).exp();
-                        (stop - s0, e, tau * (1.0 - e))
+                        let e = (T::cst(-(stop - s0)) / tau).exp();
+                        (stop - s0, e, tau * (T::cst(1.0) - e))
                     };
-                    *mk += sign * (c * span + (u0 - c) * int_factor);
+                    *mk += (c * span + (u0 - c) * int_factor) * sign;
                     self.u[side][k] = c + (u0 - c) * e;
                 }
             }
@@ -671,7 +857,7 @@ impl Actuators {
             self.set_command(end);
         }
         let inv = 1.0 / self.h;
-        mean.iter_mut().for_each(|m| *m *= inv);
+        mean.iter_mut().for_each(|m| *m = *m * inv);
     }
 }
 
@@ -1001,10 +1187,9 @@ fn solve_box_qp_clarabel(a: &[f64], b: &[f64], mu: &[f64]) -> Result<Vec<f64>> {
 }
 
 /// One step of the time-stepping (see the module doc): the workspace of a run.
-struct Stepper<'a> {
-    s: &'a Snake,
+struct Stepper {
+    phys: Phys<f64>,
     h: f64,
-    n: usize,
     dof: usize,
     kin: Kinematics,
     chat: Vec<V2>,
@@ -1025,11 +1210,14 @@ struct Stepper<'a> {
     b: Vec<f64>,
     mu: Vec<f64>,
     qp: BoxQp,
+    /// The rank of the stuck contacts' rows in the last step's solution (`None` when the
+    /// fallback's answer could not be polished, so the factor on the free set is stale).
+    rank: Option<usize>,
     stats: StepStats,
 }
 
-impl<'a> Stepper<'a> {
-    fn new(s: &'a Snake, h: f64) -> Self {
+impl Stepper {
+    fn new(s: &Snake, h: f64) -> Self {
         let n = s.n_links;
         let dof = n + 2;
         let mut contacts = Vec::with_capacity(2 * n);
@@ -1044,9 +1232,8 @@ impl<'a> Stepper<'a> {
         }
         let nc = contacts.len();
         Stepper {
-            s,
+            phys: Phys::of(s),
             h,
-            n,
             dof,
             kin: Kinematics::new(n),
             chat: vec![[0.0; 2]; n],
@@ -1064,64 +1251,30 @@ impl<'a> Stepper<'a> {
             b: vec![0.0; nc],
             mu,
             qp: BoxQp::new(nc),
+            rank: None,
             stats: StepStats::default(),
         }
     }
 
     /// Advances (q, v) by one step from `t` with the segments' mean actuator torques `torque`.
     fn step(&mut self, t: f64, q: &mut [f64], v: &mut [f64], torque: &[f64]) -> Result<()> {
-        let s = self.s;
-        let (n, dof, h) = (self.n, self.dof, self.h);
+        let (dof, h) = (self.dof, self.h);
         for k in 0..dof {
             self.qm[k] = q[k] + 0.5 * h * v[k];
         }
-        // The velocity-quadratic forces at the step's initial velocity: taking them at an
-        // extrapolated mean velocity 1.5·v − 0.5·v_prev made them second order but multiplied
-        // the frictionless momentum drift by 10–30 at h = 0.25–2 ms (the first-order error
-        // h/2·(Q(v⁺) − Q(v)) telescopes over the steps; what the midpoint form leaves
-        // accumulates).
-        self.kin.update(s.l1, s.l2, &self.qm, v);
-        fill_columns(&self.kin, &mut self.chat);
-        let (m, nf) = (s.m, n as f64);
-        assemble_chain(
-            &self.kin,
-            &self.chat,
-            &|_| [m, 0.0, m],
-            &|j| [m * (nf - j as f64), 0.0, m * (nf - j as f64)],
-            s.j,
+        assemble_step(
+            &self.phys,
+            h,
+            &mut self.kin,
+            &mut self.chat,
+            &mut self.fk,
+            &mut self.suffix,
+            &self.qm,
+            v,
+            torque,
             &mut self.mhat,
+            &mut self.impulse,
         );
-        // Velocity-quadratic forces −m·J̇_k·q̇ collapse onto q like the mass matrix does.
-        self.suffix[n] = [0.0, 0.0];
-        for k in (0..n).rev() {
-            let acc = self.kin.acc0[k];
-            let f = [-m * acc[0], -m * acc[1]];
-            self.fk[k] = f;
-            let t = self.suffix[k + 1];
-            self.suffix[k] = [t[0] + f[0], t[1] + f[1]];
-        }
-        let force = &mut self.impulse;
-        force[0] = self.suffix[0][0];
-        force[1] = self.suffix[0][1];
-        for i in 0..n {
-            force[2 + i] =
-                dot(self.chat[i], self.suffix[i + 1]) + dot(b_before(&self.kin, i), self.fk[i]);
-        }
-        // Segment moments, the spring at the step's mean angle (θ + θ⁺)/2 = θ_mid + h/4·(v⁺ − v)
-        // and the damper at the mean rate (v + v⁺)/2: trapezoidal, so M̂ gains h/2·C + h²/4·K.
-        let (stiff, damp) = (s.ei / s.l2, s.eta / s.l2);
-        let extra = 0.5 * h * damp + 0.25 * h * h * stiff;
-        for (k, u) in torque.iter().enumerate().take(n - 1) {
-            let (i, j) = (2 + k, 3 + k);
-            let tau = u - stiff * (self.qm[i] - self.qm[j]) - damp * (v[i] - v[j]);
-            force[i] += tau;
-            force[j] -= tau;
-            self.mhat[i * dof + i] += extra;
-            self.mhat[j * dof + j] += extra;
-            self.mhat[i * dof + j] -= extra;
-            self.mhat[j * dof + i] -= extra;
-        }
-        force.iter_mut().for_each(|f| *f *= h);
         if !cholesky(&mut self.mhat, dof) {
             return Err(Error::Integration {
                 t,
@@ -1166,20 +1319,8 @@ impl<'a> Stepper<'a> {
     fn friction(&mut self, t: f64) -> Result<bool> {
         let dof = self.dof;
         let nc = self.contacts.len();
-        // Gᵀ and W = L⁻¹·Gᵀ are stored by rows of the dof (dof × nc): every inner loop below
-        // then runs over the contacts, contiguous in memory.
-        let gt = &mut self.rows;
-        gt.iter_mut().for_each(|x| *x = 0.0);
-        for (c, &(k, normal)) in self.contacts.iter().enumerate() {
-            let (cs, sn) = (self.kin.cth[k], self.kin.sth[k]);
-            let d = if normal { [-sn, cs] } else { [cs, sn] };
-            gt[c] = d[0];
-            gt[nc + c] = d[1];
-            for i in 0..k {
-                gt[(2 + i) * nc + c] = dot(d, self.chat[i]);
-            }
-            gt[(2 + k) * nc + c] = dot(d, b_before(&self.kin, k));
-        }
+        contact_rows(&self.kin, &self.chat, &self.contacts, &mut self.rows);
+        let gt = &self.rows;
         // Forward substitution with the factor of M̂ (reciprocal diagonal), all columns at once.
         let l = &self.mhat;
         for i in 0..dof {
@@ -1253,11 +1394,356 @@ impl<'a> Stepper<'a> {
                 }
             }
         };
+        self.rank = solved.rank;
         self.stats.iterations += solved.iterations;
         self.stats.fallbacks += usize::from(solved.fallback);
         Ok(solved.rank == Some(dof))
     }
 }
+/// The parameters [`Snake::simulate_with_sensitivities`] differentiates with respect to: all the
+/// continuous physical ones. The gait's (frequency, phase lag) move the valve switches and the
+/// step `dt` the grid, which the derivatives do not follow.
+pub const DIFFERENTIABLE: &[&str] = &[
+    "l1", "l2", "m", "J", "Ut", "Un", "dS", "EI", "eta", "tau_a", "tau_vent",
+];
+
+/// Derivatives of a run's outputs with respect to parameters (SI: output unit per parameter
+/// unit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensitivities {
+    /// The parameters, in column order.
+    pub names: Vec<String>,
+    /// ∂x_CoM/∂p per sample of the run, one column per parameter (m per unit).
+    pub x: Vec<Vec<f64>>,
+    /// ∂y_CoM/∂p, likewise.
+    pub y: Vec<Vec<f64>>,
+    /// ∂(mean speed)/∂p (m/s per unit).
+    pub mean_speed: Vec<f64>,
+}
+
+/// CoM sensitivities per sample, one lane per parameter.
+#[derive(Debug, Default)]
+struct Trace {
+    x: Vec<[f64; LANES]>,
+    y: Vec<[f64; LANES]>,
+}
+
+/// Forward sensitivities S_q = ∂q/∂p, S_v = ∂v/∂p of a run, advanced step by step beside it.
+///
+/// A step is smooth once its friction problem's final active set is fixed: the stuck contacts
+/// F (impulses inside the box) have g_c·v⁺ = 0, the sliding ones λ_c = ±μ_c. Differentiating
+/// M̂(q_m)·(v⁺ − v) − h·f(q_m, v) + Gᵀ(q_m)·λ = 0 and G_F(q_m)·v⁺ = 0 gives
+/// M̂·dv⁺ + G_Fᵀ·dλ_F = −r₁, G_F·dv⁺ = −r₂, where r₁, r₂ are the derivatives of those two
+/// expressions at fixed v⁺ and λ_F (the sliding λ_c = ±h·m·g·U moving with m and U), taken
+/// exactly by evaluating the step's smooth part over [`Dual`]. The system is solved by its Schur
+/// complement with the step's own factors: A_FF·dλ_F = r₂ − G_F·M̂⁻¹·r₁ on the kept pivots of
+/// the active set's pivoted Cholesky (dropped, dependent rows take dλ = 0: v⁺ is unique even
+/// where λ_F is not), dv⁺ = −M̂⁻¹·(r₁ + G_Fᵀ·dλ_F) with M̂'s Cholesky, and dq⁺ = dq_m + h/2·dv⁺.
+/// Where the stuck rows have full rank the step sets v⁺ = 0 exactly, and dv⁺ = 0 with it.
+struct Tangents {
+    p: Phys<Dual>,
+    h: f64,
+    dof: usize,
+    act: Actuators<Dual>,
+    torque: Vec<Dual>,
+    kin: Kinematics<Dual>,
+    chat: Vec<V2<Dual>>,
+    fk: Vec<V2<Dual>>,
+    suffix: Vec<V2<Dual>>,
+    mhat: Vec<Dual>,
+    force: Vec<Dual>,
+    gt: Vec<Dual>,
+    qm: Vec<Dual>,
+    vd: Vec<Dual>,
+    /// The impulse bounds μ_c = h·m·g·U of the stepper's contacts.
+    mu: Vec<Dual>,
+    sq: Vec<[f64; LANES]>,
+    sv: Vec<[f64; LANES]>,
+    /// S_q, S_v at the start of the last step, for samples inside it.
+    sq0: Vec<[f64; LANES]>,
+    sv0: Vec<[f64; LANES]>,
+    r1: Vec<[f64; LANES]>,
+    dv: Vec<[f64; LANES]>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    dl: Vec<f64>,
+    at: Vec<Dual>,
+    still: Vec<Dual>,
+}
+
+// Index loops over the dof, the contacts and the lanes read like the formulas they implement.
+#[allow(clippy::needless_range_loop)]
+impl Tangents {
+    fn new(p: Phys<Dual>, switches: &[f64], s: &Snake, gait: &Gait, h: f64, duration: f64) -> Self {
+        let n = s.n_links;
+        let dof = n + 2;
+        let mut mu = Vec::with_capacity(2 * n);
+        for _ in 0..n {
+            for u in [p.ut, p.un] {
+                // The stepper's rule for which contacts exist.
+                if u.v > 0.0 {
+                    mu.push(Dual::cst(h) * p.m * G * u);
+                }
+            }
+        }
+        let nc = mu.len();
+        let zero = Dual::cst(0.0);
+        let act = Actuators::new(&p, n - 1, gait, h, switches.to_vec(), duration);
+        Tangents {
+            p,
+            h,
+            dof,
+            act,
+            torque: vec![zero; n - 1],
+            kin: Kinematics::new(n),
+            chat: vec![[zero; 2]; n],
+            fk: vec![[zero; 2]; n],
+            suffix: vec![[zero; 2]; n + 1],
+            mhat: vec![zero; dof * dof],
+            force: vec![zero; dof],
+            gt: vec![zero; dof * nc],
+            qm: vec![zero; dof],
+            vd: vec![zero; dof],
+            mu,
+            sq: vec![[0.0; LANES]; dof],
+            sv: vec![[0.0; LANES]; dof],
+            sq0: vec![[0.0; LANES]; dof],
+            sv0: vec![[0.0; LANES]; dof],
+            r1: vec![[0.0; LANES]; dof],
+            dv: vec![[0.0; LANES]; dof],
+            y: vec![0.0; dof],
+            z: vec![0.0; dof],
+            dl: vec![0.0; nc],
+            at: vec![zero; dof],
+            still: vec![zero; dof],
+        }
+    }
+
+    /// Advances S_q, S_v over the step `st` just took from (q0, v0) at `t0` to velocity `vplus`.
+    fn step(&mut self, t0: f64, st: &mut Stepper, q0: &[f64], v0: &[f64], vplus: &[f64]) {
+        let (dof, h) = (self.dof, self.h);
+        self.act.advance(t0, &mut self.torque);
+        self.sq0.copy_from_slice(&self.sq);
+        self.sv0.copy_from_slice(&self.sv);
+        for k in 0..dof {
+            let mut d = [0.0; LANES];
+            for (l, x) in d.iter_mut().enumerate() {
+                *x = self.sq[k][l] + 0.5 * h * self.sv[k][l];
+            }
+            self.qm[k] = Dual::new(q0[k] + 0.5 * h * v0[k], d);
+            self.vd[k] = Dual::new(v0[k], self.sv[k]);
+        }
+        assemble_step(
+            &self.p,
+            h,
+            &mut self.kin,
+            &mut self.chat,
+            &mut self.fk,
+            &mut self.suffix,
+            &self.qm,
+            &self.vd,
+            &self.torque,
+            &mut self.mhat,
+            &mut self.force,
+        );
+        let nc = st.contacts.len();
+        if nc > 0 {
+            contact_rows(&self.kin, &self.chat, &st.contacts, &mut self.gt);
+        }
+        // r₁: the derivative of M̂·(v⁺ − v) − h·f + Gᵀλ at fixed v⁺ and stuck λ.
+        for i in 0..dof {
+            let mut r = -self.force[i];
+            for j in 0..dof {
+                r += self.mhat[i * dof + j] * (self.vd[j] * -1.0 + vplus[j]);
+            }
+            for c in 0..nc {
+                let lambda = match st.qp.status[c] {
+                    Bound::Free => Dual::cst(st.qp.lambda[c]),
+                    Bound::Upper => self.mu[c],
+                    Bound::Lower => -self.mu[c],
+                };
+                r += self.gt[i * nc + c] * lambda;
+            }
+            self.r1[i] = r.d;
+        }
+        let held = nc > 0 && st.rank == Some(dof);
+        let rank = match st.rank {
+            Some(r) => r,
+            None if nc > 0 => {
+                // The fallback's λ was adopted unpolished: factor its free set afresh.
+                st.qp.free.clear();
+                st.qp
+                    .free
+                    .extend((0..nc).filter(|&c| st.qp.status[c] == Bound::Free));
+                st.qp.factor(&st.a)
+            }
+            None => 0,
+        };
+        let dv = &mut self.dv;
+        dv.iter_mut().for_each(|d| *d = [0.0; LANES]);
+        if !held {
+            for lane in 0..LANES {
+                for i in 0..dof {
+                    self.y[i] = self.r1[i][lane];
+                }
+                cholesky_solve(&st.mhat, dof, &mut self.y);
+                self.z.iter_mut().for_each(|x| *x = 0.0);
+                if rank > 0 {
+                    // A_KK·dλ_K = r₂ − G_K·y, r₂ the derivative of g_c·v⁺ at fixed v⁺.
+                    for kk in 0..rank {
+                        let c = st.qp.perm[kk];
+                        let mut rhs = 0.0;
+                        for i in 0..dof {
+                            rhs += self.gt[i * nc + c].d[lane] * vplus[i]
+                                - st.rows[i * nc + c] * self.y[i];
+                        }
+                        st.qp.rhs[kk] = rhs;
+                    }
+                    st.qp.solve_kept(rank);
+                    self.dl.iter_mut().for_each(|x| *x = 0.0);
+                    for kk in 0..rank {
+                        self.dl[st.qp.perm[kk]] = st.qp.rhs[kk];
+                    }
+                    for (i, zi) in self.z.iter_mut().enumerate() {
+                        let row = &st.rows[i * nc..(i + 1) * nc];
+                        *zi = row.iter().zip(&self.dl).map(|(g, l)| g * l).sum();
+                    }
+                    cholesky_solve(&st.mhat, dof, &mut self.z);
+                }
+                for i in 0..dof {
+                    dv[i][lane] = -self.y[i] - self.z[i];
+                }
+            }
+        }
+        for k in 0..dof {
+            for l in 0..LANES {
+                self.sv[k][l] = dv[k][l];
+                self.sq[k][l] += 0.5 * h * (self.sv0[k][l] + dv[k][l]);
+            }
+        }
+    }
+
+    /// Appends the CoM sensitivities at the pose `q`, which lies on the scheme's path at the end
+    /// of the last step (`path` None) or at offset s along it: from its start with v0
+    /// (`(true, s)`) or back from its end with v⁺ (`(false, s)`, s ≤ 0).
+    fn record(&mut self, q: &[f64], path: Option<(bool, f64)>, tr: &mut Trace) {
+        let dof = self.dof;
+        for k in 0..dof {
+            let mut d = [0.0; LANES];
+            for (l, x) in d.iter_mut().enumerate() {
+                *x = match path {
+                    None => self.sq[k][l],
+                    Some((true, s)) => self.sq0[k][l] + s * self.sv0[k][l],
+                    Some((false, s)) => self.sq[k][l] + s * self.sv[k][l],
+                };
+            }
+            self.at[k] = Dual::new(q[k], d);
+        }
+        self.kin.update(self.p.l1, self.p.l2, &self.at, &self.still);
+        let n = self.kin.n;
+        let inv = 1.0 / n as f64;
+        let (mut x, mut y) = ([0.0; LANES], [0.0; LANES]);
+        for pos in &self.kin.pos {
+            for l in 0..LANES {
+                x[l] += pos[0].d[l] * inv;
+                y[l] += pos[1].d[l] * inv;
+            }
+        }
+        tr.x.push(x);
+        tr.y.push(y);
+    }
+}
+
+/// M̂ and h times the frictionless generalised force of one step (module doc, Time-stepping) at
+/// the midpoint `qm` with the step's initial velocity `v` and mean actuator torques `torque`:
+/// the step's smooth part, over `f64` for the stepping and over [`Dual`] for its sensitivities.
+#[allow(clippy::too_many_arguments)]
+fn assemble_step<T: Real>(
+    p: &Phys<T>,
+    h: f64,
+    kin: &mut Kinematics<T>,
+    chat: &mut [V2<T>],
+    fk: &mut [V2<T>],
+    suffix: &mut [V2<T>],
+    qm: &[T],
+    v: &[T],
+    torque: &[T],
+    mhat: &mut [T],
+    force: &mut [T],
+) {
+    let n = kin.n;
+    let dof = n + 2;
+    let z = T::cst(0.0);
+    // The velocity-quadratic forces at the step's initial velocity: taking them at an
+    // extrapolated mean velocity 1.5·v − 0.5·v_prev made them second order but multiplied
+    // the frictionless momentum drift by 10–30 at h = 0.25–2 ms (the first-order error
+    // h/2·(Q(v⁺) − Q(v)) telescopes over the steps; what the midpoint form leaves
+    // accumulates).
+    kin.update(p.l1, p.l2, qm, v);
+    fill_columns(kin, chat);
+    let (m, nf) = (p.m, n as f64);
+    assemble_chain(
+        kin,
+        chat,
+        &|_| [m, z, m],
+        &|j| [m * (nf - j as f64), z, m * (nf - j as f64)],
+        p.j,
+        mhat,
+    );
+    // Velocity-quadratic forces −m·J̇_k·q̇ collapse onto q like the mass matrix does.
+    suffix[n] = [z, z];
+    for k in (0..n).rev() {
+        let acc = kin.acc0[k];
+        let f = [-m * acc[0], -m * acc[1]];
+        fk[k] = f;
+        let t = suffix[k + 1];
+        suffix[k] = [t[0] + f[0], t[1] + f[1]];
+    }
+    force[0] = suffix[0][0];
+    force[1] = suffix[0][1];
+    for i in 0..n {
+        force[2 + i] = dot(chat[i], suffix[i + 1]) + dot(b_before(kin, i), fk[i]);
+    }
+    // Segment moments, the spring at the step's mean angle (θ + θ⁺)/2 = θ_mid + h/4·(v⁺ − v)
+    // and the damper at the mean rate (v + v⁺)/2: trapezoidal, so M̂ gains h/2·C + h²/4·K.
+    let (stiff, damp) = (p.ei / p.l2, p.eta / p.l2);
+    let extra = damp * (0.5 * h) + stiff * (0.25 * h * h);
+    for (k, u) in torque.iter().enumerate().take(n - 1) {
+        let (i, j) = (2 + k, 3 + k);
+        let tau = *u - stiff * (qm[i] - qm[j]) - damp * (v[i] - v[j]);
+        force[i] += tau;
+        force[j] -= tau;
+        mhat[i * dof + i] += extra;
+        mhat[j * dof + j] += extra;
+        mhat[i * dof + j] -= extra;
+        mhat[j * dof + i] -= extra;
+    }
+    force.iter_mut().for_each(|f| *f *= T::cst(h));
+}
+
+/// The contact rows g_c = d_cᵀ·J_k at the kinematics `kin`, stored as Gᵀ by rows of the dof
+/// (dof × nc): every inner loop of the friction problem then runs over the contacts, contiguous
+/// in memory.
+fn contact_rows<T: Real>(
+    kin: &Kinematics<T>,
+    chat: &[V2<T>],
+    contacts: &[(usize, bool)],
+    gt: &mut [T],
+) {
+    let nc = contacts.len();
+    gt.iter_mut().for_each(|x| *x = T::cst(0.0));
+    for (c, &(k, normal)) in contacts.iter().enumerate() {
+        let (cs, sn) = (kin.cth[k], kin.sth[k]);
+        let d = if normal { [-sn, cs] } else { [cs, sn] };
+        gt[c] = d[0];
+        gt[nc + c] = d[1];
+        for i in 0..k {
+            gt[(2 + i) * nc + c] = dot(d, chat[i]);
+        }
+        gt[(2 + k) * nc + c] = dot(d, b_before(kin, k));
+    }
+}
+
 /// Cholesky factorisation A = L·Lᵀ in place of the symmetric n × n `a` (flat, n² long): L in
 /// the lower triangle by rows, the reciprocals of its diagonal on the diagonal. False unless A
 /// is positive definite. Hand-written: nalgebra's dynamic-size Cholesky and triangular solves
@@ -1301,89 +1787,93 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 }
 /// sinc(w) = sin w / w and its first two derivatives, accurate through w = 0, given
 /// (sn, cs) = (sin w, cos w) (only used away from 0).
-fn sinc3(w: f64, sn: f64, cs: f64) -> (f64, f64, f64) {
-    if w.abs() < 0.1 {
+fn sinc3<T: Real>(w: T, sn: T, cs: T) -> (T, T, T) {
+    if w.re().abs() < 0.1 {
         // Taylor series to the first neglected term ≈ 1e-18 at |w| = 0.1.
         let w2 = w * w;
-        let s = 1.0 - w2 / 6.0 * (1.0 - w2 / 20.0 * (1.0 - w2 / 42.0 * (1.0 - w2 / 72.0)));
+        let one = T::cst(1.0);
+        let s = one - w2 / 6.0 * (one - w2 / 20.0 * (one - w2 / 42.0 * (one - w2 / 72.0)));
         let s1 = -w / 3.0
-            * (1.0 - w2 / 10.0 * (1.0 - w2 / 28.0 * (1.0 - w2 / 54.0 * (1.0 - w2 / 88.0))));
-        let s2 = -(1.0
-            - 0.3
-                * w2
-                * (1.0 - 5.0 / 84.0 * w2 * (1.0 - 7.0 / 270.0 * w2 * (1.0 - 9.0 / 616.0 * w2))))
+            * (one - w2 / 10.0 * (one - w2 / 28.0 * (one - w2 / 54.0 * (one - w2 / 88.0))));
+        let s2 = -(one
+            - w2 * 0.3
+                * (one
+                    - w2 * (5.0 / 84.0) * (one - w2 * (7.0 / 270.0) * (one - w2 * (9.0 / 616.0)))))
             / 3.0;
         (s, s1, s2)
     } else {
         let s = sn / w;
         let s1 = (w * cs - sn) / (w * w);
-        let s2 = ((2.0 - w * w) * sn - 2.0 * w * cs) / (w * w * w);
+        let s2 = ((-(w * w) + 2.0) * sn - w * cs * 2.0) / (w * w * w);
         (s, s1, s2)
     }
 }
-type V2 = [f64; 2];
+type V2<T = f64> = [T; 2];
 
-/// Positions, velocities and Jacobians of the link centres at one (q, q̇).
+/// Positions, velocities and Jacobians of the link centres at one (q, q̇), over `f64` for the
+/// stepping and over [`Dual`] for its sensitivities.
 #[derive(Debug, Clone)]
-struct Kinematics {
+struct Kinematics<T = f64> {
     n: usize,
-    cth: Vec<f64>,
-    sth: Vec<f64>,
+    cth: Vec<T>,
+    sth: Vec<T>,
     /// ∂d_j/∂θ_j and ∂d_j/∂θ_{j+1} of segment j's displacement d_j = r_{j+1} − r_j.
-    a: Vec<V2>,
-    b: Vec<V2>,
-    pos: Vec<V2>,
-    vel: Vec<V2>,
+    a: Vec<V2<T>>,
+    b: Vec<V2<T>>,
+    pos: Vec<V2<T>>,
+    vel: Vec<V2<T>>,
     /// J̇_k·q̇: the acceleration of link k's centre when q̈ = 0.
-    acc0: Vec<V2>,
+    acc0: Vec<V2<T>>,
 }
 
-impl Kinematics {
+impl<T: Real> Kinematics<T> {
     fn new(n: usize) -> Self {
         let s = n.saturating_sub(1);
+        let z = T::cst(0.0);
         Kinematics {
             n,
-            cth: vec![0.0; n],
-            sth: vec![0.0; n],
-            a: vec![[0.0; 2]; s],
-            b: vec![[0.0; 2]; s],
-            pos: vec![[0.0; 2]; n],
-            vel: vec![[0.0; 2]; n],
-            acc0: vec![[0.0; 2]; n],
+            cth: vec![z; n],
+            sth: vec![z; n],
+            a: vec![[z; 2]; s],
+            b: vec![[z; 2]; s],
+            pos: vec![[z; 2]; n],
+            vel: vec![[z; 2]; n],
+            acc0: vec![[z; 2]; n],
         }
     }
 
     /// Fills everything from q = (x₀, y₀, θ…) and q̇ (both of length n + 2).
-    fn update(&mut self, l1: f64, l2: f64, q: &[f64], qd: &[f64]) {
+    fn update(&mut self, l1: T, l2: T, q: &[T], qd: &[T]) {
         let n = self.n;
         let th = &q[2..2 + n];
         let thd = &qd[2..2 + n];
         for ((t, s), c) in th.iter().zip(&mut self.sth).zip(&mut self.cth) {
             (*s, *c) = t.sin_cos();
         }
+        let z = T::cst(0.0);
         self.pos[0] = [q[0], q[1]];
         self.vel[0] = [qd[0], qd[1]];
-        self.acc0[0] = [0.0, 0.0];
+        self.acc0[0] = [z, z];
         for j in 0..n - 1 {
-            let w = 0.5 * (th[j + 1] - th[j]);
+            let w = (th[j + 1] - th[j]) * 0.5;
             let (ci, si, cn, sn) = (self.cth[j], self.sth[j], self.cth[j + 1], self.sth[j + 1]);
             // sin w, cos w and e(ū) = e(θ_j + w) from the links' e(θ) by the half-angle
             // formulas: the libm sincos calls were most of the kinematics' cost. cos w > 0.54
             // for |w| < 1 keeps them exact to rounding; past that (bends beyond 2 rad, which
             // the gaits never reach) call libm.
-            let (sw, cw) = if w.abs() < 1.0 {
+            let (sw, cw) = if w.re().abs() < 1.0 {
                 let (c2, s2) = (ci * cn + si * sn, ci * sn - si * cn);
-                let cw = (0.5 * (1.0 + c2)).sqrt();
-                (0.5 * s2 / cw, cw)
+                let cw = ((c2 + 1.0) * 0.5).sqrt();
+                (s2 * 0.5 / cw, cw)
             } else {
                 w.sin_cos()
             };
             let (cu, su) = (ci * cw - si * sw, si * cw + ci * sw);
             let (s, s1, s2) = sinc3(w, sw, cw);
-            let (wd, ud) = (0.5 * (thd[j + 1] - thd[j]), 0.5 * (thd[j] + thd[j + 1]));
+            let (wd, ud) = ((thd[j + 1] - thd[j]) * 0.5, (thd[j] + thd[j + 1]) * 0.5);
             // d = l1 e(θ_j) + l2 sinc(w) e(ū) + l1 e(θ_{j+1}); e' = e⊥ = (−sin, cos).
             let d = [l1 * (ci + cn) + l2 * s * cu, l1 * (si + sn) + l2 * s * su];
-            let half = 0.5 * l2;
+            let half = l2 * 0.5;
             let a = [
                 -l1 * si + half * (-s1 * cu - s * su),
                 l1 * ci + half * (-s1 * su + s * cu),
@@ -1416,8 +1906,9 @@ impl Kinematics {
     /// The dynamics use the same a, b in collapsed sums; this per-link form is what the finite-
     /// difference test checks them through.
     #[cfg(test)]
-    fn dr_dtheta(&self, k: usize, i: usize) -> V2 {
-        let mut c = [0.0, 0.0];
+    fn dr_dtheta(&self, k: usize, i: usize) -> V2<T> {
+        let z = T::cst(0.0);
+        let mut c = [z, z];
         if i < k {
             c = self.a[i];
         }
@@ -1430,30 +1921,31 @@ impl Kinematics {
 }
 
 /// Fills ĉ_i = a_i + b_{i−1} (a_{N−1} = b_{−1} = 0), the column of ∂r_k/∂θ_i for every k > i.
-fn fill_columns(kin: &Kinematics, chat: &mut [V2]) {
+fn fill_columns<T: Real>(kin: &Kinematics<T>, chat: &mut [V2<T>]) {
     let n = kin.n;
+    let z = T::cst(0.0);
     for (i, c) in chat.iter_mut().enumerate() {
-        let a = if i + 1 < n { kin.a[i] } else { [0.0, 0.0] };
+        let a = if i + 1 < n { kin.a[i] } else { [z, z] };
         let b = b_before(kin, i);
         *c = [a[0] + b[0], a[1] + b[1]];
     }
 }
 
 /// b_{i−1} = ∂r_i/∂θ_i (0 for the tail link).
-fn b_before(kin: &Kinematics, i: usize) -> V2 {
+fn b_before<T: Real>(kin: &Kinematics<T>, i: usize) -> V2<T> {
     if i >= 1 {
         kin.b[i - 1]
     } else {
-        [0.0, 0.0]
+        [T::cst(0.0); 2]
     }
 }
 
-fn dot(u: V2, v: V2) -> f64 {
+fn dot<T: Real>(u: V2<T>, v: V2<T>) -> T {
     u[0] * v[0] + u[1] * v[1]
 }
 
 /// u·S·v for a symmetric 2×2 S stored as (xx, xy, yy).
-fn quad(u: V2, s: [f64; 3], v: V2) -> f64 {
+fn quad<T: Real>(u: V2<T>, s: [T; 3], v: V2<T>) -> T {
     u[0] * (s[0] * v[0] + s[1] * v[1]) + u[1] * (s[1] * v[0] + s[2] * v[1])
 }
 
@@ -1464,13 +1956,13 @@ fn quad(u: V2, s: [f64; 3], v: V2) -> f64 {
 /// the sum over links collapses to O(N²): entry (θ_i, θ_l), i ≤ l, is
 /// ĉ_i·P_{l+1}·ĉ_l + (i < l ? ĉ_i : b_{l−1})·W_l·b_{l−1}; (r, θ_i) is P_{i+1}·ĉ_i + W_i·b_{i−1};
 /// (r, r) is P_0. The mass matrix is the case W_k = m·I.
-fn assemble_chain(
-    kin: &Kinematics,
-    chat: &[V2],
-    weight: &dyn Fn(usize) -> [f64; 3],
-    suffix: &dyn Fn(usize) -> [f64; 3],
-    diag: f64,
-    out: &mut [f64],
+fn assemble_chain<T: Real>(
+    kin: &Kinematics<T>,
+    chat: &[V2<T>],
+    weight: &dyn Fn(usize) -> [T; 3],
+    suffix: &dyn Fn(usize) -> [T; 3],
+    diag: T,
+    out: &mut [T],
 ) {
     let n = kin.n;
     let dof = n + 2;
@@ -1776,7 +2268,14 @@ mod tests {
         let s = default_snake();
         let g = s.gait(4.5 * PSI, 0.25).unwrap();
         let n_steps = (12.0 / s.dt).round() as usize;
-        let mut act = Actuators::new(&s, &g, s.dt, g.switch_times(4, 12.0).unwrap(), 12.0);
+        let mut act = Actuators::new(
+            &Phys::of(&s),
+            4,
+            &g,
+            s.dt,
+            g.switch_times(4, 12.0).unwrap(),
+            12.0,
+        );
         let mut st = Stepper::new(&s, s.dt);
         let (mut q, mut v) = (vec![0.0; 7], vec![0.0; 7]);
         let mut torque = vec![0.0; 4];
@@ -1870,10 +2369,10 @@ mod tests {
             qp.adopt(&lambda, &mu);
             let (iters, _) = qp.solve(&a, &b, &mu, 1e-12, 50).expect("polished");
             polished += usize::from(iters <= 2);
-            for c in 0..10 {
+            for (c, &muc) in mu.iter().enumerate() {
                 assert_eq!(qp.status[c], cold.status[c], "seed {seed}, contact {c}");
                 if qp.status[c] != Bound::Free {
-                    assert_eq!(qp.lambda[c].abs(), mu[c]);
+                    assert_eq!(qp.lambda[c].abs(), muc);
                 }
             }
         }
@@ -1893,7 +2392,14 @@ mod tests {
         let duration = 3.0;
         let run = |h: f64| {
             let n = (duration / h).round() as usize;
-            let mut act = Actuators::new(&s, &g, h, g.switch_times(4, duration).unwrap(), duration);
+            let mut act = Actuators::new(
+                &Phys::of(&s),
+                4,
+                &g,
+                h,
+                g.switch_times(4, duration).unwrap(),
+                duration,
+            );
             let (mut total, mut m) = (vec![0.0; 4], vec![0.0; 4]);
             for i in 0..n {
                 act.advance(i as f64 * h, &mut m);
@@ -1917,6 +2423,142 @@ mod tests {
         }
         // And not trivially: the torques did work over the run.
         assert!(coarse.iter().any(|x| x.abs() > 1e-3 * scale), "{coarse:?}");
+    }
+
+    /// The snake with `name` set to `si`.
+    fn with(s: &Snake, name: &str, si: f64) -> Snake {
+        let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
+        for (n, v) in [
+            ("l1", s.l1),
+            ("l2", s.l2),
+            ("m", s.m),
+            ("J", s.j),
+            ("Ut", s.ut),
+            ("Un", s.un),
+            ("dS", s.ds),
+            ("EI", s.ei),
+            ("eta", s.eta),
+            ("tau_a", s.tau_a),
+            ("tau_vent", s.tau_vent),
+        ] {
+            p.set(n, v).unwrap();
+        }
+        p.set(name, si).unwrap();
+        Snake::from_params(&p).unwrap()
+    }
+
+    /// Relative disagreement of the sensitivities of CoM samples (every 0.5 s) and mean speed
+    /// with central differences of whole runs at relative step `rel`, per parameter: the largest
+    /// |S − D| over the samples against the largest |D|.
+    fn sensitivity_errors(s: &Snake, g: &Gait, names: &[&str], rel: f64) -> Vec<(f64, f64)> {
+        let (run, sens) = s.simulate_with_sensitivities(g, 12.0, 0.5, names).unwrap();
+        assert_eq!(run, s.simulate(g, 12.0, 0.5).unwrap());
+        let value = |name: &str| Phys::of(s).seeded(&[name]).unwrap();
+        names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                let ph = value(name);
+                let base = [
+                    ph.l1,
+                    ph.l2,
+                    ph.m,
+                    ph.j,
+                    ph.ut,
+                    ph.un,
+                    ph.ds,
+                    ph.ei,
+                    ph.eta,
+                    ph.tau_a,
+                    ph.tau_vent,
+                ]
+                .iter()
+                .find(|d| d.d[0] == 1.0)
+                .unwrap()
+                .v;
+                let step = rel * base.abs();
+                let (up, down) = (
+                    with(s, name, base + step).simulate(g, 12.0, 0.5).unwrap(),
+                    with(s, name, base - step).simulate(g, 12.0, 0.5).unwrap(),
+                );
+                let (mut worst, mut big) = (0.0f64, 0.0f64);
+                for i in 0..run.t.len() {
+                    for (a, b, sv) in [
+                        (up.x[i], down.x[i], sens.x[i][j]),
+                        (up.y[i], down.y[i], sens.y[i][j]),
+                    ] {
+                        let d = (a - b) / (2.0 * step);
+                        worst = worst.max((sv - d).abs());
+                        big = big.max(d.abs());
+                    }
+                }
+                let ds = (up.mean_speed - down.mean_speed) / (2.0 * step);
+                let speed = (sens.mean_speed[j] - ds).abs() / ds.abs();
+                (worst / big, speed)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn sensitivities_match_central_differences_of_whole_runs() {
+        // 4.5 psi at 1/4 Hz sticks and slips within most steps (the test above). Central steps
+        // of 1e-5 relative keep the perturbed runs on the same active sets (at 1e-3 they change
+        // and the differences disagree by 1e-3–3e-2) while their truncation and rounding stay
+        // near 1e-9: the sensitivities agree to 1e-10–1e-8 (`explore_sensitivity_steps`), so
+        // 1e-7 passes exact derivatives only. J moves the CoM ≈ 1e4 times less than the others,
+        // so rounding in its differences reaches 1e-6: 1e-5 for it.
+        let check = |s: &Snake, names: &[&str]| {
+            let g = s.gait(4.5 * PSI, 0.25).unwrap();
+            for (name, (track, speed)) in names.iter().zip(sensitivity_errors(s, &g, names, 1e-5)) {
+                let tol = if *name == "J" { 1e-5 } else { 1e-7 };
+                assert!(
+                    track < tol && speed < tol,
+                    "{name}: track {track:e}, speed {speed:e}"
+                );
+            }
+        };
+        // The shipped fit's free parameters at its model (l1 = 0), then every parameter with
+        // rigid links, so the l1 terms are live.
+        check(
+            &Snake {
+                tau_a: 0.8,
+                ..default_snake()
+            },
+            &["Ut", "Un", "tau_a", "dS"],
+        );
+        check(
+            &Snake {
+                l1: 2e-3,
+                tau_a: 0.8,
+                ..default_snake()
+            },
+            DIFFERENTIABLE,
+        );
+    }
+
+    /// Prints the sensitivities' disagreement with central differences over relative steps for
+    /// the headline gaits (run with `--ignored --nocapture`). Its check: some step gives 1e-7.
+    #[test]
+    #[ignore]
+    fn explore_sensitivity_steps() {
+        let s = Snake {
+            l1: 2e-3,
+            tau_a: 0.8,
+            ..default_snake()
+        };
+        for (psi, f) in HEADLINE {
+            let g = s.gait(psi * PSI, f).unwrap();
+            let mut best = vec![f64::INFINITY; DIFFERENTIABLE.len()];
+            for rel in [1e-3, 1e-4, 1e-5, 1e-6, 1e-7] {
+                let e = sensitivity_errors(&s, &g, DIFFERENTIABLE, rel);
+                println!("{psi} psi {f:.3} Hz, relative step {rel:e}: track, speed");
+                for ((n, (a, b)), m) in DIFFERENTIABLE.iter().zip(e).zip(&mut best) {
+                    println!("   {n:>8} {a:.2e} {b:.2e}");
+                    *m = m.min(a.max(b));
+                }
+            }
+            assert!(best.iter().all(|b| *b < 1e-5), "{best:?}");
+        }
     }
 
     /// Prototype speeds (docs/models.md §2, mm/s): must be met within 25 %.
