@@ -1464,8 +1464,7 @@ struct Tangents {
     sv0: Vec<[f64; LANES]>,
     r1: Vec<[f64; LANES]>,
     dv: Vec<[f64; LANES]>,
-    y: Vec<f64>,
-    z: Vec<f64>,
+    u: Vec<[f64; LANES]>,
     dl: Vec<f64>,
     at: Vec<Dual>,
     still: Vec<Dual>,
@@ -1511,8 +1510,7 @@ impl Tangents {
             sv0: vec![[0.0; LANES]; dof],
             r1: vec![[0.0; LANES]; dof],
             dv: vec![[0.0; LANES]; dof],
-            y: vec![0.0; dof],
-            z: vec![0.0; dof],
+            u: vec![[0.0; LANES]; dof],
             dl: vec![0.0; nc],
             at: vec![zero; dof],
             still: vec![zero; dof],
@@ -1582,38 +1580,51 @@ impl Tangents {
         let dv = &mut self.dv;
         dv.iter_mut().for_each(|d| *d = [0.0; LANES]);
         if !held {
-            for lane in 0..LANES {
-                for i in 0..dof {
-                    self.y[i] = self.r1[i][lane];
+            // With M̂ = L·Lᵀ and the step's W = L⁻¹·Gᵀ: u = L⁻¹·r₁, then G_K·M̂⁻¹·r₁ = W_Kᵀ·u
+            // and dv⁺ = −L⁻ᵀ·(u + W_K·dλ_K): one forward and one back substitution for all
+            // lanes at once.
+            let (l, u) = (&st.mhat, &mut self.u);
+            for i in 0..dof {
+                let mut x = self.r1[i];
+                for k in 0..i {
+                    for (xl, ul) in x.iter_mut().zip(u[k]) {
+                        *xl -= l[i * dof + k] * ul;
+                    }
                 }
-                cholesky_solve(&st.mhat, dof, &mut self.y);
-                self.z.iter_mut().for_each(|x| *x = 0.0);
-                if rank > 0 {
-                    // A_KK·dλ_K = r₂ − G_K·y, r₂ the derivative of g_c·v⁺ at fixed v⁺.
-                    for kk in 0..rank {
-                        let c = st.qp.perm[kk];
-                        let mut rhs = 0.0;
-                        for i in 0..dof {
-                            rhs += self.gt[i * nc + c].d[lane] * vplus[i]
-                                - st.rows[i * nc + c] * self.y[i];
-                        }
-                        st.qp.rhs[kk] = rhs;
+                u[i] = x.map(|x| x * l[i * dof + i]);
+            }
+            let lanes = if rank > 0 { LANES } else { 0 };
+            for lane in 0..lanes {
+                // A_KK·dλ_K = r₂ − W_Kᵀ·u, r₂ the derivative of g_c·v⁺ at fixed v⁺.
+                for kk in 0..rank {
+                    let c = st.qp.perm[kk];
+                    let mut rhs = 0.0;
+                    for i in 0..dof {
+                        rhs +=
+                            self.gt[i * nc + c].d[lane] * vplus[i] - st.w[i * nc + c] * u[i][lane];
                     }
-                    st.qp.solve_kept(rank);
-                    self.dl.iter_mut().for_each(|x| *x = 0.0);
-                    for kk in 0..rank {
-                        self.dl[st.qp.perm[kk]] = st.qp.rhs[kk];
-                    }
-                    for (i, zi) in self.z.iter_mut().enumerate() {
-                        let row = &st.rows[i * nc..(i + 1) * nc];
-                        *zi = row.iter().zip(&self.dl).map(|(g, l)| g * l).sum();
-                    }
-                    cholesky_solve(&st.mhat, dof, &mut self.z);
+                    st.qp.rhs[kk] = rhs;
                 }
-                for i in 0..dof {
-                    dv[i][lane] = -self.y[i] - self.z[i];
+                st.qp.solve_kept(rank);
+                self.dl.iter_mut().for_each(|x| *x = 0.0);
+                for kk in 0..rank {
+                    self.dl[st.qp.perm[kk]] = st.qp.rhs[kk];
+                }
+                for (i, ui) in u.iter_mut().enumerate() {
+                    let row = &st.w[i * nc..(i + 1) * nc];
+                    ui[lane] += row.iter().zip(&self.dl).map(|(w, d)| w * d).sum::<f64>();
                 }
             }
+            for i in (0..dof).rev() {
+                let mut x = u[i];
+                for k in i + 1..dof {
+                    for (xl, dl) in x.iter_mut().zip(dv[k]) {
+                        *xl -= l[k * dof + i] * dl;
+                    }
+                }
+                dv[i] = x.map(|x| x * l[i * dof + i]);
+            }
+            dv.iter_mut().for_each(|d| *d = d.map(|x| -x));
         }
         for k in 0..dof {
             for l in 0..LANES {
