@@ -919,6 +919,54 @@ mod tests {
         assert_eq!(rep.at_bound, vec![None, None]);
     }
 
+    /// Rosenbrock with its own Jacobian, right, wrong in shape, or failing.
+    struct Analytic(Option<bool>);
+
+    impl Residuals for Analytic {
+        fn len(&self) -> usize {
+            2
+        }
+        fn eval(&self, x: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+            out.copy_from_slice(&[10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]]);
+            Ok(())
+        }
+        fn jacobian(&self, x: &[f64]) -> Option<Result<DMatrix<f64>, EvalError>> {
+            Some(match self.0? {
+                true => Ok(DMatrix::from_row_slice(
+                    2,
+                    2,
+                    &[-20.0 * x[0], 10.0, -1.0, 0.0],
+                )),
+                false => Err(EvalError("no Jacobian here".into())),
+            })
+        }
+    }
+
+    #[test]
+    fn a_supplied_jacobian_replaces_the_differences_and_a_failing_one_falls_back() {
+        let (lo, hi) = free(2);
+        let x0 = [-1.2, 1.0];
+        let opts = LmOptions::default();
+        let exact = minimise(&Analytic(Some(true)), &x0, &lo, &hi, &opts).unwrap();
+        let differenced = minimise(&Analytic(None), &x0, &lo, &hi, &opts).unwrap();
+        let failing = minimise(&Analytic(Some(false)), &x0, &lo, &hi, &opts).unwrap();
+        for rep in [&exact, &differenced, &failing] {
+            assert!(rep.termination.converged(), "{}", rep.termination);
+            assert!((rep.x[0] - 1.0).abs() < 1e-8 && (rep.x[1] - 1.0).abs() < 1e-8);
+        }
+        // At the solution the supplied Jacobian is returned as it is, not a difference.
+        assert_eq!(exact.jacobian[(0, 0)], -20.0 * exact.x[0]);
+        assert_eq!(exact.failed_evaluations, 0);
+        // One evaluation a Jacobian instead of two.
+        assert!(exact.evaluations < differenced.evaluations);
+        // A failing one is counted, then differenced: one more evaluation per Jacobian.
+        assert!(failing.failed_evaluations > 0);
+        assert_eq!(
+            failing.evaluations,
+            differenced.evaluations + failing.failed_evaluations
+        );
+    }
+
     #[test]
     fn exponential_decay_recovered_exactly() {
         let t: Vec<f64> = (0..20).map(|i| i as f64 * 0.25).collect();

@@ -36,8 +36,9 @@
 //!    them, such as the inchworm's `mu_static`) are searched by their profiles, pinned at each of
 //!    `profile_points` values across their bounds with the others re-fitted; when there are any,
 //!    the first pass also starts from `starts` seeded points (default 8) and keeps the best.
-//! 5. [`lsq::minimise`] (bounded Levenberg–Marquardt, finite-difference Jacobian in parallel)
-//!    fits the smooth free parameters.
+//! 5. [`lsq::minimise`] (bounded Levenberg–Marquardt) fits the smooth free parameters, with the
+//!    objective's own Jacobian where it has one ([`Objective::jacobian`]: the snake's, from
+//!    forward sensitivities) and a finite-difference one in parallel otherwise.
 //! 6. The covariance is built on a secant Jacobian over 0.1 % of each value, not the solver's
 //!    √ε steps (a step that straddles a stick–slip switch reports a jump as a slope); a parameter
 //!    whose column is exactly zero is reported as unconstrained and left out.

@@ -8,15 +8,18 @@
 //! - speed-sweep with a pressure amplitude (optional `phase_lag`, `duration` s, default 12 —
 //!   the paper's protocol): the mean CoM speed of a run from rest.
 //!
-//! Smooth residuals: the fit differentiates the residuals by finite differences. The model's
-//! fixed-step time-stepping has no accept/reject decisions, and its per-step friction solution
-//! is continuous in the parameters (piecewise smooth across active-set changes), so forward
-//! differences at √ε steps are clean. Measured on 12-s speeds at 1/6 and 1/4 Hz (4.5 psi) and at
-//! 3.5 psi, 1/3 Hz, for Ut, Un, tau_a and dS: the elasticities ∂ln v/∂ln p from forward steps of
-//! 1.5e-8 relative agree with central ones of 6e-6 to ≤ 1e-5 (they range from 0.11 to 2.9). The
-//! least-squares fit therefore takes forward differences, one simulation per free parameter.
-//! The Fréchet objective is a min–max over the path, not smooth where its maximising pair
-//! changes, and keeps central differences there.
+//! Smooth residuals, differentiated by the model: the model's fixed-step time-stepping has no
+//! accept/reject decisions, and its per-step friction solution is piecewise smooth in the
+//! parameters, with pieces wider than 1e-5 relative at the headline gaits (models::snake,
+//! Sensitivities). The least-squares objective therefore gives the solver its Jacobian
+//! ([`Objective::jacobian`]) from the model's forward sensitivities: one run per trial or sweep
+//! point gives its rows for all free parameters, exact on the run's piece (tested against
+//! central differences of the residuals), where forward differences took a run per parameter
+//! and a √ε-step truncation. A free parameter the sensitivities do not follow (the gait's
+//! `phase_lag`, the step `dt`) sends the fit back to forward differences, which are clean here
+//! too: the elasticities ∂ln v/∂ln p of 12-s speeds from forward steps of 1.5e-8 relative agree
+//! with central ones of 6e-6 to ≤ 1e-5. The Fréchet objective is a min–max over the path, not
+//! smooth where its maximising pair changes, and keeps central differences.
 //!
 //! Which parameters these pin down (docs/models.md §2): mainly Un/Ut, tau_a and the friction level
 //! against the actuation (m·g·U against ΔS/EI); m, Ut and Un enter almost only as m·g·U, so

@@ -94,6 +94,40 @@
 //! Cholesky, one 10 × 10 pivoted one and ≈ 1.07 active-set iterations, 6.6 ms (`cargo bench --bench snake -- snake/simulate_12s`: criterion interval 6.0–7.2 ms, on one core of the 2-core build machine shared with three other jobs, load ≈ 3.5) (the regularised
 //! model needed 73 ms, 60k right-hand-side evaluations).
 //!
+//! # Sensitivities
+//! [`Snake::simulate_with_sensitivities`] carries S_q = ∂q/∂p and S_v = ∂v/∂p for up to
+//! [`LANES`] parameters beside the run, so one run gives the CoM samples, the mean speed and their
+//! derivatives: least-squares fits take their Jacobian from it instead of a run per parameter.
+//! Once a step's friction problem has found its final active set (stuck contacts free inside
+//! the box, sliding ones at ±μ_c) the step map is smooth, so it is differentiated implicitly:
+//! the step's equations M̂(v⁺ − v) − h·f + Gᵀλ = 0 and G_F·v⁺ = 0 (stuck contacts do not move)
+//! give a linear system in dv⁺, dλ_F that the step's own Cholesky of M̂ and pivoted factor of A
+//! on the free set solve (`Tangents` has the algebra); a sliding impulse ±h·m·g·U moves with m
+//! and U directly. The derivatives of M̂, the forces and the contact rows along S_q, S_v and the
+//! parameters are exact: the kinematics and assembly are written once over a scalar trait and
+//! run over dual numbers ([`super::dual`]), and the actuators' closed form over them
+//! differentiates the lags (τ_a, τ_vent) and the gain (ΔS·l2) as well. Plain runs use the same
+//! code over `f64` and are unchanged to the bit.
+//!
+//! Measured (`explore_sensitivity_steps`, `cargo test --release --lib
+//! models::snake::tests::explore_sensitivity_steps -- --ignored --nocapture`, l1 = 2 mm so every
+//! parameter acts): against central differences of whole 12-s runs at the five headline gaits,
+//! the sensitivities of CoM samples and mean speed agree to 6e-11–5e-8 relative for every
+//! parameter at steps of 1e-5 relative (worst the damping eta; J, which moves the CoM least, to
+//! 3e-8–3e-6); at 1e-6 and 1e-7 rounding in the differences grows tenfold per decade, as it
+//! should, and at 1e-4–1e-3 the perturbed runs change active sets somewhere and the differences
+//! disagree by up to 1e-2–3e-2. So the discrete map
+//! is piecewise smooth with pieces wider than 1e-5 relative at these gaits, and the
+//! sensitivities are its exact derivative on the piece; across a piece boundary the run moves
+//! continuously and no derivative sees the kink. Cost: a 12-s run with four sensitivities takes
+//! 12.8 ms against 4.9 ms plain (`cargo bench --bench snake -- snake/simulate_12s`, criterion
+//! medians in one session on the shared 2-core machine, load ≈ 4), 2.6 plain runs, where
+//! forward differences take four. On the shipped fit the Jacobians are exact, so
+//! Levenberg–Marquardt needs fewer trial steps: 38 evaluations instead of 71 (one per
+//! Jacobian), 5.7 s instead of 7.2 s for `sorofit fit fits/snake.toml` (median of 8
+//! interleaved whole-process runs, paired ratio 0.75), and the fitted values and intervals move
+//! by less than 1e-6 of their interval widths (tested: at most 5 %).
+//!
 //! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
 //! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
 //! halve with h (tested); with actuation, the CoM of a frictionless body drifts 0.69 mm (0.35 mm at 2.5 ms) in
@@ -2512,12 +2546,13 @@ mod tests {
 
     #[test]
     fn sensitivities_match_central_differences_of_whole_runs() {
-        // 4.5 psi at 1/4 Hz sticks and slips within most steps (the test above). Central steps
-        // of 1e-5 relative keep the perturbed runs on the same active sets (at 1e-3 they change
-        // and the differences disagree by 1e-3–3e-2) while their truncation and rounding stay
-        // near 1e-9: the sensitivities agree to 1e-10–1e-8 (`explore_sensitivity_steps`), so
-        // 1e-7 passes exact derivatives only. J moves the CoM ≈ 1e4 times less than the others,
-        // so rounding in its differences reaches 1e-6: 1e-5 for it.
+        // At 4.5 psi, 1/4 Hz some links stick while others slide in more than a tenth of the
+        // steps (`stuck_links_stay_stuck_while_others_slide`). Central steps of 1e-5 relative
+        // keep the perturbed runs on the same active sets (at 1e-4–1e-3 they change and the
+        // differences disagree by up to 3e-2) while truncation and rounding stay small: over the
+        // headline gaits the sensitivities agree to 6e-11–5e-8 (`explore_sensitivity_steps`),
+        // so 1e-7 passes exact derivatives only. J's column is the smallest and its differences
+        // the noisiest (up to 3e-6): 1e-5 for it.
         let check = |s: &Snake, names: &[&str]| {
             let g = s.gait(4.5 * PSI, 0.25).unwrap();
             for (name, (track, speed)) in names.iter().zip(sensitivity_errors(s, &g, names, 1e-5)) {
