@@ -126,7 +126,10 @@
 //! Levenberg–Marquardt needs fewer trial steps: 38 evaluations instead of 71 (one per
 //! Jacobian), 5.7 s instead of 7.2 s for `sorofit fit fits/snake.toml` (median of 8
 //! interleaved whole-process runs, paired ratio 0.75), and the fitted values and intervals move
-//! by less than 1e-6 of their interval widths (tested: at most 5 %).
+//! by less than 1e-6 of their interval widths (tested: at most 5 %). The intervals still come
+//! from the fit's 0.1 % secant Jacobian, which sees across active-set changes; built on the
+//! sensitivities instead, the shipped fit's standard errors would differ from the secant's by
+//! −1.1 % to +0.1 %.
 //!
 //! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
 //! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
