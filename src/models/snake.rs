@@ -534,7 +534,8 @@ impl Snake {
                 rows.iter().map(|r| r[..lanes].to_vec()).collect()
             };
             let (x, y) = (split(&tr.x), split(&tr.y));
-            // Mean speed |ΔCoM|/duration: its derivative is the unit displacement's projection.
+            // Mean speed |ΔCoM|/duration: its derivative is the unit displacement's projection
+            // (at no displacement |·| has none; 0 is its least-norm subgradient).
             let last = run.x.len() - 1;
             let (dx, dy) = (run.x[last] - run.x[0], run.y[last] - run.y[0]);
             let dist = dx.hypot(dy);
@@ -1492,6 +1493,9 @@ struct Tangents {
     gt: Vec<Dual>,
     qm: Vec<Dual>,
     vd: Vec<Dual>,
+    /// v⁺ − v, and the impulses with the sliding ones' dependence on m and U.
+    dvel: Vec<Dual>,
+    lambda: Vec<Dual>,
     /// The impulse bounds μ_c = h·m·g·U of the stepper's contacts.
     mu: Vec<Dual>,
     sq: Vec<[f64; LANES]>,
@@ -1540,6 +1544,8 @@ impl Tangents {
             gt: vec![zero; dof * nc],
             qm: vec![zero; dof],
             vd: vec![zero; dof],
+            dvel: vec![zero; dof],
+            lambda: vec![zero; nc],
             mu,
             sq: vec![[0.0; LANES]; dof],
             sv: vec![[0.0; LANES]; dof],
@@ -1586,18 +1592,23 @@ impl Tangents {
             contact_rows(&self.kin, &self.chat, &st.contacts, &mut self.gt);
         }
         // r₁: the derivative of M̂·(v⁺ − v) − h·f + Gᵀλ at fixed v⁺ and stuck λ.
+        for j in 0..dof {
+            self.dvel[j] = -self.vd[j] + vplus[j];
+        }
+        for c in 0..nc {
+            self.lambda[c] = match st.qp.status[c] {
+                Bound::Free => Dual::cst(st.qp.lambda[c]),
+                Bound::Upper => self.mu[c],
+                Bound::Lower => -self.mu[c],
+            };
+        }
         for i in 0..dof {
             let mut r = -self.force[i];
             for j in 0..dof {
-                r += self.mhat[i * dof + j] * (self.vd[j] * -1.0 + vplus[j]);
+                r += self.mhat[i * dof + j] * self.dvel[j];
             }
             for c in 0..nc {
-                let lambda = match st.qp.status[c] {
-                    Bound::Free => Dual::cst(st.qp.lambda[c]),
-                    Bound::Upper => self.mu[c],
-                    Bound::Lower => -self.mu[c],
-                };
-                r += self.gt[i * nc + c] * lambda;
+                r += self.gt[i * nc + c] * self.lambda[c];
             }
             self.r1[i] = r.d;
         }
