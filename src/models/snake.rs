@@ -120,12 +120,13 @@
 //! is piecewise smooth with pieces wider than 1e-5 relative at these gaits, and the
 //! sensitivities are its exact derivative on the piece; across a piece boundary the run moves
 //! continuously and no derivative sees the kink. Cost: a 12-s run with four sensitivities takes
-//! 12.8 ms against 4.9 ms plain (`cargo bench --bench snake -- snake/simulate_12s`, criterion
-//! medians in one session on the shared 2-core machine, load ≈ 4), 2.6 plain runs, where
-//! forward differences take four. On the shipped fit the Jacobians are exact, so
+//! 12.8–17.0 ms against 4.9–5.3 ms plain (`cargo bench --bench snake -- snake/simulate_12s`,
+//! criterion medians of three sessions on the shared 2-core machine, load 3–4), 2.6–3.2 plain
+//! runs, where forward differences take four. On the shipped fit the Jacobians are exact, so
 //! Levenberg–Marquardt needs fewer trial steps: 38 evaluations instead of 71 (one per
-//! Jacobian), 5.7 s instead of 7.2 s for `sorofit fit fits/snake.toml` (median of 8
-//! interleaved whole-process runs, paired ratio 0.75), and the fitted values and intervals move
+//! Jacobian), and `sorofit fit fits/snake.toml` takes 5.6–5.7 s instead of 6.6–7.2 s (medians
+//! of two sessions of 8 interleaved whole-process runs, paired wall-time ratios 0.75 and
+//! 0.81); the fitted values and intervals move
 //! by less than 1e-6 of their interval widths (tested: at most 5 %). The intervals still come
 //! from the fit's 0.1 % secant Jacobian, which sees across active-set changes; built on the
 //! sensitivities instead, the shipped fit's standard errors would differ from the secant's by
