@@ -94,6 +94,11 @@
 //! Cholesky, one 10 × 10 pivoted one and ≈ 1.07 active-set iterations, 6.6 ms (`cargo bench --bench snake -- snake/simulate_12s`: criterion interval 6.0–7.2 ms, on one core of the 2-core build machine shared with three other jobs, load ≈ 3.5) (the regularised
 //! model needed 73 ms, 60k right-hand-side evaluations).
 //!
+//! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
+//! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
+//! halve with h (tested); with actuation, the CoM of a frictionless body drifts 0.69 mm (0.35 mm at 2.5 ms) in
+//! 12 s at the default step.
+//!
 //! # Sensitivities
 //! [`Snake::simulate_with_sensitivities`] carries S_q = ∂q/∂p and S_v = ∂v/∂p for up to
 //! [`LANES`] parameters beside the run, so one run gives the CoM samples, the mean speed and their
@@ -113,29 +118,25 @@
 //! models::snake::tests::explore_sensitivity_steps -- --ignored --nocapture`, l1 = 2 mm so every
 //! parameter acts): against central differences of whole 12-s runs at the five headline gaits,
 //! the sensitivities of CoM samples and mean speed agree to 6e-11–5e-8 relative for every
-//! parameter at steps of 1e-5 relative (worst the damping eta; J, which moves the CoM least, to
-//! 3e-8–3e-6); at 1e-6 and 1e-7 rounding in the differences grows tenfold per decade, as it
-//! should, and at 1e-4–1e-3 the perturbed runs change active sets somewhere and the differences
-//! disagree by up to 1e-2–3e-2. So the discrete map
-//! is piecewise smooth with pieces wider than 1e-5 relative at these gaits, and the
-//! sensitivities are its exact derivative on the piece; across a piece boundary the run moves
-//! continuously and no derivative sees the kink. Cost: a 12-s run with four sensitivities takes
-//! 12.8–17.0 ms against 4.9–5.3 ms plain (`cargo bench --bench snake -- snake/simulate_12s`,
-//! criterion medians of three sessions on the shared 2-core machine, load 3–4), 2.6–3.2 plain
-//! runs, where forward differences take four. On the shipped fit the Jacobians are exact, so
-//! Levenberg–Marquardt needs fewer trial steps: 38 evaluations instead of 71 (one per
-//! Jacobian), and `sorofit fit fits/snake.toml` takes 5.6–5.7 s instead of 6.6–7.2 s (medians
-//! of two sessions of 8 interleaved whole-process runs, paired wall-time ratios 0.75 and
-//! 0.81); the fitted values and intervals move
-//! by less than 1e-6 of their interval widths (tested: at most 5 %). The intervals still come
-//! from the fit's 0.1 % secant Jacobian, which sees across active-set changes; built on the
-//! sensitivities instead, the shipped fit's standard errors would differ from the secant's by
-//! −1.1 % to +0.1 %.
+//! parameter at steps of 1e-5 relative (worst the damping eta; J, whose differences are the
+//! noisiest, to 3e-8–3e-6); at 1e-6 and 1e-7 rounding in the differences grows roughly tenfold
+//! per decade, as it should, and at 1e-4–1e-3 the perturbed runs change active sets somewhere
+//! and the differences disagree by up to 1e-2–3e-2. So the discrete map is piecewise smooth,
+//! with pieces wider than 1e-5 relative at these gaits, and the sensitivities are its exact
+//! derivative on the piece; across a boundary the run is continuous but its slope jumps, which
+//! no local derivative (sensitivity or √ε difference) sees.
 //!
-//! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
-//! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
-//! halve with h (tested); with actuation, the CoM of a frictionless body drifts 0.69 mm (0.35 mm at 2.5 ms) in
-//! 12 s at the default step.
+//! Cost: a 12-s run with four sensitivities takes 12.8–17.0 ms against 4.9–5.3 ms plain
+//! (`cargo bench --bench snake -- snake/simulate_12s`, criterion medians of three sessions on
+//! the shared 2-core machine, load 3–4), 2.6–3.2 plain runs, where forward differences take
+//! four. On the shipped fit the Jacobians are exact, so Levenberg–Marquardt needs fewer trial
+//! steps: 38 evaluations instead of 71 (one per Jacobian), and `sorofit fit fits/snake.toml`
+//! takes 5.6–5.7 s instead of 6.6–7.2 s (medians of two sessions of 8 interleaved
+//! whole-process runs, paired wall-time ratios 0.75 and 0.81); the fitted values and intervals
+//! move by less than 1e-6 of their interval widths (tested: at most 5 %). The intervals still
+//! come from the fit's 0.1 % secant Jacobian, which sees across active-set changes; built on
+//! the sensitivities instead, the shipped fit's standard errors would differ from the secant's
+//! by −1.1 % to +0.1 %.
 //!
 //! # Parameters
 //! | name | unit | default | range | meaning |
@@ -2566,8 +2567,8 @@ mod tests {
         // keep the perturbed runs on the same active sets (at 1e-4–1e-3 they change and the
         // differences disagree by up to 3e-2) while truncation and rounding stay small: over the
         // headline gaits the sensitivities agree to 6e-11–5e-8 (`explore_sensitivity_steps`),
-        // so 1e-7 passes exact derivatives only. J's column is the smallest and its differences
-        // the noisiest (up to 3e-6): 1e-5 for it.
+        // so 1e-7 passes exact derivatives only. J's differences are the noisiest (up to 3e-6):
+        // 1e-5 for it.
         let check = |s: &Snake, names: &[&str]| {
             let g = s.gait(4.5 * PSI, 0.25).unwrap();
             for (name, (track, speed)) in names.iter().zip(sensitivity_errors(s, &g, names, 1e-5)) {
