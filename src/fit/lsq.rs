@@ -35,7 +35,9 @@
 //! [`LsqReport::at_bound`] says which parameters end exactly at a bound.
 //!
 //! # Finite differences
-//! Forward differences by default, central on request; the step for parameter `j` is
+//! Residuals that supply their own Jacobian ([`Residuals::jacobian`]) are differentiated by it,
+//! one evaluation per Jacobian; for the others, forward differences by default, central on
+//! request; the step for parameter `j` is
 //! `hⱼ = √ε · max(|xⱼ|, typⱼ)` (`∛ε` for central), with `typⱼ` one hundredth of `|x0ⱼ|` (or of
 //! the bound width when `x0ⱼ = 0`, else 1) so a parameter passing through zero keeps a sensible
 //! step. A step that would leave the box is taken on the other side; one whose evaluation fails
@@ -89,6 +91,14 @@ pub trait Residuals: Sync {
     /// [`EvalError`] when the residuals cannot be computed at `x` (e.g. the model integration
     /// failed); the fitter rejects that point.
     fn eval(&self, x: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+
+    /// The Jacobian ∂r/∂x at `x` (`len × x.len()`), for residuals that can differentiate
+    /// themselves (a simulation with forward sensitivities); `None`, the default, has the solver
+    /// take finite differences. A capability in the argmin style: the solver asks, and falls
+    /// back to differences when the answer is `None`, an error, or not finite.
+    fn jacobian(&self, _x: &[f64]) -> Option<Result<DMatrix<f64>, EvalError>> {
+        None
+    }
 }
 
 /// Stopping rules and difference scheme for [`minimise`].
@@ -623,6 +633,13 @@ impl FiniteDiff<'_> {
     ) -> Result<DMatrix<f64>, (DMatrix<f64>, usize)> {
         let n = r.len();
         let p = x.len();
+        if let Some(analytic) = self.f.jacobian(x) {
+            counts.evaluations += 1;
+            match analytic {
+                Ok(j) if j.shape() == (n, p) && j.iter().all(|v| v.is_finite()) => return Ok(j),
+                _ => counts.failed_evaluations += 1,
+            }
+        }
         let columns: Vec<Column> = (0..p)
             .into_par_iter()
             .map(|j| self.column(x, r.as_slice(), j))
@@ -900,6 +917,54 @@ mod tests {
         assert!((rep_c.x[0] - a).abs() < 1e-9, "{} vs {a}", rep_c.x[0]);
         assert!((rep_c.x[1] - b).abs() < 1e-9, "{} vs {b}", rep_c.x[1]);
         assert_eq!(rep.at_bound, vec![None, None]);
+    }
+
+    /// Rosenbrock with its own Jacobian, right, wrong in shape, or failing.
+    struct Analytic(Option<bool>);
+
+    impl Residuals for Analytic {
+        fn len(&self) -> usize {
+            2
+        }
+        fn eval(&self, x: &[f64], out: &mut [f64]) -> Result<(), EvalError> {
+            out.copy_from_slice(&[10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]]);
+            Ok(())
+        }
+        fn jacobian(&self, x: &[f64]) -> Option<Result<DMatrix<f64>, EvalError>> {
+            Some(match self.0? {
+                true => Ok(DMatrix::from_row_slice(
+                    2,
+                    2,
+                    &[-20.0 * x[0], 10.0, -1.0, 0.0],
+                )),
+                false => Err(EvalError("no Jacobian here".into())),
+            })
+        }
+    }
+
+    #[test]
+    fn a_supplied_jacobian_replaces_the_differences_and_a_failing_one_falls_back() {
+        let (lo, hi) = free(2);
+        let x0 = [-1.2, 1.0];
+        let opts = LmOptions::default();
+        let exact = minimise(&Analytic(Some(true)), &x0, &lo, &hi, &opts).unwrap();
+        let differenced = minimise(&Analytic(None), &x0, &lo, &hi, &opts).unwrap();
+        let failing = minimise(&Analytic(Some(false)), &x0, &lo, &hi, &opts).unwrap();
+        for rep in [&exact, &differenced, &failing] {
+            assert!(rep.termination.converged(), "{}", rep.termination);
+            assert!((rep.x[0] - 1.0).abs() < 1e-8 && (rep.x[1] - 1.0).abs() < 1e-8);
+        }
+        // At the solution the supplied Jacobian is returned as it is, not a difference.
+        assert_eq!(exact.jacobian[(0, 0)], -20.0 * exact.x[0]);
+        assert_eq!(exact.failed_evaluations, 0);
+        // One evaluation a Jacobian instead of two.
+        assert!(exact.evaluations < differenced.evaluations);
+        // A failing one is counted, then differenced: one more evaluation per Jacobian.
+        assert!(failing.failed_evaluations > 0);
+        assert_eq!(
+            failing.evaluations,
+            differenced.evaluations + failing.failed_evaluations
+        );
     }
 
     #[test]

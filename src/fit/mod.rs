@@ -36,8 +36,9 @@
 //!    them, such as the inchworm's `mu_static`) are searched by their profiles, pinned at each of
 //!    `profile_points` values across their bounds with the others re-fitted; when there are any,
 //!    the first pass also starts from `starts` seeded points (default 8) and keeps the best.
-//! 5. [`lsq::minimise`] (bounded Levenberg–Marquardt, finite-difference Jacobian in parallel)
-//!    fits the smooth free parameters.
+//! 5. [`lsq::minimise`] (bounded Levenberg–Marquardt) fits the smooth free parameters, with the
+//!    objective's own Jacobian where it has one ([`Objective::jacobian`]: the snake's, from
+//!    forward sensitivities) and a finite-difference one in parallel otherwise.
 //! 6. The covariance is built on a secant Jacobian over 0.1 % of each value, not the solver's
 //!    √ε steps (a step that straddles a stick–slip switch reports a jump as a slope); a parameter
 //!    whose column is exactly zero is reported as unconstrained and left out.
@@ -127,6 +128,16 @@ pub trait Objective: Sync {
     fn gating(&self) -> &'static [&'static str] {
         &[]
     }
+    /// The Jacobian of [`Objective::raw_residuals`] with respect to the free parameters `free`
+    /// (SI, one column each, in that order) at `p`, for objectives whose model has sensitivities;
+    /// `None`, the default, has the solver take finite differences.
+    fn jacobian(
+        &self,
+        _p: &ParamSet,
+        _free: &[&str],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        None
+    }
     /// The model's predictions (SI) at the data points, per block (for reports).
     ///
     /// # Errors
@@ -185,6 +196,33 @@ impl Residuals for Weighted<'_> {
         } else {
             Err(EvalError("non-finite residual".into()))
         }
+    }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let p = match self.base.with_free(x) {
+            Ok(p) => p,
+            Err(e) => return Some(Err(EvalError(e.to_string()))),
+        };
+        let free = self.base.free_names();
+        let raw = match self.objective.jacobian(&p, &free)? {
+            Ok(j) => j,
+            Err(e) => return Some(Err(e)),
+        };
+        if raw.shape() != (self.weights.len(), x.len()) {
+            return Some(Err(EvalError("Jacobian of the wrong shape".into())));
+        }
+        let mut jac = nalgebra::DMatrix::zeros(self.len(), x.len());
+        for (i, w) in self.weights.iter().enumerate() {
+            for j in 0..x.len() {
+                jac[(i, j)] = raw[(i, j)] * w;
+            }
+        }
+        for (k, (j, _, sd)) in self.priors.iter().enumerate() {
+            jac[(self.weights.len() + k, *j)] = 1.0 / sd;
+        }
+        Some(Ok(jac))
     }
 }
 
@@ -940,6 +978,19 @@ impl Residuals for Pinned<'_> {
     fn eval(&self, x: &[f64], out: &mut [f64]) -> std::result::Result<(), EvalError> {
         self.f.eval(&self.full(x), out)
     }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let kept: Vec<usize> = (0..self.dim)
+            .filter(|i| !self.fixed.iter().any(|(j, _)| j == i))
+            .collect();
+        Some(
+            self.f
+                .jacobian(&self.full(x))?
+                .map(|j| j.select_columns(kept.iter())),
+        )
+    }
 }
 
 /// One point of a profile: the pinned value, the least cost over the other parameters, and the
@@ -1389,6 +1440,17 @@ impl Residuals for Counted<'_> {
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         (self.progress)(n + 1);
         self.inner.eval(x, out)
+    }
+    fn jacobian(
+        &self,
+        x: &[f64],
+    ) -> Option<std::result::Result<nalgebra::DMatrix<f64>, EvalError>> {
+        let jac = self.inner.jacobian(x)?;
+        let n = self
+            .count
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        (self.progress)(n + 1);
+        Some(jac)
     }
 }
 
