@@ -9,6 +9,11 @@
 //! on [`Dual`], and cannot drift from the value it differentiates. The `f64` instantiation
 //! performs the same operations in the same order as before, so plain runs are unchanged to the
 //! bit.
+//!
+//! Hand-written rather than taken from `num-dual` or `hyperdual`: their vector duals are built
+//! on nalgebra versions other than the crate's 0.34 (num-dual 0.9 on 0.32, hyperdual 1.5 pinned
+//! to =0.35), so either would compile a second nalgebra for what is here a few hundred lines of
+//! fixed-width arithmetic with the handful of functions the snake uses.
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
