@@ -107,6 +107,8 @@ const FINE: usize = K * SUB + 1;
 const N: usize = 3 * K;
 /// Segments per culling box when searching for the closest point.
 const CHUNK: usize = 8;
+/// Culling boxes per edge.
+const CHUNKS: usize = (FINE - 1).div_ceil(CHUNK);
 /// Newton iterations per solve.
 const MAX_ITER: usize = 40;
 /// Newton iterations per branch knot: from the predictor a knot converges in a few; one that
@@ -414,18 +416,29 @@ fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
     }
 }
 
-/// `sin(x)/x`, exact at 0.
-fn sinc(x: f64) -> f64 {
-    if x.abs() < 1e-4 {
-        1.0 - x * x / 6.0
+/// The derivative of [`curvature_law`] with respect to `p_eff` (1/(m·Pa)): 1/f′(κ) on the
+/// cubic, 0 in the dead zone, 1/K_out on the outward branch.
+fn law_slope(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
+    let c0 = f.c[0];
+    if p_eff > c0 {
+        1.0 / f.slope(f.curvature(p_eff))
+    } else if p_eff >= p.min(c0) {
+        0.0
     } else {
-        x.sin() / x
+        1.0 / k_out
     }
+}
+
+/// Edge–edge contact of a shape: each sample's penetration depth (m), and for a sample in
+/// contact the edge and segment it penetrates deepest.
+struct Contacts {
+    depth: [[f64; FINE]; 3],
+    with: [[Option<(usize, usize)>; FINE]; 3],
 }
 
 /// A closed shape: the samples of each edge in the construction frame.
 struct Geometry {
-    fine: [Vec<Point>; 3],
+    fine: [[Point; FINE]; 3],
 }
 
 impl Geometry {
@@ -482,31 +495,39 @@ impl System {
     }
 
     /// Builds the closed shape for `kappa`; `None` when the chords cannot close.
+    ///
+    /// Each edge is integrated sub-sample by sub-sample: a sub-arc of curvature κ and length ℓ
+    /// is the chord `ℓ·sinc(κℓ/2)` turned by κℓ/2 from the tangent, so one (cos, sin) pair of
+    /// κℓ/2 per segment rotates the tangent through all its sub-samples (the same points as
+    /// integrating each from the segment's start, to rounding, at one `sin_cos` per segment
+    /// instead of three trigonometric calls per sample).
     fn geometry(&self, kappa: &[f64]) -> Option<Geometry> {
-        let h = self.length / K as f64;
-        let sub = h / SUB as f64;
-        let mut local: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        for (i, pts) in local.iter_mut().enumerate() {
-            pts.reserve(FINE);
-            let (mut theta, mut x, mut y) = (0.0_f64, 0.0_f64, 0.0_f64);
-            pts.push([0.0, 0.0]);
-            for &k in kappa.get(i * K..(i + 1) * K)? {
-                for m in 1..=SUB {
-                    let l = sub * m as f64;
-                    let (half, c) = (0.5 * k * l, l * sinc(0.5 * k * l));
-                    let a = theta + half;
-                    pts.push([x + c * a.cos(), y + c * a.sin()]);
+        let sub = self.length / (K * SUB) as f64;
+        let mut fine = [[[0.0; 2]; FINE]; 3];
+        for (i, pts) in fine.iter_mut().enumerate() {
+            // Tangent direction and position.
+            let (mut tx, mut ty, mut x, mut y) = (1.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+            for (j, &k) in kappa.get(i * K..(i + 1) * K)?.iter().enumerate() {
+                let half = 0.5 * k * sub;
+                let (sn, cs) = half.sin_cos();
+                let c = if half.abs() < 1e-4 {
+                    sub * (1.0 - half * half / 6.0)
+                } else {
+                    sub * sn / half
+                };
+                for q in 1..=SUB {
+                    // The chord's direction, then the tangent at the sub-sample's end.
+                    let (cx, cy) = (tx * cs - ty * sn, tx * sn + ty * cs);
+                    x += c * cx;
+                    y += c * cy;
+                    (tx, ty) = (cx * cs - cy * sn, cx * sn + cy * cs);
+                    pts[j * SUB + q] = [x, y];
                 }
-                let half = 0.5 * k * h;
-                let c = h * sinc(half);
-                x += c * (theta + half).cos();
-                y += c * (theta + half).sin();
-                theta += k * h;
             }
         }
-        let chord = |i: usize| -> Point { local[i].last().copied().unwrap_or([0.0, 0.0]) };
-        let d: Vec<f64> = (0..3).map(|i| chord(i)[0].hypot(chord(i)[1])).collect();
-        let (d1, d2, d3) = (d[0], d[1], d[2]);
+        let chord = |i: usize| -> Point { fine[i][FINE - 1] };
+        let d = [0, 1, 2].map(|i| chord(i)[0].hypot(chord(i)[1]));
+        let [d1, d2, d3] = d;
         let tiny = 1e-9 * self.length;
         if !(d1 > tiny && d2 > tiny && d3 > tiny) {
             return None;
@@ -517,64 +538,69 @@ impl System {
             return None;
         }
         let corners = [[0.0, 0.0], [d1, 0.0], [x3, -y3sq.sqrt()]];
-        let mut fine: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        for i in 0..3 {
+        for (i, pts) in fine.iter_mut().enumerate() {
             let (a, b) = (corners[i], corners[(i + 1) % 3]);
-            let c = chord(i);
-            let psi = (b[1] - a[1]).atan2(b[0] - a[0]) - c[1].atan2(c[0]);
-            let (s, co) = psi.sin_cos();
-            fine[i] = local[i]
-                .iter()
-                .map(|p| [a[0] + co * p[0] - s * p[1], a[1] + s * p[0] + co * p[1]])
-                .collect();
+            // The rotation taking the chord c onto the side b − a (both of length D_i):
+            // cos = c·(b − a)/D², sin = c × (b − a)/D².
+            let c = pts[FINE - 1];
+            let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
+            let d2 = d[i] * d[i];
+            let (co, sn) = ((c[0] * ux + c[1] * uy) / d2, (c[0] * uy - c[1] * ux) / d2);
+            for p in pts.iter_mut() {
+                *p = [a[0] + co * p[0] - sn * p[1], a[1] + sn * p[0] + co * p[1]];
+            }
             // The rotation lands the end on the next corner up to rounding; make it exact so
             // adjacent edges share their corner.
-            if let Some(last) = fine[i].last_mut() {
-                *last = b;
-            }
+            pts[FINE - 1] = b;
         }
         Some(Geometry { fine })
     }
 
-    /// Penetration depths of every sample of every edge into the other two edges (m).
-    fn penetrations(&self, geo: &Geometry) -> [Vec<f64>; 3] {
+    /// Penetration depths of every sample of every edge into the other two edges (m), and for
+    /// each sample in contact the edge and segment of the deepest one.
+    fn penetrations(&self, geo: &Geometry) -> Contacts {
         let cutoff = 0.1 * self.length;
-        let boxes: Vec<Vec<Aabb>> = geo
-            .fine
-            .iter()
-            .map(|e| {
-                e.windows(CHUNK + 1)
-                    .step_by(CHUNK)
-                    .map(|w| {
-                        let mut lo = w[0];
-                        let mut hi = w[0];
-                        for p in w {
-                            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-                            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
-                        }
-                        Aabb { lo, hi }
-                    })
-                    .collect()
+        let boxes: [[Aabb; CHUNKS]; 3] = [0, 1, 2].map(|i| {
+            let e = &geo.fine[i];
+            std::array::from_fn(|c| {
+                let run = &e[c * CHUNK..=((c + 1) * CHUNK).min(FINE - 1)];
+                let (mut lo, mut hi) = (run[0], run[0]);
+                for p in run {
+                    lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                    hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+                }
+                Aabb { lo, hi }
             })
-            .collect();
+        });
         let cut2 = cutoff * cutoff;
-        let mut out: [Vec<f64>; 3] = [vec![0.0; FINE], vec![0.0; FINE], vec![0.0; FINE]];
-        let mut near: Vec<usize> = Vec::with_capacity(boxes.first().map_or(0, Vec::len));
+        let mut out = Contacts {
+            depth: [[0.0; FINE]; 3],
+            with: [[None; FINE]; 3],
+        };
+        let mut near = [0usize; CHUNKS];
         for i in 0..3 {
             for (ci, bi) in boxes[i].iter().enumerate() {
                 let first = ci * CHUNK;
                 let last = (first + CHUNK).min(FINE - 1);
                 for j in (0..3).filter(|&j| j != i) {
                     // Only chunks of edge j within the cutoff of this chunk can be in contact.
-                    near.clear();
-                    near.extend((0..boxes[j].len()).filter(|&cj| bi.gap2(&boxes[j][cj]) < cut2));
-                    if near.is_empty() {
+                    let mut n = 0;
+                    for (cj, bj) in boxes[j].iter().enumerate() {
+                        if bi.gap2(bj) < cut2 {
+                            near[n] = cj;
+                            n += 1;
+                        }
+                    }
+                    if n == 0 {
                         continue;
                     }
-                    let samples = geo.fine[i][first..=last].iter();
-                    for (o, &p) in out[i][first..=last].iter_mut().zip(samples) {
-                        let d = penetration(p, &geo.fine[j], &boxes[j], &near, cut2);
-                        *o = o.max(d);
+                    for m in first..=last {
+                        let p = geo.fine[i][m];
+                        let (d, s) = penetration(p, &geo.fine[j], &boxes[j], &near[..n], cut2);
+                        if d > out.depth[i][m] {
+                            out.depth[i][m] = d;
+                            out.with[i][m] = Some((j, s));
+                        }
                     }
                 }
             }
@@ -582,59 +608,116 @@ impl System {
         out
     }
 
+    /// The depths of the contacts `held` (each to the feature it had) in the shape `geo`.
+    fn held_depths(&self, geo: &Geometry, held: &Contacts) -> [[f64; FINE]; 3] {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|m| match held.with[i][m] {
+                Some((j, s)) => held_penetration(geo.fine[i][m], &geo.fine[j], s),
+                None => 0.0,
+            })
+        })
+    }
+
+    /// `M/S_p` (Pa) at each segment's midpoint of an edge loaded by the depths `q` (eq. 15 by
+    /// trapezoidal double integrals on the samples); `None` for an unloaded edge.
+    fn moments(&self, q: &[f64; FINE]) -> Option<[f64; K]> {
+        if !q.iter().any(|&v| v > 0.0) {
+            return None;
+        }
+        let ds = self.length / (K * SUB) as f64;
+        let (mut i1, mut i2) = ([0.0; FINE], [0.0; FINE]);
+        for m in 1..FINE {
+            i1[m] = i1[m - 1] + 0.5 * ds * (q[m - 1] + q[m]);
+            i2[m] = i2[m - 1] + 0.5 * ds * (i1[m - 1] + i1[m]);
+        }
+        let total = i2[FINE - 1];
+        Some(std::array::from_fn(|j| {
+            let mid = j * SUB + SUB / 2;
+            let s = mid as f64 * ds;
+            self.ratio * (s / self.length * total - i2[mid])
+        }))
+    }
+
     /// The residual `κ − law(P, P − M/S_p)`; `None` when the shape does not close.
     fn residual(&self, kappa: &[f64]) -> Option<DVector<f64>> {
         let geo = self.geometry(kappa)?;
-        let delta = self.penetrations(&geo);
-        let ds = self.length / (K * SUB) as f64;
+        let contacts = self.penetrations(&geo);
         let mut r = DVector::zeros(N);
-        let mut i1 = vec![0.0; FINE];
-        let mut i2 = vec![0.0; FINE];
         for i in 0..3 {
-            let q = &delta[i];
-            let loaded = q.iter().any(|&v| v > 0.0);
-            if loaded {
-                for m in 1..FINE {
-                    i1[m] = i1[m - 1] + 0.5 * ds * (q[m - 1] + q[m]);
-                    i2[m] = i2[m - 1] + 0.5 * ds * (i1[m - 1] + i1[m]);
+            let p = self.pressures[i];
+            let rows = i * K..(i + 1) * K;
+            match self.moments(&contacts.depth[i]) {
+                Some(m) => {
+                    for (j, r) in r.as_mut_slice()[rows.clone()].iter_mut().enumerate() {
+                        *r = kappa[i * K + j] - curvature_law(&self.f, self.k_out, p, p - m[j]);
+                    }
                 }
-            }
-            let total = i2[FINE - 1];
-            for j in 0..K {
-                let mid = j * SUB + SUB / 2;
-                let m_over_sp = if loaded {
-                    let s = mid as f64 * ds;
-                    self.ratio * (s / self.length * total - i2[mid])
-                } else {
-                    0.0
-                };
-                let p = self.pressures[i];
-                let target = curvature_law(&self.f, self.k_out, p, p - m_over_sp);
-                r[i * K + j] = kappa[i * K + j] - target;
+                None => {
+                    // Unloaded: every segment at the free curvature of P.
+                    let free = curvature_law(&self.f, self.k_out, p, p);
+                    for (r, k) in r.as_mut_slice()[rows.clone()].iter_mut().zip(&kappa[rows]) {
+                        *r = k - free;
+                    }
+                }
             }
         }
         Some(r)
     }
 
-    /// Forward-difference Jacobian of the residual at `x` (backward where forward does not close),
-    /// its columns in parallel: each is an independent residual evaluation.
-    fn jacobian(&self, x: &[f64], f0: &DVector<f64>) -> Option<DMatrix<f64>> {
-        let columns: Option<Vec<DVector<f64>>> = (0..N)
+    /// The Jacobian of the residual at `x` with the contacts held to the samples and features
+    /// they have at `x`: forward differences of the shape (backward where forward does not
+    /// close), the moments linear in the depths, and the law's derivative in closed form.
+    ///
+    /// Rows of an edge without contact are the identity (its curvatures do not depend on the
+    /// shape). Holding the contact set gives the Jacobian of the smooth piece the iterate is
+    /// on, where differencing the full residual also picks up samples entering or leaving
+    /// contact; and a column then costs a shape and the held contacts' distances, not a
+    /// residual with its contact search and 3K law inversions (≈ 20× cheaper, measured).
+    fn jacobian(&self, x: &[f64]) -> Option<DMatrix<f64>> {
+        let geo = self.geometry(x)?;
+        let contacts = self.penetrations(&geo);
+        let depth0 = self.held_depths(&geo, &contacts);
+        let base = depth0.map(|q| self.moments(&q));
+        // d law / d P_eff at each loaded segment.
+        let slope: [Option<[f64; K]>; 3] = [0, 1, 2].map(|i| {
+            let p = self.pressures[i];
+            base[i].map(|m| std::array::from_fn(|j| law_slope(&self.f, self.k_out, p, p - m[j])))
+        });
+        let columns: Option<Vec<Vec<f64>>> = (0..N)
             .into_par_iter()
-            .map(|k| {
+            .map(|c| {
+                let mut col = vec![0.0; N];
+                col[c] = 1.0;
+                if slope.iter().all(Option::is_none) {
+                    return Some(col);
+                }
                 let mut xp = x.to_vec();
-                let h = 1e-7 * (x[k].abs() + 1.0 / self.length);
-                xp[k] = x[k] + h;
-                match self.residual(&xp) {
-                    Some(f1) => Some((f1 - f0) / h),
+                let mut h = 1e-7 * (x[c].abs() + 1.0 / self.length);
+                xp[c] = x[c] + h;
+                let geo = match self.geometry(&xp) {
+                    Some(g) => g,
                     None => {
-                        xp[k] = x[k] - h;
-                        Some((f0 - self.residual(&xp)?) / h)
+                        h = -h;
+                        xp[c] = x[c] + h;
+                        self.geometry(&xp)?
+                    }
+                };
+                let depth = self.held_depths(&geo, &contacts);
+                for i in 0..3 {
+                    let (Some(s), Some(m0)) = (&slope[i], &base[i]) else {
+                        continue;
+                    };
+                    let m1 = self.moments(&depth[i]).unwrap_or([0.0; K]);
+                    for j in 0..K {
+                        // F = κ − law(P − M/S_p): ∂F/∂κ_c = e_c + law′·∂(M/S_p)/∂κ_c.
+                        col[i * K + j] += s[j] * (m1[j] - m0[j]) / h;
                     }
                 }
+                Some(col)
             })
             .collect();
-        Some(DMatrix::from_columns(&columns?))
+        let columns = columns?;
+        Some(DMatrix::from_fn(N, N, |r, c| columns[c][r]))
     }
 
     /// Newton–Broyden with backtracking from `x` at the current pressures, carrying the inverse
@@ -661,7 +744,7 @@ impl System {
                 Some(h) => h,
                 None => {
                     fresh = true;
-                    self.jacobian(x.as_slice(), &f)?.try_inverse()?
+                    self.jacobian(x.as_slice())?.try_inverse()?
                 }
             };
             let dx = -(&h * &f);
@@ -873,36 +956,92 @@ impl System {
     }
 }
 
-/// Penetration of `p` past the sampled edge `edge` towards its exterior (m); 0 when `p` is on the
-/// interior side, beyond the edge's ends, or farther than √`cut2`. Only the chunks `near` of
-/// `edge` (boxes `boxes`) are searched.
-fn penetration(p: Point, edge: &[Point], boxes: &[Aabb], near: &[usize], cut2: f64) -> f64 {
-    let mut best = cut2;
-    // (segment index, clamped parameter) of the closest point found so far.
-    let mut hit: Option<(usize, f64)> = None;
-    for &b in near {
-        if boxes[b].distance2(p) >= best {
+/// Updates `best` (a squared distance) and `hit` (segment, clamped parameter) with the closest
+/// point to `p` on segments `segs` of `edge` that is nearer than √`best`.
+fn closest(
+    p: Point,
+    edge: &[Point],
+    segs: std::ops::Range<usize>,
+    best: &mut f64,
+    hit: &mut Option<(usize, f64)>,
+) {
+    for s in segs {
+        let (a, e) = (edge[s], edge[s + 1]);
+        let (tx, ty) = (e[0] - a[0], e[1] - a[1]);
+        let len2 = tx * tx + ty * ty;
+        if len2 <= 0.0 {
             continue;
         }
-        let first = b * CHUNK;
-        let last = (first + CHUNK).min(edge.len() - 1);
-        for s in first..last {
-            let (a, e) = (edge[s], edge[s + 1]);
-            let (tx, ty) = (e[0] - a[0], e[1] - a[1]);
-            let len2 = tx * tx + ty * ty;
-            if len2 <= 0.0 {
-                continue;
-            }
-            let u = (((p[0] - a[0]) * tx + (p[1] - a[1]) * ty) / len2).clamp(0.0, 1.0);
-            let (dx, dy) = (p[0] - a[0] - u * tx, p[1] - a[1] - u * ty);
-            let dist2 = dx * dx + dy * dy;
-            if dist2 < best {
-                best = dist2;
-                hit = Some((s, u));
-            }
+        let u = (((p[0] - a[0]) * tx + (p[1] - a[1]) * ty) / len2).clamp(0.0, 1.0);
+        let (dx, dy) = (p[0] - a[0] - u * tx, p[1] - a[1] - u * ty);
+        let dist2 = dx * dx + dy * dy;
+        if dist2 < *best {
+            *best = dist2;
+            *hit = Some((s, u));
         }
     }
-    let Some((s, u)) = hit else { return 0.0 };
+}
+
+/// Penetration of `p` past the sampled edge `edge` towards its exterior (m) and the segment of
+/// its closest point; 0 when `p` is on the interior side, beyond the edge's ends, or farther
+/// than √`cut2`. Only the chunks `near` of `edge` (boxes `boxes`) are searched, the nearest box
+/// first: the closest segment found in it usually bounds the search so that the other boxes
+/// are skipped on their box distance alone (near a shared corner every chunk of the other edge
+/// within the cutoff is "near").
+fn penetration(
+    p: Point,
+    edge: &[Point],
+    boxes: &[Aabb],
+    near: &[usize],
+    cut2: f64,
+) -> (f64, usize) {
+    let mut best = cut2;
+    let mut hit: Option<(usize, f64)> = None;
+    let chunk = |b: usize| b * CHUNK..((b + 1) * CHUNK).min(edge.len() - 1);
+    let mut gaps = [0.0; CHUNKS];
+    let mut nearest = None;
+    for (g, &b) in gaps.iter_mut().zip(near) {
+        *g = boxes[b].distance2(p);
+        if *g < best && nearest.is_none_or(|(_, d)| *g < d) {
+            nearest = Some((b, *g));
+        }
+    }
+    let Some((first, _)) = nearest else {
+        return (0.0, 0);
+    };
+    closest(p, edge, chunk(first), &mut best, &mut hit);
+    for (&g, &b) in gaps.iter().zip(near) {
+        if b != first && g < best {
+            closest(p, edge, chunk(b), &mut best, &mut hit);
+        }
+    }
+    match hit {
+        Some((s, u)) => (depth(p, edge, s, u, best), s),
+        None => (0.0, 0),
+    }
+}
+
+/// Penetration (m) of `p` into `edge` restricted to segment `s` and its two neighbours: the
+/// contact of a sample held to the closest feature it had, for the Jacobian (a perturbation
+/// moves the closest point by far less than a segment).
+fn held_penetration(p: Point, edge: &[Point], s: usize) -> f64 {
+    let (mut best, mut hit) = (f64::INFINITY, None);
+    closest(
+        p,
+        edge,
+        s.saturating_sub(1)..(s + 2).min(edge.len() - 1),
+        &mut best,
+        &mut hit,
+    );
+    match hit {
+        Some((s, u)) => depth(p, edge, s, u, best),
+        None => 0.0,
+    }
+}
+
+/// The signed part of [`penetration`]: `p` at squared distance `dist2` from its closest point
+/// (segment `s`, parameter `u`) of `edge`; 0 at an end of the edge or on its interior side.
+fn depth(p: Point, edge: &[Point], s: usize, u: f64, dist2: f64) -> f64 {
     let segs = edge.len() - 1;
     let normal = |k: usize| -> Point {
         let (a, e) = (edge[k], edge[k + 1]);
@@ -932,7 +1071,7 @@ fn penetration(p: Point, edge: &[Point], boxes: &[Aabb], near: &[usize], cut2: f
     };
     let side = (p[0] - c[0]) * n[0] + (p[1] - c[1]) * n[1];
     if side > 0.0 {
-        best.sqrt()
+        dist2.sqrt()
     } else {
         0.0
     }
