@@ -115,8 +115,15 @@ const MAX_ITER: usize = 40;
 /// does not is cheaper retried at half the spacing (near lost closure that saves ≈ 5k
 /// residuals a table).
 const BRANCH_ITER: usize = 12;
+/// Newton iterations per branch knot once a knot has failed.
+const LOCATE_ITER: usize = 6;
 /// Step halvings in the line search.
 const MAX_HALVINGS: usize = 12;
+/// Resolution (Pa along the segment) to which a branch locates where closure is lost.
+const CLOSURE_TOL: f64 = 1.0;
+/// Failed solves a branch may spend locating where closure is lost (halving a 5-kPa step to
+/// 1 Pa takes 13).
+const MAX_FAILS: usize = 16;
 /// Halvings of a pressure increment before giving up.
 const MAX_SPLITS: usize = 4;
 
@@ -241,7 +248,14 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
                         Source::Forward(b)
                     }
                     _ if state.blocked.is_none() => {
-                        branches.push(sys.branch(&state, from, to));
+                        // The ramp weights of this phase's samples, where the table reads it.
+                        let mut grid: Vec<f64> = (k..=steps)
+                            .map(|q| schedule.phase_at(duration * q as f64 / steps as f64))
+                            .take_while(|(j, _)| *j == i)
+                            .map(|(_, w)| w)
+                            .collect();
+                        grid.dedup();
+                        branches.push(sys.branch(&state, from, to, &grid));
                         Source::Forward(branches.len() - 1)
                     }
                     _ => Source::Samples,
@@ -798,7 +812,7 @@ impl System {
     /// stays near [`KNOT_TOL`]/8. A failed knot is retried at half the spacing, and the spacing
     /// never grows again; at the [`MAX_SPLITS`]-th failure closure counts as lost at the last
     /// knot.
-    fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3]) -> Branch {
+    fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3], grid: &[f64]) -> Branch {
         let mut sys = System {
             length: self.length,
             f: self.f.clone(),
@@ -826,13 +840,25 @@ impl System {
             .collect();
         kinks.sort_by(f64::total_cmp);
         let mut jacobian = start.jacobian.clone();
-        let (mut lambda, mut step, mut splits) = (0.0, most, 0);
+        // After a failed solve closure is near: the spacing no longer grows.
+        let (mut lambda, mut step, mut fails) = (0.0, most, 0);
         while lambda < 1.0 {
             let mut next = if lambda + step > 1.0 - 1e-9 {
                 1.0
             } else {
                 lambda + step
             };
+            if fails == 0 {
+                // Knots on the samples: the last one within the step, or the next one when the
+                // step falls short of it (no sample in between needs a finer knot).
+                let after = grid.partition_point(|&g| g <= lambda + 1e-12);
+                let within = grid.partition_point(|&g| g <= next + 1e-12);
+                if within > after {
+                    next = grid[within - 1];
+                } else if after < grid.len() {
+                    next = grid[after];
+                }
+            }
             let kink = kinks
                 .iter()
                 .copied()
@@ -852,7 +878,10 @@ impl System {
                     .collect()
             });
             let from_here: &[f64] = guess.as_deref().unwrap_or(last);
-            let solved = sys.newton(from_here, jacobian.clone(), BRANCH_ITER);
+            // Near lost closure a knot that converges does so from its close predictor in a few
+            // iterations; the cap keeps the failures that locate it cheap.
+            let iterations = if fails == 0 { BRANCH_ITER } else { LOCATE_ITER };
+            let solved = sys.newton(from_here, jacobian.clone(), iterations);
             match solved {
                 Some((kappa, inv)) => {
                     let error = guess.as_ref().map_or(0.0, |g| {
@@ -865,9 +894,9 @@ impl System {
                     } else {
                         2.0
                     };
-                    // After a failure the spacing only shrinks: closure is near.
-                    let grow = if splits > 0 { grow.min(1.0) } else { grow };
-                    step = (step * grow).min(most);
+                    if fails == 0 {
+                        step = ((next - lambda) * grow).min(most);
+                    }
                     jacobian = inv;
                     lambda = next;
                     out.lambda.push(next);
@@ -876,12 +905,14 @@ impl System {
                         out.breaks.push(out.lambda.len() - 1);
                     }
                 }
-                None if splits < MAX_SPLITS => {
-                    splits += 1;
-                    step *= 0.5;
+                None => {
+                    fails += 1;
+                    step = 0.5 * (next - lambda);
                     jacobian = None;
+                    if step * span <= CLOSURE_TOL || fails > MAX_FAILS {
+                        break;
+                    }
                 }
-                None => break,
             }
         }
         let m = out.lambda.len();
