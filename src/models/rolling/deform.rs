@@ -738,12 +738,14 @@ impl System {
     /// Jacobian `inv`: a fresh one is inverted once, and Broyden's good update is applied to the
     /// inverse by Sherman–Morrison, H += (s − H·y)·sᵀH / (sᵀH·y), which equals updating J by
     /// (y − J·s)·sᵀ/(sᵀs) and solving, at O(N²) instead of an O(N³) factorisation per iteration.
-    /// At most `max_iter` iterations.
+    /// At most `max_iter` iterations; with `refresh` false a step that fails on a carried
+    /// Jacobian fails the solve instead of recomputing it.
     fn newton(
         &self,
         x: &[f64],
         inv: Option<DMatrix<f64>>,
         max_iter: usize,
+        refresh: bool,
     ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
         let tol = 1e-6 / self.length;
         let mut x = DVector::from_column_slice(x);
@@ -785,15 +787,16 @@ impl System {
                     let denom = s.dot(&hy);
                     let mut h = h;
                     if denom.is_finite() && denom != 0.0 {
-                        let sh = s.transpose() * &h;
-                        h += (s - hy) * sh / denom;
+                        // In place, as the rank-one update it is: H += (s − H·y)·(Hᵀs)ᵀ/denom.
+                        let hts = h.tr_mul(&s);
+                        h.ger(1.0 / denom, &(s - hy), &hts, 1.0);
                     }
                     inv = Some(h);
                     x = xt;
                     f = ft;
                     fresh = false;
                 }
-                None if !fresh => {
+                None if !fresh && refresh => {
                     // A stale Jacobian misled the step: recompute it and retry.
                     inv = None;
                 }
@@ -840,6 +843,8 @@ impl System {
             .collect();
         kinks.sort_by(f64::total_cmp);
         let mut jacobian = start.jacobian.clone();
+        // The inverse Jacobian at the last knot once a solve has failed.
+        let mut located: Option<DMatrix<f64>> = None;
         // After a failed solve closure is near: the spacing no longer grows.
         let (mut lambda, mut step, mut fails) = (0.0, most, 0);
         while lambda < 1.0 {
@@ -850,12 +855,13 @@ impl System {
             };
             if fails == 0 {
                 // Knots on the samples: the last one within the step, or the next one when the
-                // step falls short of it (no sample in between needs a finer knot).
+                // step falls short of it (no sample in between needs a finer knot) and it is
+                // within MAX_STEP.
                 let after = grid.partition_point(|&g| g <= lambda + 1e-12);
                 let within = grid.partition_point(|&g| g <= next + 1e-12);
                 if within > after {
                     next = grid[within - 1];
-                } else if after < grid.len() {
+                } else if after < grid.len() && grid[after] <= lambda + most {
                     next = grid[after];
                 }
             }
@@ -878,10 +884,14 @@ impl System {
                     .collect()
             });
             let from_here: &[f64] = guess.as_deref().unwrap_or(last);
-            // Near lost closure a knot that converges does so from its close predictor in a few
-            // iterations; the cap keeps the failures that locate it cheap.
-            let iterations = if fails == 0 { BRANCH_ITER } else { LOCATE_ITER };
-            let solved = sys.newton(from_here, jacobian.clone(), iterations);
+            // Near lost closure a knot that converges does so from its close predictor and the
+            // last knot's Jacobian in a few iterations; the caps keep the failures that locate
+            // it cheap.
+            let solved = if fails == 0 {
+                sys.newton(from_here, jacobian.take(), BRANCH_ITER, true)
+            } else {
+                sys.newton(from_here, located.clone(), LOCATE_ITER, false)
+            };
             match solved {
                 Some((kappa, inv)) => {
                     let error = guess.as_ref().map_or(0.0, |g| {
@@ -896,6 +906,8 @@ impl System {
                     };
                     if fails == 0 {
                         step = ((next - lambda) * grow).min(most);
+                    } else {
+                        located.clone_from(&inv);
                     }
                     jacobian = inv;
                     lambda = next;
@@ -908,9 +920,14 @@ impl System {
                 None => {
                     fails += 1;
                     step = 0.5 * (next - lambda);
-                    jacobian = None;
                     if step * span <= CLOSURE_TOL || fails > MAX_FAILS {
                         break;
+                    }
+                    if located.is_none() {
+                        // One fresh Jacobian at the last knot serves the solves that follow.
+                        sys.pressures = [0, 1, 2].map(|i| from[i] + (to[i] - from[i]) * lambda);
+                        let last = &out.kappa[out.kappa.len() - 1];
+                        located = sys.jacobian(last).and_then(|j| j.try_inverse());
                     }
                 }
             }
@@ -958,7 +975,7 @@ impl System {
                 [0, 1, 2].map(|i| from[i] + delta[i] * next_u)
             };
             sys.pressures = p;
-            match sys.newton(&state.kappa, state.jacobian.clone(), MAX_ITER) {
+            match sys.newton(&state.kappa, state.jacobian.take(), MAX_ITER, true) {
                 Some((kappa, jacobian)) => {
                     state = State {
                         pressures: p,
@@ -1419,7 +1436,7 @@ mod tests {
             "{}",
             free[K] * 0.2 * 180.0 / PI
         );
-        match sys.newton(&free, None, MAX_ITER) {
+        match sys.newton(&free, None, MAX_ITER, true) {
             None => eprintln!("cold start: no convergence"),
             Some((kappa, _)) => {
                 let cold = State {
