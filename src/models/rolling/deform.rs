@@ -430,6 +430,31 @@ fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
     }
 }
 
+/// [`curvature_law`] with the cubic inverted by Newton's method from `guess` (the segment's
+/// current curvature, which near convergence is the answer: two or three iterations instead of
+/// the bracketing inversion's ten or more); the bracketing inversion when that does not
+/// converge.
+fn curvature_law_near(f: &CubicFit, k_out: f64, p: f64, p_eff: f64, guess: f64) -> f64 {
+    if p_eff > f.c[0] && guess > 0.0 {
+        let mut k = guess;
+        for _ in 0..8 {
+            let d = f.slope(k);
+            if d.is_nan() || d <= 0.0 {
+                break;
+            }
+            let step = (f.pressure(k) - p_eff) / d;
+            k -= step;
+            if k.is_nan() || k <= 0.0 {
+                break;
+            }
+            if step.abs() <= 4.0 * f64::EPSILON * k {
+                return k;
+            }
+        }
+    }
+    curvature_law(f, k_out, p, p_eff)
+}
+
 /// The derivative of [`curvature_law`] with respect to `p_eff` (1/(m·Pa)): 1/f′(κ) on the
 /// cubic, 0 in the dead zone, 1/K_out on the outward branch.
 fn law_slope(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
@@ -540,7 +565,7 @@ impl System {
             }
         }
         let chord = |i: usize| -> Point { fine[i][FINE - 1] };
-        let d = [0, 1, 2].map(|i| chord(i)[0].hypot(chord(i)[1]));
+        let d = [0, 1, 2].map(|i| (chord(i)[0] * chord(i)[0] + chord(i)[1] * chord(i)[1]).sqrt());
         let [d1, d2, d3] = d;
         let tiny = 1e-9 * self.length;
         if !(d1 > tiny && d2 > tiny && d3 > tiny) {
@@ -663,7 +688,8 @@ impl System {
             match self.moments(&contacts.depth[i]) {
                 Some(m) => {
                     for (j, r) in r.as_mut_slice()[rows.clone()].iter_mut().enumerate() {
-                        *r = kappa[i * K + j] - curvature_law(&self.f, self.k_out, p, p - m[j]);
+                        let k = kappa[i * K + j];
+                        *r = k - curvature_law_near(&self.f, self.k_out, p, p - m[j], k);
                     }
                 }
                 None => {
@@ -1091,11 +1117,16 @@ fn held_penetration(p: Point, edge: &[Point], s: usize) -> f64 {
 /// (segment `s`, parameter `u`) of `edge`; 0 at an end of the edge or on its interior side.
 fn depth(p: Point, edge: &[Point], s: usize, u: f64, dist2: f64) -> f64 {
     let segs = edge.len() - 1;
-    let normal = |k: usize| -> Point {
+    // Left of the clockwise traversal: the exterior. Unit length only where two are summed
+    // (a vertex's pseudo-normal); on a segment only the side matters.
+    let outward = |k: usize| -> Point {
         let (a, e) = (edge[k], edge[k + 1]);
-        let len = (e[0] - a[0]).hypot(e[1] - a[1]).max(f64::MIN_POSITIVE);
-        // Left of the clockwise traversal: the exterior.
-        [-(e[1] - a[1]) / len, (e[0] - a[0]) / len]
+        [-(e[1] - a[1]), e[0] - a[0]]
+    };
+    let normal = |k: usize| -> Point {
+        let n = outward(k);
+        let len = (n[0] * n[0] + n[1] * n[1]).sqrt().max(f64::MIN_POSITIVE);
+        [n[0] / len, n[1] / len]
     };
     let (c, n) = if u <= 0.0 {
         if s == 0 {
@@ -1114,7 +1145,7 @@ fn depth(p: Point, edge: &[Point], s: usize, u: f64, dist2: f64) -> f64 {
         let e = edge[s + 1];
         (
             [a[0] + u * (e[0] - a[0]), a[1] + u * (e[1] - a[1])],
-            normal(s),
+            outward(s),
         )
     };
     let side = (p[0] - c[0]) * n[0] + (p[1] - c[1]) * n[1];
