@@ -30,13 +30,20 @@
 //!   uses M at its midpoint. Self-contact of an edge is not modelled: continuation keeps the
 //!   curl of edge 2 well below a full turn (tested).
 //! - **Solution.** The unknowns are the 3K curvatures; the residual is
-//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with a forward-difference Jacobian (its 3K
-//!   columns evaluated in parallel with rayon), refreshed by Broyden's ("good") update between
-//!   solves and recomputed when a step fails, with backtracking on ‖F‖₂ (Dennis & Schnabel 1996,
-//!   §6.3, §8.1); an iterate whose chords cannot close counts as a failed step. The iteration
-//!   carries the inverse Jacobian and applies Broyden's update to it by Sherman–Morrison (the
-//!   same iterates up to rounding, O(N²) per iteration instead of an LU). Converged when
-//!   ‖F‖∞ ≤ 10⁻⁶/L.
+//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with the Jacobian of the current contact set
+//!   (below), refreshed by Broyden's ("good") update between solves and recomputed when a step
+//!   fails, with backtracking on ‖F‖₂ (Dennis & Schnabel 1996, §6.3, §8.1); an iterate whose
+//!   chords cannot close counts as a failed step. The iteration carries the inverse Jacobian and
+//!   applies Broyden's update to it by Sherman–Morrison (the same iterates up to rounding, O(N²)
+//!   per iteration instead of an LU). Converged when ‖F‖∞ ≤ 10⁻⁶/L.
+//! - **Jacobian.** `∂F/∂κ = I + law′·∂(M/S_p)/∂κ`: the rows of an edge without contact are the
+//!   identity, the moments are linear in the depths, and law′ is known in closed form
+//!   (1/f′(κ) on the cubic, 0 in the dead zone, 1/K_out outwards). Only the depths' dependence
+//!   on the shape is differenced: each of the 3K columns rebuilds the shape and re-measures the
+//!   contacts held to the samples and features they have (a sample's closest segment and its
+//!   neighbours), in parallel with rayon. That is the Jacobian of the smooth piece the iterate
+//!   is on, where differencing the whole residual also saw samples entering or leaving contact,
+//!   and a column costs a shape, not a residual with its contact search and 3K law inversions.
 //! - **Continuation.** The solution follows the pressure history: each solve starts from the
 //!   previous state (curvatures and Jacobian), and a pressure increment is split into pieces of
 //!   at most [`MAX_STEP`] (halved further when a piece does not converge). Without it Newton
@@ -50,12 +57,24 @@
 //!   adaptive knots (at most [`MAX_STEP`] apart; predicted by linear extrapolation through the
 //!   last two knots, the spacing set by the predictor's error; a forced knot where an edge's
 //!   pressure crosses the threshold c0, the law's kink) and interpolates each sample by cubic
-//!   Hermite in λ. A phase that retraces the previous segment backwards (the release after a
-//!   bend, the last release after the first stiffening) reads the same branch backwards:
-//!   continuation back from the branch's end, or from the shape held where closure was lost,
-//!   follows the same branch (the path is reversible, tested). A hold repeats the shape. A phase
-//!   starting from a held shape whose segment is not a retrace falls back to sample-by-sample
-//!   continuation.
+//!   Hermite in λ. Knots sit on the phase's samples: the last sample within the adaptive step,
+//!   or the next sample when the step falls short of it. Contact makes κ(λ) kink wherever a
+//!   sample enters contact, so the predictor's error alone would space the knots finer than
+//!   the samples (≈ 240 knots for phase 2's 175 samples); on the samples a knot is exact and
+//!   no sample needs a finer one. A phase that retraces the previous segment backwards (the
+//!   release after a bend, the last release after the first stiffening) reads the same branch
+//!   backwards: continuation back from the branch's end, or from the shape held where closure
+//!   was lost, follows the same branch (the path is reversible, tested). A hold repeats the
+//!   shape. A phase starting from a held shape whose segment is not a retrace falls back to
+//!   sample-by-sample continuation.
+//! - **Locating lost closure.** A knot that fails halves the spacing, which then never grows
+//!   again; closure counts as lost at the last knot once the spacing is below `CLOSURE_TOL`
+//!   (1 Pa along the segment) or after `MAX_FAILS` failures. The held shape is that last
+//!   knot's, and near the collision the shape moves like the square root of the distance to
+//!   it, so the rolling stage needs it located finely (stopping at 40 Pa instead of 1 Pa moves
+//!   the level stride by −0.27 mm, measured). The failures are kept cheap: from the first one
+//!   on, every solve starts from one fresh Jacobian at the last knot, may not recompute it, and
+//!   has at most 6 iterations; a predictor that does not close fails at its first residual.
 //! # What it gives on the paper schedule (defaults, 5 ms samples)
 //! Construction frame, mm (corner 1 at the origin): 0 s and 5 s undeformed, CoM (100, −57.7),
 //! r_p 81.65; 1 s and 4 s (edge 1 at 0.06 MPa, an arc turning 73°) corner 2 (186.7, 0), corner 3
@@ -63,22 +82,39 @@
 //! corners (198.9, 0), (150.5, −128.6), CoM (102.4, −42.6), r_p 67.85. Edge 2's curl pushes edges
 //! 1 and 3 outwards (their turning goes to −101° and −126°) and the triangle of chords
 //! flattens: at p₂ ≈ 0.19 MPa (t = 1.875 s) corner 3 reaches the line through corners 1 and 2
-//! (corners (167.5, 0), (158.0, −0.1); edge 2 turns 366°, its corners 9.6 mm apart; CoM
+//! (corners (167.5, 0), (158.0, −0.0); edge 2 turns 366°, its corners 9.6 mm apart; CoM
 //! (102.1, −0.8), r_p 57.0) and closure is lost until the release brings p₂ back below that
 //! (t = 3.15 s); the path is reversible (1 s and 4 s agree to 1e-8 m). Largest penetration
 //! 0.48 mm, largest node move between samples 2.9 mm.
 //!
 //! # Cost
-//! The paper table (1001 samples) took 8.7k residual evaluations sample by sample (≈ 1.4 s,
-//! 0.9–1.5 s as measured across schedules). With branches (counted with a residual counter):
-//! phase 1 ≈ 10 residuals (no contact); phase 2 ≈ 2.5k up to closure loss at λ ≈ 0.961, of
-//! which ≈ 0.6k are the 120-residual finite-difference Jacobians, and ≈ 1.8k more in the four
-//! failed knots that locate it; phases 3 and 4 none; phase 5 ≈ 15. ≈ 4.3k residuals in all,
-//! 0.59 s for one `Prepared::new` (timed on this shared 2-core machine at a load average of
-//! ≈ 3). A residual costs ≈ 140 µs, most of it the edge–edge contact search (≈ 70 % by the
-//! earlier counters), so the 0.1-s target needs a cheaper residual as well as fewer of them. Nodes agree with sample-by-sample continuation to 41 µm
-//! (tested, `branch_table_matches_sample_by_sample_continuation`) with the same feasibility
-//! flags.
+//! Sample by sample the paper table (1001 samples) took 8.7k residual evaluations (≈ 1.4 s,
+//! 0.9–1.5 s as measured across schedules). Counted with a residual counter on the paper
+//! schedule, defaults:
+//!
+//! | | before (branches, differenced Jacobian) | now |
+//! |---|---|---|
+//! | residuals | 4325 (phase 1: 155, phase 2: 4136, phase 5: 34) | 1232 (44, 1116, 72) |
+//! | of which in Jacobians | 2760 (23 × 120) | none (12 Jacobians of 120 shapes each) |
+//! | locating lost closure | ≈ 2000 residuals, 14 Jacobians | ≈ 280 residuals, 1 Jacobian |
+//! | knots of phase 2 | 241 | 139 |
+//! | `sorofit simulate rolling` (wall, median of 5) | 0.45 s | 0.15 s |
+//!
+//! The last row is `farm-bench -n 5 --vs '<before> simulate rolling --out r.csv' -- sorofit
+//! simulate rolling --out r.csv`, paired runs on this shared 2-core machine at a load average
+//! of ≈ 3.4 (the 5-s roll itself is ≈ 40 ms of it). In a loop at a contact state (0.06,
+//! 0.15, 0) MPa on the same machine: a shape ≈ 9 µs, the contact search ≈ 40 µs, a residual
+//! ≈ 45 µs (≈ 140 µs before: three trigonometric calls per sample, a closest-point search
+//! in index order and per-call allocations), a Jacobian ≈ 1.8 ms and its inverse ≈ 1.5 ms.
+//! The table alone (`cargo bench --bench rolling -- deformation`) takes 79 ms (75–86) at a
+//! load average of 1.5, 114 ms at 3. So the 60-ms process is not reached: the contact search
+//! dominates a residual, phase 2 still needs ≈ 6 residuals a knot, and each Jacobian with its
+//! inverse costs ≈ 70 residuals. The branch table is more accurate than before, not less: nodes agree
+//! with sample-by-sample continuation to 2.4 µm where both are feasible (41 µm before, where
+//! the knots straddled the onset of contact; tested,
+//! `branch_table_matches_sample_by_sample_continuation`), with the same feasibility flags; the
+//! held shapes differ by 23 µm, the sample-by-sample one stopping short of the collision. The
+//! level stride is 102.84 mm (102.92 before), the 8° one 25.52 mm (25.51).
 //!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
@@ -838,9 +874,11 @@ impl System {
     /// through the last two knots and corrected by [`System::newton`]. The next knot's spacing
     /// follows the predictor's error e (≈ ½κ''·Δλ²): ×√([`KNOT_TOL`]/e), within ×0.5…×2, so
     /// the interpolation error between knots (≈ e/8 for a cubic through them, measured below)
-    /// stays near [`KNOT_TOL`]/8. A failed knot is retried at half the spacing, and the spacing
-    /// never grows again; at the [`MAX_SPLITS`]-th failure closure counts as lost at the last
-    /// knot.
+    /// stays near [`KNOT_TOL`]/8. Knots sit on `grid` (the ramp weights of the samples that
+    /// read the branch) where the spacing would be finer than the samples. A failed knot is
+    /// retried at half the spacing, and the spacing never grows again; closure counts as lost
+    /// at the last knot once the spacing falls below [`CLOSURE_TOL`] or after [`MAX_FAILS`]
+    /// failures (module doc, "Locating lost closure").
     fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3], grid: &[f64]) -> Branch {
         let mut sys = System {
             length: self.length,
