@@ -98,11 +98,11 @@
 //! | of which in Jacobians | 2760 (23 × 120) | none (12 Jacobians of 120 shapes each) |
 //! | locating lost closure | ≈ 2000 residuals, 14 Jacobians | ≈ 280 residuals, 1 Jacobian |
 //! | knots of phase 2 | 241 | 139 |
-//! | `sorofit simulate rolling` (wall, median of 5) | 0.45 s | 0.15 s |
+//! | `sorofit simulate rolling` (wall, median of 7) | 0.40 s | 0.16 s |
 //!
-//! The last row is `farm-bench -n 5 --vs '<before> simulate rolling --out r.csv' -- sorofit
+//! The last row is `farm-bench -n 7 --vs '<before> simulate rolling --out r.csv' -- sorofit
 //! simulate rolling --out r.csv`, paired runs on this shared 2-core machine at a load average
-//! of ≈ 3.4 (the 5-s roll itself is ≈ 40 ms of it). In a loop at a contact state (0.06,
+//! of ≈ 1.4 (the 5-s roll itself is ≈ 40 ms of it). In a loop at a contact state (0.06,
 //! 0.15, 0) MPa on the same machine: a shape ≈ 9 µs, the contact search ≈ 40 µs, a residual
 //! ≈ 45 µs (≈ 140 µs before: three trigonometric calls per sample, a closest-point search
 //! in index order and per-call allocations), a Jacobian ≈ 1.8 ms and its inverse ≈ 1.5 ms.
