@@ -30,13 +30,20 @@
 //!   uses M at its midpoint. Self-contact of an edge is not modelled: continuation keeps the
 //!   curl of edge 2 well below a full turn (tested).
 //! - **Solution.** The unknowns are the 3K curvatures; the residual is
-//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with a forward-difference Jacobian (its 3K
-//!   columns evaluated in parallel with rayon), refreshed by Broyden's ("good") update between
-//!   solves and recomputed when a step fails, with backtracking on ‖F‖₂ (Dennis & Schnabel 1996,
-//!   §6.3, §8.1); an iterate whose chords cannot close counts as a failed step. The iteration
-//!   carries the inverse Jacobian and applies Broyden's update to it by Sherman–Morrison (the
-//!   same iterates up to rounding, O(N²) per iteration instead of an LU). Converged when
-//!   ‖F‖∞ ≤ 10⁻⁶/L.
+//!   `F(κ) = κ − law(P, P − M(κ)/S_p)`. Newton with the Jacobian of the current contact set
+//!   (below), refreshed by Broyden's ("good") update between solves and recomputed when a step
+//!   fails, with backtracking on ‖F‖₂ (Dennis & Schnabel 1996, §6.3, §8.1); an iterate whose
+//!   chords cannot close counts as a failed step. The iteration carries the inverse Jacobian and
+//!   applies Broyden's update to it by Sherman–Morrison (the same iterates up to rounding, O(N²)
+//!   per iteration instead of an LU). Converged when ‖F‖∞ ≤ 10⁻⁶/L.
+//! - **Jacobian.** `∂F/∂κ = I + law′·∂(M/S_p)/∂κ`: the rows of an edge without contact are the
+//!   identity, the moments are linear in the depths, and law′ is known in closed form
+//!   (1/f′(κ) on the cubic, 0 in the dead zone, 1/K_out outwards). Only the depths' dependence
+//!   on the shape is differenced: each of the 3K columns rebuilds the shape and re-measures the
+//!   contacts held to the samples and features they have (a sample's closest segment and its
+//!   neighbours), in parallel with rayon. That is the Jacobian of the smooth piece the iterate
+//!   is on, where differencing the whole residual also saw samples entering or leaving contact,
+//!   and a column costs a shape, not a residual with its contact search and 3K law inversions.
 //! - **Continuation.** The solution follows the pressure history: each solve starts from the
 //!   previous state (curvatures and Jacobian), and a pressure increment is split into pieces of
 //!   at most [`MAX_STEP`] (halved further when a piece does not converge). Without it Newton
@@ -50,12 +57,24 @@
 //!   adaptive knots (at most [`MAX_STEP`] apart; predicted by linear extrapolation through the
 //!   last two knots, the spacing set by the predictor's error; a forced knot where an edge's
 //!   pressure crosses the threshold c0, the law's kink) and interpolates each sample by cubic
-//!   Hermite in λ. A phase that retraces the previous segment backwards (the release after a
-//!   bend, the last release after the first stiffening) reads the same branch backwards:
-//!   continuation back from the branch's end, or from the shape held where closure was lost,
-//!   follows the same branch (the path is reversible, tested). A hold repeats the shape. A phase
-//!   starting from a held shape whose segment is not a retrace falls back to sample-by-sample
-//!   continuation.
+//!   Hermite in λ. Knots sit on the phase's samples: the last sample within the adaptive step,
+//!   or the next sample when the step falls short of it. Contact makes κ(λ) kink wherever a
+//!   sample enters contact, so the predictor's error alone would space the knots finer than
+//!   the samples (≈ 240 knots for phase 2's 175 samples); on the samples a knot is exact and
+//!   no sample needs a finer one. A phase that retraces the previous segment backwards (the
+//!   release after a bend, the last release after the first stiffening) reads the same branch
+//!   backwards: continuation back from the branch's end, or from the shape held where closure
+//!   was lost, follows the same branch (the path is reversible, tested). A hold repeats the
+//!   shape. A phase starting from a held shape whose segment is not a retrace falls back to
+//!   sample-by-sample continuation.
+//! - **Locating lost closure.** A knot that fails halves the spacing, which then never grows
+//!   again; closure counts as lost at the last knot once the spacing is below `CLOSURE_TOL`
+//!   (1 Pa along the segment) or after `MAX_FAILS` failures. The held shape is that last
+//!   knot's, and near the collision the shape moves like the square root of the distance to
+//!   it, so the rolling stage needs it located finely (stopping at 40 Pa instead of 1 Pa moves
+//!   the level stride by −0.27 mm, measured). The failures are kept cheap: from the first one
+//!   on, every solve starts from one fresh Jacobian at the last knot, may not recompute it, and
+//!   has at most 6 iterations; a predictor that does not close fails at its first residual.
 //! # What it gives on the paper schedule (defaults, 5 ms samples)
 //! Construction frame, mm (corner 1 at the origin): 0 s and 5 s undeformed, CoM (100, −57.7),
 //! r_p 81.65; 1 s and 4 s (edge 1 at 0.06 MPa, an arc turning 73°) corner 2 (186.7, 0), corner 3
@@ -63,22 +82,39 @@
 //! corners (198.9, 0), (150.5, −128.6), CoM (102.4, −42.6), r_p 67.85. Edge 2's curl pushes edges
 //! 1 and 3 outwards (their turning goes to −101° and −126°) and the triangle of chords
 //! flattens: at p₂ ≈ 0.19 MPa (t = 1.875 s) corner 3 reaches the line through corners 1 and 2
-//! (corners (167.5, 0), (158.0, −0.1); edge 2 turns 366°, its corners 9.6 mm apart; CoM
+//! (corners (167.5, 0), (158.0, −0.0); edge 2 turns 366°, its corners 9.6 mm apart; CoM
 //! (102.1, −0.8), r_p 57.0) and closure is lost until the release brings p₂ back below that
 //! (t = 3.15 s); the path is reversible (1 s and 4 s agree to 1e-8 m). Largest penetration
 //! 0.48 mm, largest node move between samples 2.9 mm.
 //!
 //! # Cost
-//! The paper table (1001 samples) took 8.7k residual evaluations sample by sample (≈ 1.4 s,
-//! 0.9–1.5 s as measured across schedules). With branches (counted with a residual counter):
-//! phase 1 ≈ 10 residuals (no contact); phase 2 ≈ 2.5k up to closure loss at λ ≈ 0.961, of
-//! which ≈ 0.6k are the 120-residual finite-difference Jacobians, and ≈ 1.8k more in the four
-//! failed knots that locate it; phases 3 and 4 none; phase 5 ≈ 15. ≈ 4.3k residuals in all,
-//! 0.59 s for one `Prepared::new` (timed on this shared 2-core machine at a load average of
-//! ≈ 3). A residual costs ≈ 140 µs, most of it the edge–edge contact search (≈ 70 % by the
-//! earlier counters), so the 0.1-s target needs a cheaper residual as well as fewer of them. Nodes agree with sample-by-sample continuation to 41 µm
-//! (tested, `branch_table_matches_sample_by_sample_continuation`) with the same feasibility
-//! flags.
+//! Sample by sample the paper table (1001 samples) took 8.7k residual evaluations (≈ 1.4 s,
+//! 0.9–1.5 s as measured across schedules). Counted with a residual counter on the paper
+//! schedule, defaults:
+//!
+//! | | before (branches, differenced Jacobian) | now |
+//! |---|---|---|
+//! | residuals | 4325 (phase 1: 155, phase 2: 4136, phase 5: 34) | 1232 (44, 1116, 72) |
+//! | of which in Jacobians | 2760 (23 × 120) | none (12 Jacobians of 120 shapes each) |
+//! | locating lost closure | ≈ 2000 residuals, 14 Jacobians | ≈ 280 residuals, 1 Jacobian |
+//! | knots of phase 2 | 241 | 139 |
+//! | `sorofit simulate rolling` (wall, median of 7) | 0.40 s | 0.16 s |
+//!
+//! The last row is `farm-bench -n 7 --vs '<before> simulate rolling --out r.csv' -- sorofit
+//! simulate rolling --out r.csv`, paired runs on this shared 2-core machine at a load average
+//! of ≈ 1.4 (the 5-s roll itself is ≈ 40 ms of it). In a loop at a contact state (0.06,
+//! 0.15, 0) MPa on the same machine: a shape ≈ 9 µs, the contact search ≈ 40 µs, a residual
+//! ≈ 45 µs (≈ 140 µs before: three trigonometric calls per sample, a closest-point search
+//! in index order and per-call allocations), a Jacobian ≈ 1.8 ms and its inverse ≈ 1.5 ms.
+//! The table alone (`cargo bench --bench rolling -- deformation`) takes 79 ms (75–86) at a
+//! load average of 1.5, 114 ms at 3. So the 60-ms process is not reached: the contact search
+//! dominates a residual, phase 2 still needs ≈ 6 residuals a knot, and each Jacobian with its
+//! inverse costs ≈ 70 residuals. The branch table is more accurate than before, not less: nodes agree
+//! with sample-by-sample continuation to 2.4 µm where both are feasible (41 µm before, where
+//! the knots straddled the onset of contact; tested,
+//! `branch_table_matches_sample_by_sample_continuation`), with the same feasibility flags; the
+//! held shapes differ by 23 µm, the sample-by-sample one stopping short of the collision. The
+//! level stride is 102.84 mm (102.92 before), the 8° one 25.52 mm (25.51).
 //!
 //! # Why hand-written
 //! The residual is non-smooth (the contact set changes, the law has kinks) and cheap to evaluate
@@ -107,14 +143,23 @@ const FINE: usize = K * SUB + 1;
 const N: usize = 3 * K;
 /// Segments per culling box when searching for the closest point.
 const CHUNK: usize = 8;
+/// Culling boxes per edge.
+const CHUNKS: usize = (FINE - 1).div_ceil(CHUNK);
 /// Newton iterations per solve.
 const MAX_ITER: usize = 40;
 /// Newton iterations per branch knot: from the predictor a knot converges in a few; one that
 /// does not is cheaper retried at half the spacing (near lost closure that saves ≈ 5k
 /// residuals a table).
 const BRANCH_ITER: usize = 12;
+/// Newton iterations per branch knot once a knot has failed.
+const LOCATE_ITER: usize = 6;
 /// Step halvings in the line search.
 const MAX_HALVINGS: usize = 12;
+/// Resolution (Pa along the segment) to which a branch locates where closure is lost.
+const CLOSURE_TOL: f64 = 1.0;
+/// Failed solves a branch may spend locating where closure is lost (halving a 5-kPa step to
+/// 1 Pa takes 13).
+const MAX_FAILS: usize = 16;
 /// Halvings of a pressure increment before giving up.
 const MAX_SPLITS: usize = 4;
 
@@ -239,7 +284,14 @@ pub fn deformation_table(model: &Rolling, schedule: &Schedule, dt: f64) -> Resul
                         Source::Forward(b)
                     }
                     _ if state.blocked.is_none() => {
-                        branches.push(sys.branch(&state, from, to));
+                        // The ramp weights of this phase's samples, where the table reads it.
+                        let mut grid: Vec<f64> = (k..=steps)
+                            .map(|q| schedule.phase_at(duration * q as f64 / steps as f64))
+                            .take_while(|(j, _)| *j == i)
+                            .map(|(_, w)| w)
+                            .collect();
+                        grid.dedup();
+                        branches.push(sys.branch(&state, from, to, &grid));
                         Source::Forward(branches.len() - 1)
                     }
                     _ => Source::Samples,
@@ -414,18 +466,54 @@ fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
     }
 }
 
-/// `sin(x)/x`, exact at 0.
-fn sinc(x: f64) -> f64 {
-    if x.abs() < 1e-4 {
-        1.0 - x * x / 6.0
-    } else {
-        x.sin() / x
+/// [`curvature_law`] with the cubic inverted by Newton's method from `guess` (the segment's
+/// current curvature, which near convergence is the answer: two or three iterations instead of
+/// the bracketing inversion's ten or more); the bracketing inversion when that does not
+/// converge.
+fn curvature_law_near(f: &CubicFit, k_out: f64, p: f64, p_eff: f64, guess: f64) -> f64 {
+    if p_eff > f.c[0] && guess > 0.0 {
+        let mut k = guess;
+        for _ in 0..8 {
+            let d = f.slope(k);
+            if d.is_nan() || d <= 0.0 {
+                break;
+            }
+            let step = (f.pressure(k) - p_eff) / d;
+            k -= step;
+            if k.is_nan() || k <= 0.0 {
+                break;
+            }
+            if step.abs() <= 4.0 * f64::EPSILON * k {
+                return k;
+            }
+        }
     }
+    curvature_law(f, k_out, p, p_eff)
+}
+
+/// The derivative of [`curvature_law`] with respect to `p_eff` (1/(m·Pa)): 1/f′(κ) on the
+/// cubic, 0 in the dead zone, 1/K_out on the outward branch.
+fn law_slope(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
+    let c0 = f.c[0];
+    if p_eff > c0 {
+        1.0 / f.slope(f.curvature(p_eff))
+    } else if p_eff >= p.min(c0) {
+        0.0
+    } else {
+        1.0 / k_out
+    }
+}
+
+/// Edge–edge contact of a shape: each sample's penetration depth (m), and for a sample in
+/// contact the edge and segment it penetrates deepest.
+struct Contacts {
+    depth: [[f64; FINE]; 3],
+    with: [[Option<(usize, usize)>; FINE]; 3],
 }
 
 /// A closed shape: the samples of each edge in the construction frame.
 struct Geometry {
-    fine: [Vec<Point>; 3],
+    fine: [[Point; FINE]; 3],
 }
 
 impl Geometry {
@@ -482,31 +570,39 @@ impl System {
     }
 
     /// Builds the closed shape for `kappa`; `None` when the chords cannot close.
+    ///
+    /// Each edge is integrated sub-sample by sub-sample: a sub-arc of curvature κ and length ℓ
+    /// is the chord `ℓ·sinc(κℓ/2)` turned by κℓ/2 from the tangent, so one (cos, sin) pair of
+    /// κℓ/2 per segment rotates the tangent through all its sub-samples (the same points as
+    /// integrating each from the segment's start, to rounding, at one `sin_cos` per segment
+    /// instead of three trigonometric calls per sample).
     fn geometry(&self, kappa: &[f64]) -> Option<Geometry> {
-        let h = self.length / K as f64;
-        let sub = h / SUB as f64;
-        let mut local: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        for (i, pts) in local.iter_mut().enumerate() {
-            pts.reserve(FINE);
-            let (mut theta, mut x, mut y) = (0.0_f64, 0.0_f64, 0.0_f64);
-            pts.push([0.0, 0.0]);
-            for &k in kappa.get(i * K..(i + 1) * K)? {
-                for m in 1..=SUB {
-                    let l = sub * m as f64;
-                    let (half, c) = (0.5 * k * l, l * sinc(0.5 * k * l));
-                    let a = theta + half;
-                    pts.push([x + c * a.cos(), y + c * a.sin()]);
+        let sub = self.length / (K * SUB) as f64;
+        let mut fine = [[[0.0; 2]; FINE]; 3];
+        for (i, pts) in fine.iter_mut().enumerate() {
+            // Tangent direction and position.
+            let (mut tx, mut ty, mut x, mut y) = (1.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+            for (j, &k) in kappa.get(i * K..(i + 1) * K)?.iter().enumerate() {
+                let half = 0.5 * k * sub;
+                let (sn, cs) = half.sin_cos();
+                let c = if half.abs() < 1e-4 {
+                    sub * (1.0 - half * half / 6.0)
+                } else {
+                    sub * sn / half
+                };
+                for q in 1..=SUB {
+                    // The chord's direction, then the tangent at the sub-sample's end.
+                    let (cx, cy) = (tx * cs - ty * sn, tx * sn + ty * cs);
+                    x += c * cx;
+                    y += c * cy;
+                    (tx, ty) = (cx * cs - cy * sn, cx * sn + cy * cs);
+                    pts[j * SUB + q] = [x, y];
                 }
-                let half = 0.5 * k * h;
-                let c = h * sinc(half);
-                x += c * (theta + half).cos();
-                y += c * (theta + half).sin();
-                theta += k * h;
             }
         }
-        let chord = |i: usize| -> Point { local[i].last().copied().unwrap_or([0.0, 0.0]) };
-        let d: Vec<f64> = (0..3).map(|i| chord(i)[0].hypot(chord(i)[1])).collect();
-        let (d1, d2, d3) = (d[0], d[1], d[2]);
+        let chord = |i: usize| -> Point { fine[i][FINE - 1] };
+        let d = [0, 1, 2].map(|i| (chord(i)[0] * chord(i)[0] + chord(i)[1] * chord(i)[1]).sqrt());
+        let [d1, d2, d3] = d;
         let tiny = 1e-9 * self.length;
         if !(d1 > tiny && d2 > tiny && d3 > tiny) {
             return None;
@@ -517,64 +613,69 @@ impl System {
             return None;
         }
         let corners = [[0.0, 0.0], [d1, 0.0], [x3, -y3sq.sqrt()]];
-        let mut fine: [Vec<Point>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        for i in 0..3 {
+        for (i, pts) in fine.iter_mut().enumerate() {
             let (a, b) = (corners[i], corners[(i + 1) % 3]);
-            let c = chord(i);
-            let psi = (b[1] - a[1]).atan2(b[0] - a[0]) - c[1].atan2(c[0]);
-            let (s, co) = psi.sin_cos();
-            fine[i] = local[i]
-                .iter()
-                .map(|p| [a[0] + co * p[0] - s * p[1], a[1] + s * p[0] + co * p[1]])
-                .collect();
+            // The rotation taking the chord c onto the side b − a (both of length D_i):
+            // cos = c·(b − a)/D², sin = c × (b − a)/D².
+            let c = pts[FINE - 1];
+            let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
+            let d2 = d[i] * d[i];
+            let (co, sn) = ((c[0] * ux + c[1] * uy) / d2, (c[0] * uy - c[1] * ux) / d2);
+            for p in pts.iter_mut() {
+                *p = [a[0] + co * p[0] - sn * p[1], a[1] + sn * p[0] + co * p[1]];
+            }
             // The rotation lands the end on the next corner up to rounding; make it exact so
             // adjacent edges share their corner.
-            if let Some(last) = fine[i].last_mut() {
-                *last = b;
-            }
+            pts[FINE - 1] = b;
         }
         Some(Geometry { fine })
     }
 
-    /// Penetration depths of every sample of every edge into the other two edges (m).
-    fn penetrations(&self, geo: &Geometry) -> [Vec<f64>; 3] {
+    /// Penetration depths of every sample of every edge into the other two edges (m), and for
+    /// each sample in contact the edge and segment of the deepest one.
+    fn penetrations(&self, geo: &Geometry) -> Contacts {
         let cutoff = 0.1 * self.length;
-        let boxes: Vec<Vec<Aabb>> = geo
-            .fine
-            .iter()
-            .map(|e| {
-                e.windows(CHUNK + 1)
-                    .step_by(CHUNK)
-                    .map(|w| {
-                        let mut lo = w[0];
-                        let mut hi = w[0];
-                        for p in w {
-                            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-                            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
-                        }
-                        Aabb { lo, hi }
-                    })
-                    .collect()
+        let boxes: [[Aabb; CHUNKS]; 3] = [0, 1, 2].map(|i| {
+            let e = &geo.fine[i];
+            std::array::from_fn(|c| {
+                let run = &e[c * CHUNK..=((c + 1) * CHUNK).min(FINE - 1)];
+                let (mut lo, mut hi) = (run[0], run[0]);
+                for p in run {
+                    lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                    hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+                }
+                Aabb { lo, hi }
             })
-            .collect();
+        });
         let cut2 = cutoff * cutoff;
-        let mut out: [Vec<f64>; 3] = [vec![0.0; FINE], vec![0.0; FINE], vec![0.0; FINE]];
-        let mut near: Vec<usize> = Vec::with_capacity(boxes.first().map_or(0, Vec::len));
+        let mut out = Contacts {
+            depth: [[0.0; FINE]; 3],
+            with: [[None; FINE]; 3],
+        };
+        let mut near = [0usize; CHUNKS];
         for i in 0..3 {
             for (ci, bi) in boxes[i].iter().enumerate() {
                 let first = ci * CHUNK;
                 let last = (first + CHUNK).min(FINE - 1);
                 for j in (0..3).filter(|&j| j != i) {
                     // Only chunks of edge j within the cutoff of this chunk can be in contact.
-                    near.clear();
-                    near.extend((0..boxes[j].len()).filter(|&cj| bi.gap2(&boxes[j][cj]) < cut2));
-                    if near.is_empty() {
+                    let mut n = 0;
+                    for (cj, bj) in boxes[j].iter().enumerate() {
+                        if bi.gap2(bj) < cut2 {
+                            near[n] = cj;
+                            n += 1;
+                        }
+                    }
+                    if n == 0 {
                         continue;
                     }
-                    let samples = geo.fine[i][first..=last].iter();
-                    for (o, &p) in out[i][first..=last].iter_mut().zip(samples) {
-                        let d = penetration(p, &geo.fine[j], &boxes[j], &near, cut2);
-                        *o = o.max(d);
+                    for m in first..=last {
+                        let p = geo.fine[i][m];
+                        let (d, s) = penetration(p, &geo.fine[j], &boxes[j], &near[..n], cut2);
+                        if d > out.depth[i][m] {
+                            out.depth[i][m] = d;
+                            out.with[i][m] = Some((j, s));
+                        }
                     }
                 }
             }
@@ -582,71 +683,131 @@ impl System {
         out
     }
 
+    /// The depths of the contacts `held` (each to the feature it had) in the shape `geo`.
+    fn held_depths(&self, geo: &Geometry, held: &Contacts) -> [[f64; FINE]; 3] {
+        std::array::from_fn(|i| {
+            std::array::from_fn(|m| match held.with[i][m] {
+                Some((j, s)) => held_penetration(geo.fine[i][m], &geo.fine[j], s),
+                None => 0.0,
+            })
+        })
+    }
+
+    /// `M/S_p` (Pa) at each segment's midpoint of an edge loaded by the depths `q` (eq. 15 by
+    /// trapezoidal double integrals on the samples); `None` for an unloaded edge.
+    fn moments(&self, q: &[f64; FINE]) -> Option<[f64; K]> {
+        if !q.iter().any(|&v| v > 0.0) {
+            return None;
+        }
+        let ds = self.length / (K * SUB) as f64;
+        let (mut i1, mut i2) = ([0.0; FINE], [0.0; FINE]);
+        for m in 1..FINE {
+            i1[m] = i1[m - 1] + 0.5 * ds * (q[m - 1] + q[m]);
+            i2[m] = i2[m - 1] + 0.5 * ds * (i1[m - 1] + i1[m]);
+        }
+        let total = i2[FINE - 1];
+        Some(std::array::from_fn(|j| {
+            let mid = j * SUB + SUB / 2;
+            let s = mid as f64 * ds;
+            self.ratio * (s / self.length * total - i2[mid])
+        }))
+    }
+
     /// The residual `κ − law(P, P − M/S_p)`; `None` when the shape does not close.
     fn residual(&self, kappa: &[f64]) -> Option<DVector<f64>> {
         let geo = self.geometry(kappa)?;
-        let delta = self.penetrations(&geo);
-        let ds = self.length / (K * SUB) as f64;
+        let contacts = self.penetrations(&geo);
         let mut r = DVector::zeros(N);
-        let mut i1 = vec![0.0; FINE];
-        let mut i2 = vec![0.0; FINE];
         for i in 0..3 {
-            let q = &delta[i];
-            let loaded = q.iter().any(|&v| v > 0.0);
-            if loaded {
-                for m in 1..FINE {
-                    i1[m] = i1[m - 1] + 0.5 * ds * (q[m - 1] + q[m]);
-                    i2[m] = i2[m - 1] + 0.5 * ds * (i1[m - 1] + i1[m]);
+            let p = self.pressures[i];
+            let rows = i * K..(i + 1) * K;
+            match self.moments(&contacts.depth[i]) {
+                Some(m) => {
+                    for (j, r) in r.as_mut_slice()[rows.clone()].iter_mut().enumerate() {
+                        let k = kappa[i * K + j];
+                        *r = k - curvature_law_near(&self.f, self.k_out, p, p - m[j], k);
+                    }
                 }
-            }
-            let total = i2[FINE - 1];
-            for j in 0..K {
-                let mid = j * SUB + SUB / 2;
-                let m_over_sp = if loaded {
-                    let s = mid as f64 * ds;
-                    self.ratio * (s / self.length * total - i2[mid])
-                } else {
-                    0.0
-                };
-                let p = self.pressures[i];
-                let target = curvature_law(&self.f, self.k_out, p, p - m_over_sp);
-                r[i * K + j] = kappa[i * K + j] - target;
+                None => {
+                    // Unloaded: every segment at the free curvature of P.
+                    let free = curvature_law(&self.f, self.k_out, p, p);
+                    for (r, k) in r.as_mut_slice()[rows.clone()].iter_mut().zip(&kappa[rows]) {
+                        *r = k - free;
+                    }
+                }
             }
         }
         Some(r)
     }
 
-    /// Forward-difference Jacobian of the residual at `x` (backward where forward does not close),
-    /// its columns in parallel: each is an independent residual evaluation.
-    fn jacobian(&self, x: &[f64], f0: &DVector<f64>) -> Option<DMatrix<f64>> {
-        let columns: Option<Vec<DVector<f64>>> = (0..N)
+    /// The Jacobian of the residual at `x` with the contacts held to the samples and features
+    /// they have at `x`: forward differences of the shape (backward where forward does not
+    /// close), the moments linear in the depths, and the law's derivative in closed form.
+    ///
+    /// Rows of an edge without contact are the identity (its curvatures do not depend on the
+    /// shape). Holding the contact set gives the Jacobian of the smooth piece the iterate is
+    /// on, where differencing the full residual also picks up samples entering or leaving
+    /// contact; and a column then costs a shape and the held contacts' distances, not a
+    /// residual with its contact search and 3K law inversions (≈ 20× cheaper, measured).
+    fn jacobian(&self, x: &[f64]) -> Option<DMatrix<f64>> {
+        let geo = self.geometry(x)?;
+        let contacts = self.penetrations(&geo);
+        let depth0 = self.held_depths(&geo, &contacts);
+        let base = depth0.map(|q| self.moments(&q));
+        // d law / d P_eff at each loaded segment.
+        let slope: [Option<[f64; K]>; 3] = [0, 1, 2].map(|i| {
+            let p = self.pressures[i];
+            base[i].map(|m| std::array::from_fn(|j| law_slope(&self.f, self.k_out, p, p - m[j])))
+        });
+        let columns: Option<Vec<Vec<f64>>> = (0..N)
             .into_par_iter()
-            .map(|k| {
+            .map(|c| {
+                let mut col = vec![0.0; N];
+                col[c] = 1.0;
+                if slope.iter().all(Option::is_none) {
+                    return Some(col);
+                }
                 let mut xp = x.to_vec();
-                let h = 1e-7 * (x[k].abs() + 1.0 / self.length);
-                xp[k] = x[k] + h;
-                match self.residual(&xp) {
-                    Some(f1) => Some((f1 - f0) / h),
+                let mut h = 1e-7 * (x[c].abs() + 1.0 / self.length);
+                xp[c] = x[c] + h;
+                let geo = match self.geometry(&xp) {
+                    Some(g) => g,
                     None => {
-                        xp[k] = x[k] - h;
-                        Some((f0 - self.residual(&xp)?) / h)
+                        h = -h;
+                        xp[c] = x[c] + h;
+                        self.geometry(&xp)?
+                    }
+                };
+                let depth = self.held_depths(&geo, &contacts);
+                for i in 0..3 {
+                    let (Some(s), Some(m0)) = (&slope[i], &base[i]) else {
+                        continue;
+                    };
+                    let m1 = self.moments(&depth[i]).unwrap_or([0.0; K]);
+                    for j in 0..K {
+                        // F = κ − law(P − M/S_p): ∂F/∂κ_c = e_c + law′·∂(M/S_p)/∂κ_c.
+                        col[i * K + j] += s[j] * (m1[j] - m0[j]) / h;
                     }
                 }
+                Some(col)
             })
             .collect();
-        Some(DMatrix::from_columns(&columns?))
+        let columns = columns?;
+        Some(DMatrix::from_fn(N, N, |r, c| columns[c][r]))
     }
 
     /// Newton–Broyden with backtracking from `x` at the current pressures, carrying the inverse
     /// Jacobian `inv`: a fresh one is inverted once, and Broyden's good update is applied to the
     /// inverse by Sherman–Morrison, H += (s − H·y)·sᵀH / (sᵀH·y), which equals updating J by
     /// (y − J·s)·sᵀ/(sᵀs) and solving, at O(N²) instead of an O(N³) factorisation per iteration.
-    /// At most `max_iter` iterations.
+    /// At most `max_iter` iterations; with `refresh` false a step that fails on a carried
+    /// Jacobian fails the solve instead of recomputing it.
     fn newton(
         &self,
         x: &[f64],
         inv: Option<DMatrix<f64>>,
         max_iter: usize,
+        refresh: bool,
     ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
         let tol = 1e-6 / self.length;
         let mut x = DVector::from_column_slice(x);
@@ -661,7 +822,7 @@ impl System {
                 Some(h) => h,
                 None => {
                     fresh = true;
-                    self.jacobian(x.as_slice(), &f)?.try_inverse()?
+                    self.jacobian(x.as_slice())?.try_inverse()?
                 }
             };
             let dx = -(&h * &f);
@@ -688,15 +849,16 @@ impl System {
                     let denom = s.dot(&hy);
                     let mut h = h;
                     if denom.is_finite() && denom != 0.0 {
-                        let sh = s.transpose() * &h;
-                        h += (s - hy) * sh / denom;
+                        // In place, as the rank-one update it is: H += (s − H·y)·(Hᵀs)ᵀ/denom.
+                        let hts = h.tr_mul(&s);
+                        h.ger(1.0 / denom, &(s - hy), &hts, 1.0);
                     }
                     inv = Some(h);
                     x = xt;
                     f = ft;
                     fresh = false;
                 }
-                None if !fresh => {
+                None if !fresh && refresh => {
                     // A stale Jacobian misled the step: recompute it and retry.
                     inv = None;
                 }
@@ -712,10 +874,12 @@ impl System {
     /// through the last two knots and corrected by [`System::newton`]. The next knot's spacing
     /// follows the predictor's error e (≈ ½κ''·Δλ²): ×√([`KNOT_TOL`]/e), within ×0.5…×2, so
     /// the interpolation error between knots (≈ e/8 for a cubic through them, measured below)
-    /// stays near [`KNOT_TOL`]/8. A failed knot is retried at half the spacing, and the spacing
-    /// never grows again; at the [`MAX_SPLITS`]-th failure closure counts as lost at the last
-    /// knot.
-    fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3]) -> Branch {
+    /// stays near [`KNOT_TOL`]/8. Knots sit on `grid` (the ramp weights of the samples that
+    /// read the branch) where the spacing would be finer than the samples. A failed knot is
+    /// retried at half the spacing, and the spacing never grows again; closure counts as lost
+    /// at the last knot once the spacing falls below [`CLOSURE_TOL`] or after [`MAX_FAILS`]
+    /// failures (module doc, "Locating lost closure").
+    fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3], grid: &[f64]) -> Branch {
         let mut sys = System {
             length: self.length,
             f: self.f.clone(),
@@ -743,13 +907,28 @@ impl System {
             .collect();
         kinks.sort_by(f64::total_cmp);
         let mut jacobian = start.jacobian.clone();
-        let (mut lambda, mut step, mut splits) = (0.0, most, 0);
+        // The inverse Jacobian at the last knot once a solve has failed.
+        let mut located: Option<DMatrix<f64>> = None;
+        // After a failed solve closure is near: the spacing no longer grows.
+        let (mut lambda, mut step, mut fails) = (0.0, most, 0);
         while lambda < 1.0 {
             let mut next = if lambda + step > 1.0 - 1e-9 {
                 1.0
             } else {
                 lambda + step
             };
+            if fails == 0 {
+                // Knots on the samples: the last one within the step, or the next one when the
+                // step falls short of it (no sample in between needs a finer knot) and it is
+                // within MAX_STEP.
+                let after = grid.partition_point(|&g| g <= lambda + 1e-12);
+                let within = grid.partition_point(|&g| g <= next + 1e-12);
+                if within > after {
+                    next = grid[within - 1];
+                } else if after < grid.len() && grid[after] <= lambda + most {
+                    next = grid[after];
+                }
+            }
             let kink = kinks
                 .iter()
                 .copied()
@@ -769,7 +948,14 @@ impl System {
                     .collect()
             });
             let from_here: &[f64] = guess.as_deref().unwrap_or(last);
-            let solved = sys.newton(from_here, jacobian.clone(), BRANCH_ITER);
+            // Near lost closure a knot that converges does so from its close predictor and the
+            // last knot's Jacobian in a few iterations; the caps keep the failures that locate
+            // it cheap.
+            let solved = if fails == 0 {
+                sys.newton(from_here, jacobian.take(), BRANCH_ITER, true)
+            } else {
+                sys.newton(from_here, located.clone(), LOCATE_ITER, false)
+            };
             match solved {
                 Some((kappa, inv)) => {
                     let error = guess.as_ref().map_or(0.0, |g| {
@@ -782,9 +968,11 @@ impl System {
                     } else {
                         2.0
                     };
-                    // After a failure the spacing only shrinks: closure is near.
-                    let grow = if splits > 0 { grow.min(1.0) } else { grow };
-                    step = (step * grow).min(most);
+                    if fails == 0 {
+                        step = ((next - lambda) * grow).min(most);
+                    } else {
+                        located.clone_from(&inv);
+                    }
                     jacobian = inv;
                     lambda = next;
                     out.lambda.push(next);
@@ -793,12 +981,19 @@ impl System {
                         out.breaks.push(out.lambda.len() - 1);
                     }
                 }
-                None if splits < MAX_SPLITS => {
-                    splits += 1;
-                    step *= 0.5;
-                    jacobian = None;
+                None => {
+                    fails += 1;
+                    step = 0.5 * (next - lambda);
+                    if step * span <= CLOSURE_TOL || fails > MAX_FAILS {
+                        break;
+                    }
+                    if located.is_none() {
+                        // One fresh Jacobian at the last knot serves the solves that follow.
+                        sys.pressures = [0, 1, 2].map(|i| from[i] + (to[i] - from[i]) * lambda);
+                        let last = &out.kappa[out.kappa.len() - 1];
+                        located = sys.jacobian(last).and_then(|j| j.try_inverse());
+                    }
                 }
-                None => break,
             }
         }
         let m = out.lambda.len();
@@ -844,7 +1039,7 @@ impl System {
                 [0, 1, 2].map(|i| from[i] + delta[i] * next_u)
             };
             sys.pressures = p;
-            match sys.newton(&state.kappa, state.jacobian.clone(), MAX_ITER) {
+            match sys.newton(&state.kappa, state.jacobian.take(), MAX_ITER, true) {
                 Some((kappa, jacobian)) => {
                     state = State {
                         pressures: p,
@@ -873,42 +1068,103 @@ impl System {
     }
 }
 
-/// Penetration of `p` past the sampled edge `edge` towards its exterior (m); 0 when `p` is on the
-/// interior side, beyond the edge's ends, or farther than √`cut2`. Only the chunks `near` of
-/// `edge` (boxes `boxes`) are searched.
-fn penetration(p: Point, edge: &[Point], boxes: &[Aabb], near: &[usize], cut2: f64) -> f64 {
-    let mut best = cut2;
-    // (segment index, clamped parameter) of the closest point found so far.
-    let mut hit: Option<(usize, f64)> = None;
-    for &b in near {
-        if boxes[b].distance2(p) >= best {
+/// Updates `best` (a squared distance) and `hit` (segment, clamped parameter) with the closest
+/// point to `p` on segments `segs` of `edge` that is nearer than √`best`.
+fn closest(
+    p: Point,
+    edge: &[Point],
+    segs: std::ops::Range<usize>,
+    best: &mut f64,
+    hit: &mut Option<(usize, f64)>,
+) {
+    for s in segs {
+        let (a, e) = (edge[s], edge[s + 1]);
+        let (tx, ty) = (e[0] - a[0], e[1] - a[1]);
+        let len2 = tx * tx + ty * ty;
+        if len2 <= 0.0 {
             continue;
         }
-        let first = b * CHUNK;
-        let last = (first + CHUNK).min(edge.len() - 1);
-        for s in first..last {
-            let (a, e) = (edge[s], edge[s + 1]);
-            let (tx, ty) = (e[0] - a[0], e[1] - a[1]);
-            let len2 = tx * tx + ty * ty;
-            if len2 <= 0.0 {
-                continue;
-            }
-            let u = (((p[0] - a[0]) * tx + (p[1] - a[1]) * ty) / len2).clamp(0.0, 1.0);
-            let (dx, dy) = (p[0] - a[0] - u * tx, p[1] - a[1] - u * ty);
-            let dist2 = dx * dx + dy * dy;
-            if dist2 < best {
-                best = dist2;
-                hit = Some((s, u));
-            }
+        let u = (((p[0] - a[0]) * tx + (p[1] - a[1]) * ty) / len2).clamp(0.0, 1.0);
+        let (dx, dy) = (p[0] - a[0] - u * tx, p[1] - a[1] - u * ty);
+        let dist2 = dx * dx + dy * dy;
+        if dist2 < *best {
+            *best = dist2;
+            *hit = Some((s, u));
         }
     }
-    let Some((s, u)) = hit else { return 0.0 };
+}
+
+/// Penetration of `p` past the sampled edge `edge` towards its exterior (m) and the segment of
+/// its closest point; 0 when `p` is on the interior side, beyond the edge's ends, or farther
+/// than √`cut2`. Only the chunks `near` of `edge` (boxes `boxes`) are searched, the nearest box
+/// first: the closest segment found in it usually bounds the search so that the other boxes
+/// are skipped on their box distance alone (near a shared corner every chunk of the other edge
+/// within the cutoff is "near").
+fn penetration(
+    p: Point,
+    edge: &[Point],
+    boxes: &[Aabb],
+    near: &[usize],
+    cut2: f64,
+) -> (f64, usize) {
+    let mut best = cut2;
+    let mut hit: Option<(usize, f64)> = None;
+    let chunk = |b: usize| b * CHUNK..((b + 1) * CHUNK).min(edge.len() - 1);
+    let mut gaps = [0.0; CHUNKS];
+    let mut nearest = None;
+    for (g, &b) in gaps.iter_mut().zip(near) {
+        *g = boxes[b].distance2(p);
+        if *g < best && nearest.is_none_or(|(_, d)| *g < d) {
+            nearest = Some((b, *g));
+        }
+    }
+    let Some((first, _)) = nearest else {
+        return (0.0, 0);
+    };
+    closest(p, edge, chunk(first), &mut best, &mut hit);
+    for (&g, &b) in gaps.iter().zip(near) {
+        if b != first && g < best {
+            closest(p, edge, chunk(b), &mut best, &mut hit);
+        }
+    }
+    match hit {
+        Some((s, u)) => (depth(p, edge, s, u, best), s),
+        None => (0.0, 0),
+    }
+}
+
+/// Penetration (m) of `p` into `edge` restricted to segment `s` and its two neighbours: the
+/// contact of a sample held to the closest feature it had, for the Jacobian (a perturbation
+/// moves the closest point by far less than a segment).
+fn held_penetration(p: Point, edge: &[Point], s: usize) -> f64 {
+    let (mut best, mut hit) = (f64::INFINITY, None);
+    closest(
+        p,
+        edge,
+        s.saturating_sub(1)..(s + 2).min(edge.len() - 1),
+        &mut best,
+        &mut hit,
+    );
+    match hit {
+        Some((s, u)) => depth(p, edge, s, u, best),
+        None => 0.0,
+    }
+}
+
+/// The signed part of [`penetration`]: `p` at squared distance `dist2` from its closest point
+/// (segment `s`, parameter `u`) of `edge`; 0 at an end of the edge or on its interior side.
+fn depth(p: Point, edge: &[Point], s: usize, u: f64, dist2: f64) -> f64 {
     let segs = edge.len() - 1;
-    let normal = |k: usize| -> Point {
+    // Left of the clockwise traversal: the exterior. Unit length only where two are summed
+    // (a vertex's pseudo-normal); on a segment only the side matters.
+    let outward = |k: usize| -> Point {
         let (a, e) = (edge[k], edge[k + 1]);
-        let len = (e[0] - a[0]).hypot(e[1] - a[1]).max(f64::MIN_POSITIVE);
-        // Left of the clockwise traversal: the exterior.
-        [-(e[1] - a[1]) / len, (e[0] - a[0]) / len]
+        [-(e[1] - a[1]), e[0] - a[0]]
+    };
+    let normal = |k: usize| -> Point {
+        let n = outward(k);
+        let len = (n[0] * n[0] + n[1] * n[1]).sqrt().max(f64::MIN_POSITIVE);
+        [n[0] / len, n[1] / len]
     };
     let (c, n) = if u <= 0.0 {
         if s == 0 {
@@ -927,12 +1183,12 @@ fn penetration(p: Point, edge: &[Point], boxes: &[Aabb], near: &[usize], cut2: f
         let e = edge[s + 1];
         (
             [a[0] + u * (e[0] - a[0]), a[1] + u * (e[1] - a[1])],
-            normal(s),
+            outward(s),
         )
     };
     let side = (p[0] - c[0]) * n[0] + (p[1] - c[1]) * n[1];
     if side > 0.0 {
-        best.sqrt()
+        dist2.sqrt()
     } else {
         0.0
     }
@@ -1249,7 +1505,7 @@ mod tests {
             "{}",
             free[K] * 0.2 * 180.0 / PI
         );
-        match sys.newton(&free, None, MAX_ITER) {
+        match sys.newton(&free, None, MAX_ITER, true) {
             None => eprintln!("cold start: no convergence"),
             Some((kappa, _)) => {
                 let cold = State {
