@@ -1,7 +1,7 @@
 //! The rolling robot's slope discrepancy, searched with sorofit's own model.
 //!
 //! Wang, Fei & Liu report three numbers for the paper's 5-s schedule: a 106 mm level stride, a
-//! 65 mm stride on 8°, and rolling up to 8° but not 9°. At the defaults sorofit rolls 102.9 mm
+//! 65 mm stride on 8°, and rolling up to 8° but not 9°. At the defaults sorofit rolls 102.8 mm
 //! level but only 25.5 mm on 8°, and still rolls on 12° (docs/models.md §3). The outward
 //! compliance `k_out` is the formulation's dominant free shape constant, and the contact law
 //! (`mu`, `cn`) sets how a corner grips and lands, so this program scans the three over

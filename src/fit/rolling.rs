@@ -1153,7 +1153,7 @@ mod tests {
         let c0 = obj.cost(&truth).unwrap();
         assert!(c0 < 1e-5, "{c0}");
         // μ = 0.2 shortens the level stride by ≈ 13 mm (`sorofit simulate rolling --set mu=0.2`:
-        // 90.1 against 102.9 mm); the track's box is ≈ 120 × 30 mm, so the normalised distance is
+        // 90.1 against 102.8 mm); the track's box is ≈ 120 × 30 mm, so the normalised distance is
         // several per cent.
         let mut low = truth.clone();
         low.set("mu", 0.2).unwrap();

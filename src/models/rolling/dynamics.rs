@@ -60,7 +60,7 @@
 //! On the paper schedule (defaults, level) a 5-s roll is 5000 steps and 12.8k Newton iterations
 //! (2.6 a step), ≈ 40 ms on this shared 2-core machine at a load average of 3–7 (the former
 //! Dopri5: 84k right-hand sides, 137 ms). Level / 8° strides for steps of 2, 1, 0.5, 0.25 ms:
-//! 106.9 / 25.1, 102.9 / 25.5, 102.5 / 25.6, 102.7 / 25.3 mm. The plateau is the implicit
+//! 106.9 / 25.1, 102.8 / 25.5, 102.5 / 25.6, 102.7 / 25.3 mm. The plateau is the implicit
 //! scheme's: at ms steps an impact of a landing corner is inelastic, while the contact's own
 //! restitution (cn gives a damping ratio ≈ 0.4) appears only once the 1.5-ms contact period
 //! is resolved: 103.0, 104.0, 104.2 mm at 100, 50, 25 µs (with the sample-by-sample table,
