@@ -91,8 +91,10 @@
 //! extrapolated mean velocity 1.5·v − 0.5·v_prev makes the frictionless scheme second order but
 //! multiplied its momentum drift 10–30-fold at h = 0.25–2 ms (the first-order term telescopes
 //! over the steps), so they are taken at v. Cost: a 12-s run is 2400 steps of one 7 × 7
-//! Cholesky, one 10 × 10 pivoted one and ≈ 1.07 active-set iterations, 6.6 ms (`cargo bench --bench snake -- snake/simulate_12s`: criterion interval 6.0–7.2 ms, on one core of the 2-core build machine shared with three other jobs, load ≈ 3.5) (the regularised
-//! model needed 73 ms, 60k right-hand-side evaluations).
+//! Cholesky, one 10 × 10 pivoted one and ≈ 1.07 active-set iterations: 4.9 ms (`cargo bench
+//! --bench snake -- snake/simulate_12s`, criterion interval 4.65–5.12 ms on the 2-core build
+//! machine at a load of ≈ 1.5), where the regularised model needed 73 ms and 60k right-hand-side
+//! evaluations.
 //!
 //! Conservation with friction off holds to the scheme's order only: over 3 s of a fast bent
 //! motion the energy, momentum and angular momentum drift by 3–7 % at h = 0.25 ms and the drifts
