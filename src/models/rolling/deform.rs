@@ -414,26 +414,8 @@ impl Branch {
             let mix = |a: Vec<f64>, wa: f64, b: Vec<f64>, wb: f64| -> Vec<f64> {
                 a.iter().zip(&b).map(|(x, y)| wa * x + wb * y).collect()
             };
-            if i == 0 {
-                let (h0, h1) = (lam[1] - lam[0], lam[2] - lam[1]);
-                mix(
-                    secant(0),
-                    (2.0 * h0 + h1) / (h0 + h1),
-                    secant(1),
-                    -h0 / (h0 + h1),
-                )
-            } else if i == m - 1 {
-                let (h0, h1) = (lam[m - 2] - lam[m - 3], lam[m - 1] - lam[m - 2]);
-                mix(
-                    secant(m - 2),
-                    (2.0 * h1 + h0) / (h0 + h1),
-                    secant(m - 3),
-                    -h1 / (h0 + h1),
-                )
-            } else {
-                let (h0, h1) = (lam[i] - lam[i - 1], lam[i + 1] - lam[i]);
-                mix(secant(i - 1), h1 / (h0 + h1), secant(i), h0 / (h0 + h1))
-            }
+            let (a, wa, b, wb) = super::slope_weights(&lam, i);
+            mix(secant(a), wa, secant(b), wb)
         };
         let (s0, s1) = (slope(j), slope(j + 1));
         let (u2, u3) = (u * u, u * u * u);

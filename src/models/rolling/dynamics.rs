@@ -371,26 +371,8 @@ impl RollShape {
             let mix = |a: Point, wa: f64, b: Point, wb: f64| {
                 [wa * a[0] + wb * b[0], wa * a[1] + wb * b[1]]
             };
-            if k == 0 {
-                let (h0, h1) = (t[1] - t[0], t[2] - t[1]);
-                mix(
-                    secant(0),
-                    (2.0 * h0 + h1) / (h0 + h1),
-                    secant(1),
-                    -h0 / (h0 + h1),
-                )
-            } else if k == m - 1 {
-                let (h0, h1) = (t[m - 2] - t[m - 3], t[m - 1] - t[m - 2]);
-                mix(
-                    secant(m - 2),
-                    (2.0 * h1 + h0) / (h0 + h1),
-                    secant(m - 3),
-                    -h1 / (h0 + h1),
-                )
-            } else {
-                let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
-                mix(secant(k - 1), h1 / (h0 + h1), secant(k), h0 / (h0 + h1))
-            }
+            let (a, wa, b, wb) = super::slope_weights(t, k);
+            mix(secant(a), wa, secant(b), wb)
         };
 
         let mut rel = Vec::with_capacity(m * n);

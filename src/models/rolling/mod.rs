@@ -319,6 +319,25 @@ pub fn mass_properties(nodes: &[Point]) -> (Point, f64) {
     (g, (second / total).sqrt())
 }
 
+/// The three-point (quadratic-exact) slope at knot `k` of the increasing knots `t`, as a mix of
+/// the secant slopes of the intervals beside it: slope = `wa`·secant(`a`) + `wb`·secant(`b`),
+/// secant(i) being the slope over `t[i]..t[i + 1]`, one-sided at the ends. The shape table's
+/// time interpolation and the deformation branches' interpolation in λ share it. Needs at least
+/// three knots.
+pub(crate) fn slope_weights(t: &[f64], k: usize) -> (usize, f64, usize, f64) {
+    let m = t.len();
+    if k == 0 {
+        let (h0, h1) = (t[1] - t[0], t[2] - t[1]);
+        (0, (2.0 * h0 + h1) / (h0 + h1), 1, -h0 / (h0 + h1))
+    } else if k == m - 1 {
+        let (h0, h1) = (t[m - 2] - t[m - 3], t[m - 1] - t[m - 2]);
+        (m - 2, (2.0 * h1 + h0) / (h0 + h1), m - 3, -h1 / (h0 + h1))
+    } else {
+        let (h0, h1) = (t[k] - t[k - 1], t[k + 1] - t[k]);
+        (k - 1, h1 / (h0 + h1), k, h0 / (h0 + h1))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
