@@ -414,7 +414,7 @@ impl Branch {
             let mix = |a: Vec<f64>, wa: f64, b: Vec<f64>, wb: f64| -> Vec<f64> {
                 a.iter().zip(&b).map(|(x, y)| wa * x + wb * y).collect()
             };
-            let (a, wa, b, wb) = super::slope_weights(&lam, i);
+            let (a, wa, b, wb) = super::slope_weights(lam, i);
             mix(secant(a), wa, secant(b), wb)
         };
         let (s0, s1) = (slope(j), slope(j + 1));
