@@ -16,7 +16,8 @@
 //!    priors, and fit settings.
 //! 4. **Models.** [`models::inchworm`] (two masses with one-way hooked feet, solved event by event
 //!    in closed form), [`models::snake`] (N links and constant-curvature segments under
-//!    anisotropic friction) and [`models::rolling`] (a quasi-static deformation stage,
+//!    anisotropic friction) and [`models::rolling`] (its free-bending law,
+//!    [`models::rolling::bending`], a quasi-static deformation stage,
 //!    [`models::rolling::deform`], driving a rigid-body rolling stage with distributed ground
 //!    contact, [`models::rolling::dynamics`], over whole schedule cycles,
 //!    [`models::rolling::simulate`]).

@@ -17,7 +17,7 @@
 //!   `κ = −(min(P, c0) − P_eff)/K_out` below. The literal eq. 2 has no outward branch: an
 //!   unpressurised edge could never bend, edge 2 would stop with its corners 154 mm apart and the
 //!   robot would never roll (docs/models.md §3.2). `f` and `f⁻¹` are
-//!   [`crate::fit::cubic::CubicFit`]'s.
+//!   [`super::bending::BendingLaw`]'s.
 //! - **Edge–edge contact (eqs. 15–16).** Each edge is sampled at 4 points per segment (on the
 //!   exact arcs); the penetration δ of a sample of edge i into edge j ≠ i is its distance past
 //!   edge j towards j's exterior (the left of the clockwise traversal), from the closest point of
@@ -124,10 +124,10 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use super::bending::BendingLaw;
 use super::schedule::Schedule;
 use super::{Point, Rolling, ShapeTable, NODES_PER_EDGE};
 use crate::error::{Error, Result};
-use crate::fit::cubic::CubicFit;
 
 /// Largest pressure change (Pa) in one continuation piece.
 pub const MAX_STEP: f64 = 5e3;
@@ -434,7 +434,7 @@ impl Branch {
 
 /// The constitutive law of one segment: curvature (1/m) at pressure `p` and effective pressure
 /// `p_eff = p − M/S_p` (Pa).
-fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
+fn curvature_law(f: &BendingLaw, k_out: f64, p: f64, p_eff: f64) -> f64 {
     let c0 = f.c[0];
     if p_eff > c0 {
         f.curvature(p_eff)
@@ -452,7 +452,7 @@ fn curvature_law(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
 /// current curvature, which near convergence is the answer: two or three iterations instead of
 /// the bracketing inversion's ten or more); the bracketing inversion when that does not
 /// converge.
-fn curvature_law_near(f: &CubicFit, k_out: f64, p: f64, p_eff: f64, guess: f64) -> f64 {
+fn curvature_law_near(f: &BendingLaw, k_out: f64, p: f64, p_eff: f64, guess: f64) -> f64 {
     if p_eff > f.c[0] && guess > 0.0 {
         let mut k = guess;
         for _ in 0..8 {
@@ -475,7 +475,7 @@ fn curvature_law_near(f: &CubicFit, k_out: f64, p: f64, p_eff: f64, guess: f64) 
 
 /// The derivative of [`curvature_law`] with respect to `p_eff` (1/(m·Pa)): 1/f′(κ) on the
 /// cubic, 0 in the dead zone, 1/K_out on the outward branch.
-fn law_slope(f: &CubicFit, k_out: f64, p: f64, p_eff: f64) -> f64 {
+fn law_slope(f: &BendingLaw, k_out: f64, p: f64, p_eff: f64) -> f64 {
     let c0 = f.c[0];
     if p_eff > c0 {
         1.0 / f.slope(f.curvature(p_eff))
@@ -534,7 +534,7 @@ impl Aabb {
 /// The model's deformation equations.
 struct System {
     length: f64,
-    f: CubicFit,
+    f: BendingLaw,
     k_out: f64,
     ratio: f64,
     pressures: [f64; 3],
@@ -864,7 +864,7 @@ impl System {
     fn branch(&self, start: &State, from: [f64; 3], to: [f64; 3], grid: &[f64]) -> Branch {
         let mut sys = System {
             length: self.length,
-            f: self.f.clone(),
+            f: self.f,
             k_out: self.k_out,
             ratio: self.ratio,
             pressures: from,
@@ -1005,7 +1005,7 @@ impl System {
         }
         let mut sys = System {
             length: self.length,
-            f: self.f.clone(),
+            f: self.f,
             k_out: self.k_out,
             ratio: self.ratio,
             pressures: from,

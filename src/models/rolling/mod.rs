@@ -43,14 +43,15 @@
 //! docs/models.md §3).
 //! Ranges marked – are unbounded (±∞).
 
+pub mod bending;
 pub mod deform;
 pub mod dynamics;
 pub mod schedule;
 pub mod simulate;
 
 use crate::error::{Error, Result};
-use crate::fit::cubic::{slope_minimum, CubicFit};
 use crate::params::{spec, ParamSet, ParamSpec};
+use bending::{slope_minimum, BendingLaw};
 
 /// Constant-curvature segments per edge (K): nodes per edge in a shape, corners included once.
 pub const NODES_PER_EDGE: usize = 40;
@@ -259,13 +260,13 @@ impl Rolling {
         Ok(())
     }
 
-    /// The free-bending law `f` as a [`CubicFit`], for `f(κ)` and `f⁻¹(P)`.
+    /// The free-bending law `f`, for `f(κ)` and `f⁻¹(P)`.
     ///
     /// With c0 ≥ 0 the law is flat (κ = 0) up to the threshold c0; with c0 < 0 the actuator is
     /// curved unpressurised, `f⁻¹(0) = κ_rest > 0`, and `f⁻¹(P) ≥ κ_rest` for every P ≥ 0.
-    pub fn free_bending(&self) -> CubicFit {
+    pub fn free_bending(&self) -> BendingLaw {
         // No data range: `curvature` inverts on the increasing branch from κ = 0.
-        CubicFit::from_coefficients(self.cubic, 0.0)
+        BendingLaw::new(self.cubic, 0.0)
     }
 }
 
@@ -458,7 +459,7 @@ mod tests {
         m.cubic[0] = -(c1 * kr + c2 * kr * kr + c3 * kr.powi(3));
         m.check().unwrap();
         let law = m.free_bending();
-        let rest = law.kappa_rest.unwrap();
+        let rest = law.curvature(0.0);
         assert!((rest - kr).abs() < 1e-9, "κ_rest {rest}");
         let mut prev = rest;
         for i in 1..=200 {
