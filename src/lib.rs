@@ -59,6 +59,7 @@ pub mod fit;
 pub mod io;
 pub mod metrics;
 pub mod models;
+pub mod numeric;
 pub mod optimise;
 pub mod params;
 pub mod pipeline;
