@@ -28,7 +28,8 @@ fn inchworm(c: &mut Criterion) {
 
 fn inchworm_fit(c: &mut Criterion) {
     let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/inchworm.toml");
-    let exp = Experiment::read(&toml).expect("experiment");
+    let exp =
+        Experiment::read(&toml, &sorofit::robots::registry().catalogue()).expect("experiment");
     let obj = InchwormObjective::new(&exp).expect("datasets");
     let mut g = c.benchmark_group("inchworm/fit");
     g.sample_size(10);

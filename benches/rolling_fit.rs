@@ -10,7 +10,11 @@ use std::path::Path;
 use std::time::Duration;
 
 fn contact_objective(c: &mut Criterion) {
-    let exp = Experiment::read(Path::new("fits/rolling_contact.toml")).unwrap();
+    let exp = Experiment::read(
+        Path::new("fits/rolling_contact.toml"),
+        &sorofit::robots::registry().catalogue(),
+    )
+    .unwrap();
     let obj = ContactObjective::new(&exp).unwrap();
     let p = exp.params.clone();
     eprintln!(

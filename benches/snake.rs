@@ -4,10 +4,11 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
 use sorofit::fit::{self, snake::SnakeObjective};
-use sorofit::models::{defaults, snake};
+use sorofit::models::snake;
 
 fn simulate_12s(c: &mut Criterion) {
-    let s = snake::Snake::from_params(&defaults("snake").unwrap()).unwrap();
+    let s =
+        snake::Snake::from_params(&sorofit::robots::registry().defaults("snake").unwrap()).unwrap();
     let gait = s.gait(4.5 * snake::PSI, 0.25).unwrap();
     c.bench_function("snake/simulate_12s/N=5/4.5psi/0.25Hz", |b| {
         b.iter(|| s.simulate(std::hint::black_box(&gait), 12.0, 0.1).unwrap())
@@ -26,7 +27,8 @@ fn simulate_12s(c: &mut Criterion) {
 
 fn fit_shipped(c: &mut Criterion) {
     let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
-    let exp = Experiment::read(&toml).expect("experiment");
+    let exp =
+        Experiment::read(&toml, &sorofit::robots::registry().catalogue()).expect("experiment");
     let obj = SnakeObjective::new(&exp).expect("datasets");
     let mut g = c.benchmark_group("snake/fit");
     g.sample_size(10);

@@ -42,8 +42,13 @@ pub enum Error {
     #[error("model `{model}` has no parameter `{name}` (see `sorofit models`)")]
     UnknownParam { model: String, name: String },
     /// A model name that sorofit does not know.
-    #[error("unknown model `{0}` (known: inchworm, snake, rolling)")]
-    UnknownModel(String),
+    #[error("unknown model `{name}` (known: {known})")]
+    UnknownModel {
+        /// The name given.
+        name: String,
+        /// The names known, comma separated.
+        known: String,
+    },
     /// The numerical integration of a model failed.
     #[error("integration failed at t = {t} s: {reason}")]
     Integration { t: f64, reason: String },

@@ -32,8 +32,7 @@ use std::path::{Path, PathBuf};
 use crate::config::{boolean, cfg, number, only_keys, read_table, string};
 use crate::data::{self, Dataset, Kind, LoadOptions};
 use crate::error::{Error, Result};
-use crate::models;
-use crate::params::ParamSet;
+use crate::params::{Catalogue, ParamSet};
 use crate::units::{did_you_mean, parse_unit, split_quantity, Dimension};
 
 /// One dataset entry of an experiment.
@@ -203,7 +202,7 @@ impl Experiment {
     /// [`Error::Io`] when unreadable, [`Error::Config`] naming the key for any bad key or value,
     /// [`Error::UnknownModel`], and the parameter errors of [`ParamSet::configure`] wrapped in
     /// [`Error::Config`] with the key `params.NAME`.
-    pub fn read(path: &Path) -> Result<Experiment> {
+    pub fn read(path: &Path, models: &Catalogue) -> Result<Experiment> {
         let (table, sha256) = read_table(path)?;
         only_keys(
             path,
@@ -229,8 +228,9 @@ impl Experiment {
             ));
         }
         let model_name = string(path, "model", req("model")?)?;
-        let mut params =
-            models::defaults(model_name).map_err(|e| cfg(path, "model", e.to_string()))?;
+        let mut params = models
+            .defaults(model_name)
+            .map_err(|e| cfg(path, "model", e.to_string()))?;
         let model = params.model();
         let seed = match table.get("seed") {
             None => 0,
@@ -617,6 +617,11 @@ fn check_no_duplicates(path: &Path, data: &[DataSpec]) -> Result<()> {
 mod tests {
     use super::*;
 
+    /// Reads an experiment file against the built-in robots.
+    fn read_exp(path: &Path) -> Result<Experiment> {
+        Experiment::read(path, &crate::robots::registry().catalogue())
+    }
+
     fn write(dir: &Path, text: &str) -> PathBuf {
         let p = dir.join("e.toml");
         std::fs::write(&p, text).unwrap();
@@ -639,14 +644,14 @@ rest_span = 41
     #[test]
     fn reads_a_good_file() {
         let d = tempfile::tempdir().unwrap();
-        let e = Experiment::read(&write(d.path(), GOOD)).unwrap();
+        let e = read_exp(&write(d.path(), GOOD)).unwrap();
         assert_eq!(e.model, "inchworm");
         assert_eq!(e.params.free_names(), vec!["k"]);
         assert!((e.params.get("rest_span").unwrap() - 0.041).abs() < 1e-15);
         assert_eq!(e.data[0].path, d.path().join("fs.csv"));
         assert_eq!(e.sha256.len(), 64);
         assert_eq!(e.fit.objective, TrackObjective::LeastSquares);
-        let f = Experiment::read(&write(
+        let f = read_exp(&write(
             d.path(),
             &format!("{GOOD}[fit]\nobjective = \"frechet\"\nstarts = 3\n"),
         ))
@@ -659,9 +664,7 @@ rest_span = 41
 
     fn err_of(text: &str) -> String {
         let d = tempfile::tempdir().unwrap();
-        Experiment::read(&write(d.path(), text))
-            .unwrap_err()
-            .to_string()
+        read_exp(&write(d.path(), text)).unwrap_err().to_string()
     }
 
     #[test]
@@ -734,7 +737,7 @@ rest_span = 41
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                let e = Experiment::read(&path).unwrap_or_else(|e| panic!("{e}"));
+                let e = read_exp(&path).unwrap_or_else(|e| panic!("{e}"));
                 for spec in &e.data {
                     let ds = spec.load(&path).unwrap_or_else(|e| panic!("{e}"));
                     assert!(ds.warnings.is_empty(), "{:?}", ds.warnings);
@@ -755,31 +758,21 @@ rest_span = 41
         let entry = "[[data]]\nkind = \"force-span\"\npath = \"fs.csv\"\n";
         let other = "[[data]]\nkind = \"force-span\"\npath = \"sub/../fs.csv\"\n";
         let text = format!("name = \"x\"\nmodel = \"inchworm\"\n{entry}{entry}{other}");
-        let e = Experiment::read(&write(d.path(), &text))
-            .unwrap_err()
-            .to_string();
+        let e = read_exp(&write(d.path(), &text)).unwrap_err().to_string();
         assert!(
             e.contains("`data[1]`") && e.contains("(data[0] and data[1])"),
             "{e}"
         );
         // The same file under another spelling is the same file.
         let text = format!("name = \"x\"\nmodel = \"inchworm\"\n{entry}{other}");
-        let e = Experiment::read(&write(d.path(), &text))
-            .unwrap_err()
-            .to_string();
+        let e = read_exp(&write(d.path(), &text)).unwrap_err().to_string();
         assert!(e.contains("(data[0] and data[1])"), "{e}");
         // Different settings are different datasets.
         let text = format!(
             "name = \"x\"\nmodel = \"inchworm\"\n{entry}{}",
             entry.replace("fs.csv\"", "fs.csv\"\nsigma = \"2 mN\"")
         );
-        assert_eq!(
-            Experiment::read(&write(d.path(), &text))
-                .unwrap()
-                .data
-                .len(),
-            2
-        );
+        assert_eq!(read_exp(&write(d.path(), &text)).unwrap().data.len(), 2);
     }
 
     #[test]
@@ -791,7 +784,7 @@ rest_span = 41
                 "name = \"x\"\nmodel = \"inchworm\"\n[[data]]\nkind = \"force-span\"\n\
                  path = \"fs.csv\"\nsigma = {sigma}\n"
             );
-            Experiment::read(&write(d.path(), &text)).map(|e| e.data[0].sigma.unwrap())
+            read_exp(&write(d.path(), &text)).map(|e| e.data[0].sigma.unwrap())
         };
         assert!((with("\"3 mN\"").unwrap() - 3e-3).abs() < 1e-15);
         assert!((with("\"0.5N\"").unwrap() - 0.5).abs() < 1e-15);
@@ -826,7 +819,7 @@ rest_span = 41
     fn data_errors_name_the_experiment_and_the_entry() {
         let d = tempfile::tempdir().unwrap();
         std::fs::write(d.path().join("fs.csv"), "span [mm],force [N]\n40,x\n").unwrap();
-        let e = Experiment::read(&write(d.path(), GOOD)).unwrap();
+        let e = read_exp(&write(d.path(), GOOD)).unwrap();
         let msg = e.data[0].load(&e.path).unwrap_err().to_string();
         assert!(msg.contains("e.toml: `data[0].path`: "), "{msg}");
         assert!(msg.contains("fs.csv:2:2:"), "{msg}");

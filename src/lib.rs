@@ -51,6 +51,7 @@
 //! [`synth`] makes the labelled synthetic datasets the shipped fits and the tests recover known
 //! parameters from.
 
+pub mod cli;
 mod config;
 pub mod data;
 pub mod error;
@@ -64,6 +65,8 @@ pub mod optimise;
 pub mod params;
 pub mod pipeline;
 pub mod report;
+pub mod robot;
+pub mod robots;
 pub mod synth;
 pub mod units;
 

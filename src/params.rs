@@ -92,6 +92,41 @@ pub struct ParamSet {
     ranges: Vec<(f64, f64)>,
 }
 
+/// The models a reader may name, with their schemas: what the experiment and problem readers
+/// need of the robot registry (`crate::robot::Registry::catalogue`), which sits above them.
+#[derive(Debug, Clone)]
+pub struct Catalogue {
+    models: Vec<(&'static str, &'static [ParamSpec])>,
+}
+
+impl Catalogue {
+    /// The models `(name, schema)`, in the order errors list them.
+    pub fn new(models: Vec<(&'static str, &'static [ParamSpec])>) -> Catalogue {
+        Catalogue { models }
+    }
+
+    /// The default parameters of `model`, all fixed.
+    ///
+    /// # Errors
+    /// [`Error::UnknownModel`] listing the models known; the schema's own inconsistencies.
+    pub fn defaults(&self, model: &str) -> Result<ParamSet> {
+        let (name, schema) = self
+            .models
+            .iter()
+            .find(|(n, _)| *n == model)
+            .ok_or_else(|| Error::UnknownModel {
+                name: model.to_string(),
+                known: self
+                    .models
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        ParamSet::from_schema(name, schema)
+    }
+}
+
 impl ParamSet {
     /// All parameters at their defaults, fixed (`vary = false`).
     ///

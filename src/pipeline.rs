@@ -1,20 +1,19 @@
 //! The jobs the CLI runs, as library functions: fit an experiment file, optimise a problem file,
 //! and the plan by which the `all` command (in the CLI, which owns its progress display and
 //! summary table) runs every file of a folder, several at once ([`Plan`], [`run_plan`]). Each job
-//! dispatches on the model name, checks where it will write before the work starts (a bad
-//! `--out` must not cost an hour's optimisation) and writes its outputs through [`crate::io`].
+//! finds its robot in the [`Registry`] by the model its file names, checks where it will write
+//! before the work starts (a bad `--out` must not cost an hour's optimisation), has the robot
+//! compute, and writes the outputs through [`crate::io`].
 
 use std::path::{Component, Path, PathBuf};
 use std::sync::{Condvar, Mutex, PoisonError};
 use std::time::Duration;
 
-use crate::data::Kind;
 use crate::error::{Error, Result};
-use crate::experiment::{Experiment, TrackObjective};
-use crate::fit::{self, FitResult};
+use crate::fit::FitResult;
 use crate::io::write_json;
-use crate::optimise::{self, Problem};
 use crate::report;
+use crate::robot::Registry;
 
 /// Where a fit wrote its outputs.
 #[derive(Debug, Clone)]
@@ -73,57 +72,25 @@ pub fn index_folder(report: &Path) -> &Path {
     }
 }
 
-/// Fits one experiment file and writes its JSON and its report.
+/// Fits one experiment file with the robot it names in `robots`, and writes its JSON and its
+/// report.
 ///
 /// # Errors
 /// Any input error of the experiment or its datasets; output errors, the paths checked before
 /// the fit starts.
 pub fn fit_file(
     path: &Path,
+    robots: &Registry,
     outputs: Outputs,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<FitRun> {
-    let exp = Experiment::read(path)?;
+    let (exp, robot) = robots.read_experiment(path)?;
     let (json, report) = outputs.resolve(path, &exp.name)?;
-    let result = match exp.model {
-        "inchworm" => {
-            let obj = fit::inchworm::InchwormObjective::new(&exp)?;
-            let outcome = fit::run(&exp, &obj, progress)?;
-            write_json(&outcome.result, &json)?;
-            report::inchworm::fit_report(&exp, &obj, &outcome, &report)?;
-            outcome.result
-        }
-        "snake" => {
-            let obj = fit::snake::SnakeObjective::new(&exp)?;
-            let outcome = fit::run(&exp, &obj, progress)?;
-            write_json(&outcome.result, &json)?;
-            report::snake::fit_report(&exp, &obj, &outcome, &report)?;
-            outcome.result
-        }
-        // Free-bending data fit the bending law; CoM tracks fit the contact law.
-        "rolling" if exp.data.iter().any(|d| d.kind == Kind::ComTrack) => {
-            let obj = fit::rolling::ContactObjective::new(&exp)?;
-            let outcome = fit::rolling::fit(&exp, &obj, progress)?;
-            write_json(&outcome.json()?, &json)?;
-            report::rolling::contact_report(&exp, &obj, &outcome, &report)?;
-            outcome.result
-        }
-        "rolling" => {
-            let bending = fit::bending::fit(&exp)?;
-            write_json(&bending.json()?, &json)?;
-            report::rolling::bending_report(&exp, &bending, &report)?;
-            bending.result
-        }
-        other => {
-            return Err(Error::Config {
-                path: path.to_path_buf(),
-                key: "model".into(),
-                message: format!("fitting model `{other}` is not implemented yet"),
-            })
-        }
-    };
+    let fitted = robot.fit(&exp, progress)?;
+    write_json(&fitted.json()?, &json)?;
+    fitted.report(&report)?;
     Ok(FitRun {
-        result,
+        result: fitted.result().clone(),
         json,
         report,
     })
@@ -142,100 +109,48 @@ pub struct OptRun {
     pub summary: String,
 }
 
-/// Optimises one problem file and writes its JSON and its report.
+/// Optimises one problem file with the robot it names in `robots`, and writes its JSON, the
+/// robot's side files beside it and its report.
 ///
 /// # Errors
 /// Problem-file and model errors; output errors, the paths checked before the search starts.
 pub fn optimise_file(
     path: &Path,
+    robots: &Registry,
     outputs: Outputs,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<OptRun> {
-    let problem = Problem::read(path)?;
+    let (problem, robot) = robots.read_problem(path)?;
     let (json, report) = outputs.resolve(path, &problem.name)?;
-    let summary = match problem.model {
-        "inchworm" => {
-            let (opt, search) = optimise::inchworm::optimise(&problem, progress)?;
-            write_json(&opt, &json)?;
-            report::inchworm::optimum_report(&problem, &opt, &search, &report)?;
-            let s = &opt.predicted.speed;
-            format!(
-                "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
-                opt.schedule.voltage.value,
-                opt.schedule.frequency.value,
-                opt.schedule.duty.value,
-                s.value,
-                s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                opt.predicted.power.value
-            )
+    let side = robot.side_outputs(&problem.name);
+    if !side.is_empty() {
+        // The side files go beside the JSON, so they are checked before the search too; a JSON
+        // written in place (`--out /dev/null`) has no folder of results to put them in.
+        if std::fs::metadata(&json).is_ok_and(|m| !m.is_file()) {
+            return Err(Error::Io {
+                path: json,
+                message: format!(
+                    "a {} optimisation also writes {} beside its JSON: --out must be a file path",
+                    robot.name(),
+                    robot.side_outputs("NAME").join(", ")
+                ),
+            });
         }
-        "snake" => {
-            let (opt, search) = optimise::snake::optimise(&problem, progress)?;
-            write_json(&opt, &json)?;
-            report::snake::optimum_report(&problem, &opt, &search, &report)?;
-            let s = &opt.predicted.speed;
-            format!(
-                "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
-                opt.schedule.frequency.value,
-                opt.schedule.pressure.value,
-                opt.schedule.phase_lag.value,
-                s.value,
-                s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                opt.predicted.heading_drift.value
-            )
+        for name in &side {
+            crate::io::check_output_file(&json.with_file_name(name))?;
         }
-        "rolling" => {
-            // The schedule CSV goes beside the JSON, so it is checked before the search too; a
-            // JSON written in place (`--out /dev/null`) has no folder of results to put it in.
-            if std::fs::metadata(&json).is_ok_and(|m| !m.is_file()) {
-                return Err(Error::Io {
-                    path: json,
-                    message: "a rolling optimisation also writes NAME_schedule.csv beside its \
-                              JSON: --out must be a file path"
-                        .into(),
-                });
-            }
-            let csv = json.with_file_name(optimise::rolling::schedule_csv_name(&problem.name));
-            crate::io::check_output_file(&csv)?;
-            let (opt, search) = optimise::rolling::optimise(&problem, progress)?;
-            let comment = format!(
-                "{}: best schedule for objective `{}` (sorofit optimise {})",
-                opt.name,
-                opt.objective,
-                path.display()
-            );
-            crate::io::write_atomic(
-                &csv,
-                optimise::rolling::schedule_csv(&search.best.schedule()?, &comment).as_bytes(),
-            )?;
-            write_json(&opt, &json)?;
-            report::rolling_sim::optimum_report(&problem, &opt, &search, &report)?;
-            let (s, p) = (&opt.schedule, &opt.predicted);
-            format!(
-                "{:.2} s cycle, p1 {:.3} MPa, p2 {:.3} MPa: {:.1} mm/s level ({:.1} mm stride){}",
-                s.period.value,
-                s.p1.value,
-                s.p2.value,
-                p.speed.value,
-                p.level_stride.value,
-                p.max_slope
-                    .as_ref()
-                    .map_or(String::new(), |m| format!(", rolls up to {:.2}°", m.value))
-            )
-        }
-        other => {
-            return Err(Error::Config {
-                path: path.to_path_buf(),
-                key: "model".into(),
-                message: format!("optimising model `{other}` is not implemented yet"),
-            })
-        }
-    };
+    }
+    let optimised = robot.optimise(&problem, progress)?;
+    for (name, bytes) in optimised.side_files()? {
+        crate::io::write_atomic(&json.with_file_name(name), &bytes)?;
+    }
+    write_json(&optimised.json()?, &json)?;
+    optimised.report(&report)?;
     Ok(OptRun {
-        name: problem.name,
+        summary: optimised.summary(),
+        name: problem.name.clone(),
         json,
         report,
-        summary,
     })
 }
 
@@ -282,7 +197,8 @@ impl Job {
 /// Of the jobs ready to start, the one with the longest chain of expected work ahead of it
 /// starts first (its own expected cost plus that of the longest chain of jobs waiting for it), so
 /// that a long job does not start last and leave a core idle at the end. The expected costs are
-/// fixed (see [`expected_cost`]), never timed, so the order depends on the files alone.
+/// fixed (the robot's [`crate::robot::Robot::fit_cost`] and
+/// [`crate::robot::Robot::optimise_cost`]), never timed, so the order depends on the files alone.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// The jobs, in the order of the summary table.
@@ -301,22 +217,8 @@ struct Outline {
     writes: Vec<PathBuf>,
     /// Files read that another job may write.
     reads: Vec<PathBuf>,
-    /// [`expected_cost`].
+    /// The robot's expected cost of the job ([`crate::robot::Robot::fit_cost`]).
     cost: u32,
-}
-
-/// Expected wall time of a job on two cores, in seconds, by model and kind: the targets of the
-/// performance table (a snake fit 20 s, its Fréchet fit 30 s, the gait map 10 s, the rolling
-/// contact fit and each rolling schedule search 20 s), and 1 s for the closed-form models (the
-/// inchworm, the bending law). Only their order matters: it decides which ready job starts first.
-fn expected_cost(job: &Job, model: &str, tracks: bool, frechet: bool) -> u32 {
-    match (job, model) {
-        (Job::Fit(_), "snake") if frechet => 30,
-        (Job::Fit(_), "snake") | (Job::Optimise(_), "rolling") => 20,
-        (Job::Fit(_), "rolling") if tracks => 20,
-        (Job::Optimise(_), "snake") => 10,
-        _ => 1,
-    }
 }
 
 /// `path` with `.` and `..` removed lexically, made absolute against the current folder, so
@@ -338,19 +240,17 @@ fn normal(path: &Path) -> PathBuf {
     out
 }
 
-fn outline(job: &Job, outputs: Outputs) -> Outline {
+fn outline(job: &Job, robots: &Registry, outputs: Outputs) -> Outline {
     let report = |name: &str| normal(&outputs.root.join(name));
     match job {
         Job::Fit(path) => {
-            let Ok(exp) = Experiment::read(path) else {
+            let Ok((exp, robot)) = robots.read_experiment(path) else {
                 return Outline::default();
             };
-            let tracks = exp.data.iter().any(|d| d.kind == Kind::ComTrack);
-            let frechet = exp.fit.objective == TrackObjective::Frechet;
             Outline {
                 writes: vec![normal(&default_json(path, &exp.name)), report(&exp.name)],
                 reads: Vec::new(),
-                cost: expected_cost(job, exp.model, tracks, frechet),
+                cost: robot.fit_cost(&exp),
             }
         }
         Job::Optimise(path) => {
@@ -359,14 +259,17 @@ fn outline(job: &Job, outputs: Outputs) -> Outline {
                 .and_then(|t| t.parse::<toml::Table>().ok())
                 .unwrap_or_default();
             let key = |k: &str| table.get(k).and_then(|v| v.as_str());
+            let robot = key("model").and_then(|m| robots.get(m).ok());
             let mut o = Outline {
-                cost: expected_cost(job, key("model").unwrap_or_default(), false, false),
+                cost: robot.map_or(1, |r| r.optimise_cost()),
                 ..Outline::default()
             };
             if let Some(name) = key("name") {
                 let json = default_json(path, name);
-                let csv = json.with_file_name(optimise::rolling::schedule_csv_name(name));
-                o.writes = vec![normal(&json), normal(&csv), report(name)];
+                o.writes = vec![normal(&json), report(name)];
+                for side in robot.map(|r| r.side_outputs(name)).unwrap_or_default() {
+                    o.writes.push(normal(&json.with_file_name(side)));
+                }
             }
             if let Some(fit) = key("fit") {
                 o.reads
@@ -379,8 +282,8 @@ fn outline(job: &Job, outputs: Outputs) -> Outline {
 
 impl Plan {
     /// Plans `jobs` (in the order of the summary table), whose outputs go where `outputs` says.
-    pub fn new(jobs: Vec<Job>, outputs: Outputs) -> Plan {
-        let outlines: Vec<Outline> = jobs.iter().map(|j| outline(j, outputs)).collect();
+    pub fn new(jobs: Vec<Job>, robots: &Registry, outputs: Outputs) -> Plan {
+        let outlines: Vec<Outline> = jobs.iter().map(|j| outline(j, robots, outputs)).collect();
         let meets = |a: &[PathBuf], b: &[PathBuf]| a.iter().any(|p| b.contains(p));
         let after: Vec<Vec<usize>> = (0..jobs.len())
             .map(|j| {
@@ -512,7 +415,7 @@ mod tests {
             report: None,
             root: Path::new("reports"),
         };
-        let plan = Plan::new(jobs, outputs);
+        let plan = Plan::new(jobs, &crate::robots::registry(), outputs);
         (plan, move |s: &str| {
             stems.iter().position(|x| x == s).unwrap()
         })
@@ -567,7 +470,7 @@ mod tests {
             .into_iter()
             .map(Job::Fit)
             .collect();
-        let plan = Plan::new(jobs, outputs);
+        let plan = Plan::new(jobs, &crate::robots::registry(), outputs);
         assert_eq!(plan.after, [vec![], vec![0]]);
         let order = Mutex::new(Vec::new());
         let ran = run_plan(&plan, &|j| {

@@ -3,12 +3,11 @@
 
 use sorofit::experiment::Experiment;
 use sorofit::fit::{self, inchworm::InchwormObjective};
-use sorofit::models;
 use sorofit::synth::{self, InchwormCampaign};
 
 fn recover(seed: u64, truth: &[(&str, f64)]) {
     let dir = tempfile::tempdir().unwrap();
-    let mut p = models::defaults("inchworm").unwrap();
+    let mut p = sorofit::robots::registry().defaults("inchworm").unwrap();
     for (n, v) in truth {
         p.set_display(n, *v).unwrap();
     }
@@ -34,7 +33,7 @@ body_damping = { value = 0.097, max = 1.0 }
 "#,
     )
     .unwrap();
-    let exp = Experiment::read(&toml).unwrap();
+    let exp = Experiment::read(&toml, &sorofit::robots::registry().catalogue()).unwrap();
     let obj = InchwormObjective::new(&exp).unwrap();
     let out = fit::run(&exp, &obj, &|_| {}).unwrap();
     assert!(out.result.converged, "{}", out.result.termination);

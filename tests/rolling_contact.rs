@@ -6,13 +6,12 @@
 
 use sorofit::experiment::Experiment;
 use sorofit::fit::rolling::{self, ContactObjective};
-use sorofit::models;
 use sorofit::synth::{self, RollingCampaign};
 
 #[test]
 fn recovers_friction_and_flags_the_tangential_damping() {
     let dir = tempfile::tempdir().unwrap();
-    let mut truth = models::defaults("rolling").unwrap();
+    let mut truth = sorofit::robots::registry().defaults("rolling").unwrap();
     truth.set_display("mu", 0.6).unwrap();
     truth.set_display("cn", 3e-3).unwrap();
     truth.set_display("ct", 5e-6).unwrap();
@@ -36,7 +35,7 @@ fn recovers_friction_and_flags_the_tangential_damping() {
     );
     let path = dir.path().join("e.toml");
     std::fs::write(&path, toml).unwrap();
-    let exp = Experiment::read(&path).unwrap();
+    let exp = Experiment::read(&path, &sorofit::robots::registry().catalogue()).unwrap();
     let obj = ContactObjective::new(&exp).unwrap();
     assert_eq!(obj.tracks.len(), 2);
     assert!(obj.tracks.iter().all(|t| t.cycles == 1));

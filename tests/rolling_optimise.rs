@@ -8,7 +8,6 @@ use std::process::Command;
 use sorofit::models::rolling::schedule::{Schedule, DEFAULT_LIMIT};
 use sorofit::models::rolling::Rolling;
 use sorofit::optimise::rolling::{search, Goal, Limits, Vars};
-use sorofit::optimise::Problem;
 
 /// The paper's schedule with a slow last phase (release edge 1 over 2 s, a 6-s cycle); only that
 /// duration is free, in [0.5, 2] s. The robot has rolled and settled before it starts (the roll
@@ -64,14 +63,23 @@ fn pressure_limits_above_the_valves_are_refused() {
     )
     .unwrap();
     // Refused when the file is read, before any optimisation could start.
-    let e = Problem::read(&f).unwrap_err();
+    let e = sorofit::robots::registry()
+        .read_problem(&f)
+        .map(|(p, _)| p)
+        .unwrap_err();
     assert!(e.to_string().contains("`limits.p2`"), "{e}");
     std::fs::write(
         &f,
         "name = \"x\"\nmodel = \"rolling\"\n[limits]\nhold = 0.4\n",
     )
     .unwrap();
-    let l = Limits::from_problem(&Problem::read(&f).unwrap()).unwrap();
+    let l = Limits::from_problem(
+        &sorofit::robots::registry()
+            .read_problem(&f)
+            .map(|(p, _)| p)
+            .unwrap(),
+    )
+    .unwrap();
     assert_eq!((l.lo[2], l.hi[2]), (0.4, 0.4));
     assert_eq!(l.hi[5], DEFAULT_LIMIT);
 }

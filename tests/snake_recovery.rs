@@ -6,7 +6,6 @@
 use sorofit::experiment::Experiment;
 use sorofit::fit::lsq::EvalError;
 use sorofit::fit::{self, snake::SnakeObjective, Block, Objective};
-use sorofit::models;
 use sorofit::params::ParamSet;
 use sorofit::synth::{self, SnakeCampaign};
 
@@ -28,7 +27,7 @@ fn shipped_fit_with_sensitivities_agrees_with_finite_differences() {
     // The bound: values and 95 % intervals move by at most 5 % of their interval widths
     // when the Jacobian comes from forward sensitivities instead of forward differences.
     let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
-    let exp = Experiment::read(&toml).unwrap();
+    let exp = Experiment::read(&toml, &sorofit::robots::registry().catalogue()).unwrap();
     let obj = SnakeObjective::new(&exp).unwrap();
     let sens = fit::run(&exp, &obj, &|_| {}).unwrap().result;
     let diff = fit::run(&exp, &Differenced(&obj), &|_| {}).unwrap().result;
@@ -65,7 +64,7 @@ fn shipped_fit_with_sensitivities_agrees_with_finite_differences() {
 fn recovers_friction_lag_and_gain_from_tracks() {
     let dir = tempfile::tempdir().unwrap();
     let truth = [("Ut", 0.09), ("Un", 0.6), ("tau_a", 0.8), ("dS", 1.1)];
-    let mut p = models::defaults("snake").unwrap();
+    let mut p = sorofit::robots::registry().defaults("snake").unwrap();
     for (n, v) in truth {
         p.set_display(n, v).unwrap();
     }
@@ -87,7 +86,7 @@ fn recovers_friction_lag_and_gain_from_tracks() {
     );
     let path = dir.path().join("e.toml");
     std::fs::write(&path, toml).unwrap();
-    let exp = Experiment::read(&path).unwrap();
+    let exp = Experiment::read(&path, &sorofit::robots::registry().catalogue()).unwrap();
     let obj = SnakeObjective::new(&exp).unwrap();
     let out = fit::run(&exp, &obj, &|_| {}).unwrap();
     assert!(out.result.converged, "{}", out.result.termination);

@@ -1,9 +1,15 @@
-//! The command line: argument structs (clap derive) and their handlers.
+//! The command line: argument structs (clap derive), the flags each robot declares, and the
+//! handlers.
+//!
+//! [`main`] is the whole `sorofit` program for a [`Registry`] of robots: the binary runs it on
+//! the built-in ones, and a lab's own crate runs it with its robot added, so that every command
+//! works on that robot too (see README, "Adding your robot"). `simulate`'s model-specific flags
+//! are not written here: they are the registered robots' drive variables and settings
+//! ([`crate::robot::Robot::drive`], [`crate::robot::Robot::settings`]), added to the parser at start-up with their units in
+//! `--help`; a flag the chosen robot does not declare is refused.
 //!
 //! Handlers return the process exit code: 0 success, 1 finished without converging, 2 bad input,
-//! usage or a failed write (errors are mapped to 2 by `main`).
-
-mod csv;
+//! usage or a failed write (errors are mapped to 2 by [`main`]).
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -11,14 +17,14 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use sorofit::data::{self, Kind, LoadOptions};
-use sorofit::fit::FitResult;
-use sorofit::models::{self, inchworm, snake};
-use sorofit::params::ParamSet;
-use sorofit::{io, pipeline, report, synth};
+use crate::data::{self, Kind, LoadOptions};
+use crate::fit::FitResult;
+use crate::params::ParamSet;
+use crate::robot::{Registry, SettingKind, SimArgs};
+use crate::{io, pipeline, report};
 
 /// `println!` that returns a failed write as an error (`?` in a function returning
 /// `anyhow::Result`); see [`say`].
@@ -138,7 +144,7 @@ pub enum Command {
         b: PathBuf,
         /// diag (bounding-box diagonal of B), width (x extent of B) or none.
         #[arg(long, default_value = "diag")]
-        normalise: sorofit::metrics::Normalise,
+        normalise: crate::metrics::Normalise,
         /// Resample both tracks to N points equally spaced in arc length first (the distance
         /// takes O(n·m) time: advised beyond 20 000 points).
         #[arg(long)]
@@ -149,7 +155,7 @@ pub enum Command {
     },
     /// Generate a labelled synthetic dataset from stated true parameters.
     Synth {
-        /// The model (inchworm, snake, rolling).
+        /// The model (see `sorofit models`).
         model: String,
         /// Seed of the noise.
         #[arg(long, default_value_t = 1)]
@@ -163,8 +169,8 @@ pub enum Command {
     },
 }
 
-/// `sorofit simulate`. The model-specific flags are `Option`s (defaults applied in the handler)
-/// so that a flag given to a model it does not apply to is detected and refused.
+/// `sorofit simulate`. The model-specific flags are added from the robots' declarations
+/// ([`simulate_flags`]) and read into [`SimulateArgs::given`] after parsing.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
     /// The model (see `sorofit models`).
@@ -175,47 +181,236 @@ pub struct SimulateArgs {
     /// Start from a fit's parameters (then `--set` on top).
     #[arg(long)]
     pub params: Option<PathBuf>,
-    /// Inchworm: square-wave amplitude [kV].
-    #[arg(long, value_name = "KV", allow_negative_numbers = true)]
-    pub voltage: Option<f64>,
-    /// Inchworm and snake: drive frequency [Hz].
-    #[arg(long, value_name = "HZ", allow_negative_numbers = true)]
-    pub frequency: Option<f64>,
-    /// Snake: valve pressure amplitude [psi].
-    #[arg(long, value_name = "PSI", allow_negative_numbers = true)]
-    pub pressure: Option<f64>,
-    /// Snake: phase lag between segments [rad] (default: the model's `phase_lag`).
-    #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
-    pub phase_lag: Option<f64>,
-    /// Rolling: ground slope [deg] (x runs uphill; default 0).
-    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
-    pub slope: Option<f64>,
-    /// Rolling: pressure schedule CSV (`duration [s], p1 [MPa], p2 [MPa], p3 [MPa]`; default the
-    /// paper's 5-s schedule).
-    #[arg(long)]
-    pub schedule: Option<PathBuf>,
-    /// Rolling: the edge (1, 2 or 3) resting on the ground at the start (default 2).
-    #[arg(long, value_name = "K", allow_negative_numbers = true)]
-    pub ground_edge: Option<u8>,
-    /// Rolling: the paper's eq. 31 (drops the shape's own angular momentum).
-    #[arg(long)]
-    pub simplified: bool,
-    /// Rolling: number of schedule cycles (each cycle moves the edges' roles on by one;
-    /// default 1, at most 100 of the paper's 5-s schedule).
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
-    pub cycles: Option<usize>,
-    /// Inchworm: fraction of each period the voltage is on (default 0.5).
-    #[arg(long, value_name = "D", allow_negative_numbers = true)]
-    pub duty: Option<f64>,
-    /// Inchworm and snake: simulated time [s].
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    pub duration: Option<f64>,
     /// Output sample interval [s] (default 1 ms; snake and rolling 1/30 s, a video frame).
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Output CSV (written as it is produced; its folder must exist).
     #[arg(long)]
     pub out: PathBuf,
+    /// The model-specific flags given, by name (filled from the parsed flags, not by clap's
+    /// derive).
+    #[arg(skip)]
+    pub given: SimArgs,
+}
+
+/// One model-specific flag of `simulate`: what it holds and the robots that declare it.
+#[derive(Debug, Clone)]
+pub struct SimFlag {
+    /// The flag's name, without `--`.
+    pub name: &'static str,
+    /// What it holds.
+    pub kind: SettingKind,
+    /// The value's name in `--help`.
+    pub value_name: String,
+    /// `--help`: the robots, what it is, its unit.
+    pub help: String,
+    /// The robots that take it, in registry order.
+    pub robots: Vec<&'static str>,
+}
+
+/// The model-specific flags of `simulate`: every registered robot's drive variables and
+/// settings, merged by name in registry order.
+///
+/// # Errors
+/// When two robots declare one flag with different kinds or units (their declarations
+/// contradict each other, so one would misread the other's value).
+pub fn simulate_flags(robots: &Registry) -> anyhow::Result<Vec<SimFlag>> {
+    /// A flag as one robot declares it: name, kind, value name, unit, meaning.
+    type Declared = (&'static str, SettingKind, String, &'static str, String);
+    let mut flags: Vec<(SimFlag, &'static str, String)> = Vec::new();
+    for robot in robots.iter() {
+        let drive = robot.drive().iter().map(|d| -> Declared {
+            let meaning = match d.default {
+                Some(v) => format!("{} (default {v})", d.meaning),
+                None => d.meaning.to_string(),
+            };
+            let value_name = if d.unit.is_empty() {
+                "VALUE".to_string()
+            } else {
+                d.unit.to_uppercase()
+            };
+            (d.name, SettingKind::Number, value_name, d.unit, meaning)
+        });
+        let settings = robot.settings().iter().map(|s| -> Declared {
+            (
+                s.name,
+                s.kind,
+                s.value_name.to_string(),
+                s.unit,
+                s.help.to_string(),
+            )
+        });
+        for (name, kind, value_name, unit, meaning) in drive.chain(settings) {
+            match flags.iter_mut().find(|(f, _, _)| f.name == name) {
+                Some((f, u, _)) => {
+                    if f.kind != kind || *u != unit {
+                        bail!(
+                            "robots {} and {} both declare --{name}, with different kinds or \
+                             units",
+                            f.robots[0],
+                            robot.name()
+                        );
+                    }
+                    f.robots.push(robot.name());
+                }
+                None => flags.push((
+                    SimFlag {
+                        name,
+                        kind,
+                        value_name,
+                        help: String::new(),
+                        robots: vec![robot.name()],
+                    },
+                    unit,
+                    meaning,
+                )),
+            }
+        }
+    }
+    Ok(flags
+        .into_iter()
+        .map(|(mut f, unit, meaning)| {
+            let unit = if unit.is_empty() {
+                String::new()
+            } else {
+                format!(" [{unit}]")
+            };
+            // The unit right after what it measures, before any note in parentheses.
+            let (what, note) = meaning
+                .split_once(" (")
+                .map_or((meaning.as_str(), String::new()), |(w, n)| {
+                    (w, format!(" ({n}"))
+                });
+            f.help = format!("{}: {what}{unit}{note}", capitalised(&and_list(&f.robots)));
+            f
+        })
+        .collect())
+}
+
+/// `a`, `a and b`, `a, b and c`.
+fn and_list(items: &[&str]) -> String {
+    match items {
+        [] => String::new(),
+        [one] => (*one).to_string(),
+        [init @ .., last] => format!("{} and {last}", init.join(", ")),
+    }
+}
+
+/// `s` with its first letter upper case.
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map_or_else(String::new, |f| {
+        f.to_uppercase().chain(c).collect::<String>()
+    })
+}
+
+/// The parser: the derived commands, with `simulate`'s model-specific flags added.
+fn parser(flags: &[SimFlag]) -> clap::Command {
+    Cli::command().mut_subcommand("simulate", |mut c| {
+        for f in flags {
+            let mut arg = clap::Arg::new(f.name).long(f.name).help(f.help.clone());
+            arg = match f.kind {
+                SettingKind::Number => arg
+                    .value_name(f.value_name.clone())
+                    .allow_negative_numbers(true)
+                    .value_parser(clap::value_parser!(f64)),
+                SettingKind::Count => arg
+                    .value_name(f.value_name.clone())
+                    .allow_negative_numbers(true)
+                    .value_parser(clap::value_parser!(usize)),
+                SettingKind::Switch => arg.action(clap::ArgAction::SetTrue),
+                SettingKind::File => arg
+                    .value_name(f.value_name.clone())
+                    .value_parser(clap::value_parser!(PathBuf)),
+            };
+            c = c.arg(arg);
+        }
+        c
+    })
+}
+
+/// The model-specific flags given to `simulate`, from its matches.
+fn given_flags(m: &clap::ArgMatches, flags: &[SimFlag]) -> SimArgs {
+    let mut given = SimArgs::default();
+    for f in flags {
+        match f.kind {
+            SettingKind::Number => {
+                if let Some(v) = m.get_one::<f64>(f.name) {
+                    given.numbers.insert(f.name, *v);
+                }
+            }
+            SettingKind::Count => {
+                if let Some(v) = m.get_one::<usize>(f.name) {
+                    given.counts.insert(f.name, *v);
+                }
+            }
+            SettingKind::Switch => {
+                if m.get_flag(f.name) {
+                    given.switches.push(f.name);
+                }
+            }
+            SettingKind::File => {
+                if let Some(v) = m.get_one::<PathBuf>(f.name) {
+                    given.files.insert(f.name, v.clone());
+                }
+            }
+        }
+    }
+    given
+}
+
+/// The `sorofit` program on `robots`: parses the command line, runs the command and returns
+/// the exit code (0 success, 1 not converged, 2 bad input, usage or a failed write). A lab's
+/// crate calls it from its own `main` with its robot added:
+///
+/// ```no_run
+/// # use sorofit::robots;
+/// fn main() -> std::process::ExitCode {
+///     // `.with(&MyRobot)` adds a robot implementing `sorofit::robot::Robot`.
+///     sorofit::cli::main(robots::registry())
+/// }
+/// ```
+pub fn main(robots: Registry) -> ExitCode {
+    let flags = match simulate_flags(&robots) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    let parsed = parser(&flags)
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m).map(|cli| (cli, m)));
+    let cli = match parsed {
+        Ok((mut cli, m)) => {
+            if let (Command::Simulate(a), Some(sub)) =
+                (&mut cli.command, m.subcommand_matches("simulate"))
+            {
+                a.given = given_flags(sub, &flags);
+            }
+            cli
+        }
+        Err(e) => {
+            // clap: --help and --version are successes, everything else is a usage error; a
+            // help text that cannot be written (`--help > /dev/full`) is a failed write, but a
+            // reader that stopped listening (`--help | head`) is not (see `say`).
+            return match e.print() {
+                Err(w) if w.kind() != std::io::ErrorKind::BrokenPipe => {
+                    eprintln!("error: writing the help text: {w}");
+                    ExitCode::from(2)
+                }
+                _ if e.use_stderr() => ExitCode::from(2),
+                _ => ExitCode::SUCCESS,
+            };
+        }
+    };
+    match run(cli, &robots, &flags) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
 }
 
 /// A progress bar on stderr (hidden under `--quiet`, and by indicatif when stderr is not a
@@ -276,11 +471,11 @@ fn apply_sets(params: &mut ParamSet, sets: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs the parsed command.
+/// Runs the parsed command on `robots`; `flags` are `simulate`'s model-specific flags.
 ///
 /// # Errors
-/// Any input or output error (the binary maps it to exit code 2).
-pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+/// Any input or output error ([`main`] maps it to exit code 2).
+pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<ExitCode> {
     let quiet = cli.quiet;
     match cli.command {
         Command::Check {
@@ -303,7 +498,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 report: report.as_deref(),
                 root: Path::new("reports"),
             };
-            let run = pipeline::fit_file(&experiment, outputs, &|n| pb.set_position(n as u64))?;
+            let run =
+                pipeline::fit_file(&experiment, robots, outputs, &|n| pb.set_position(n as u64))?;
             pb.finish_and_clear();
             report::write_index(pipeline::index_folder(&run.report))?;
             print_fit(&run.result)?;
@@ -314,7 +510,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
-        Command::Simulate(args) => simulate(args, quiet),
+        Command::Simulate(args) => simulate(&args, robots, flags, quiet),
         Command::Optimise {
             problem,
             out,
@@ -326,7 +522,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 report: report.as_deref(),
                 root: Path::new("reports"),
             };
-            let run = pipeline::optimise_file(&problem, outputs, &|n| pb.set_position(n))?;
+            let run = pipeline::optimise_file(&problem, robots, outputs, &|n| pb.set_position(n))?;
             pb.finish_and_clear();
             report::write_index(pipeline::index_folder(&run.report))?;
             say!("{}: {}", run.name, run.summary);
@@ -335,13 +531,13 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Models { json } => {
             if json {
-                say!("{}", models_json()?);
+                say!("{}", models_json(robots)?);
             } else {
-                say!("{}", models_text()?.trim_end());
+                say!("{}", models_text(robots).trim_end());
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::All { fits, reports } => all(&fits, &reports, quiet),
+        Command::All { fits, reports } => all(&fits, &reports, robots, quiet),
         Command::Frechet {
             a,
             b,
@@ -384,9 +580,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     n as f64 * m as f64
                 );
             }
-            let d = sorofit::metrics::normalised_frechet(&ta, &tb, normalise, resample)?;
+            let d = crate::metrics::normalised_frechet(&ta, &tb, normalise, resample)?;
             match normalise {
-                sorofit::metrics::Normalise::None => {
+                crate::metrics::Normalise::None => {
                     say!("discrete Fréchet distance [mm]: {d:.4}")
                 }
                 n => say!(
@@ -403,24 +599,11 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             set,
             out_dir,
         } => {
-            let mut params = models::defaults(&model)?;
+            let robot = robots.get(&model)?;
+            let mut params = robots.defaults(&model)?;
             apply_sets(&mut params, &set)?;
             io::check_output_dir(&out_dir)?;
-            let files = match model.as_str() {
-                "inchworm" => {
-                    synth::inchworm(&params, &synth::InchwormCampaign::default(), seed, &out_dir)?
-                }
-                "snake" => synth::snake(&params, &synth::SnakeCampaign::default(), seed, &out_dir)?,
-                "rolling" => {
-                    synth::rolling(&params, &synth::RollingCampaign::default(), seed, &out_dir)?
-                }
-                other => {
-                    bail!(
-                        "synth: model `{other}` has no generator yet (known: inchworm, snake, \
-                         rolling)"
-                    )
-                }
-            };
+            let files = robot.synth(&params, seed, &out_dir)?;
             for f in files {
                 say!("wrote {}", f.display());
             }
@@ -458,51 +641,29 @@ fn print_fit(r: &FitResult) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The model-specific flags of `simulate` and the models each applies to.
-const SIMULATE_FLAGS: [(&str, &[&str]); 11] = [
-    ("--voltage", &["inchworm"]),
-    ("--duty", &["inchworm"]),
-    ("--frequency", &["inchworm", "snake"]),
-    ("--duration", &["inchworm", "snake"]),
-    ("--pressure", &["snake"]),
-    ("--phase-lag", &["snake"]),
-    ("--slope", &["rolling"]),
-    ("--schedule", &["rolling"]),
-    ("--ground-edge", &["rolling"]),
-    ("--simplified", &["rolling"]),
-    ("--cycles", &["rolling"]),
-];
-
-/// Refuses a flag given to a model it does not apply to (it would be ignored, and the user
-/// would believe it had been used).
-fn check_simulate_flags(a: &SimulateArgs) -> anyhow::Result<()> {
-    let given = [
-        a.voltage.is_some(),
-        a.duty.is_some(),
-        a.frequency.is_some(),
-        a.duration.is_some(),
-        a.pressure.is_some(),
-        a.phase_lag.is_some(),
-        a.slope.is_some(),
-        a.schedule.is_some(),
-        a.ground_edge.is_some(),
-        a.simplified,
-        a.cycles.is_some(),
-    ];
+/// Refuses a flag given to a robot that does not declare it (it would be ignored, and the
+/// user would believe it had been used).
+fn check_simulate_flags(a: &SimulateArgs, flags: &[SimFlag]) -> anyhow::Result<()> {
+    let g = &a.given;
+    let given = |f: &SimFlag| match f.kind {
+        SettingKind::Number => g.number(f.name).is_some(),
+        SettingKind::Count => g.count(f.name).is_some(),
+        SettingKind::Switch => g.switch(f.name),
+        SettingKind::File => g.file(f.name).is_some(),
+    };
     let model = a.model.as_str();
-    let wrong: Vec<&str> = SIMULATE_FLAGS
+    let wrong: Vec<String> = flags
         .iter()
-        .zip(given)
-        .filter(|((_, models), g)| *g && !models.contains(&model))
-        .map(|((flag, _), _)| *flag)
+        .filter(|f| given(f) && !f.robots.contains(&model))
+        .map(|f| format!("--{}", f.name))
         .collect();
     if wrong.is_empty() {
         return Ok(());
     }
-    let takes: Vec<&str> = SIMULATE_FLAGS
+    let takes: Vec<String> = flags
         .iter()
-        .filter(|(_, models)| models.contains(&model))
-        .map(|(flag, _)| *flag)
+        .filter(|f| f.robots.contains(&model))
+        .map(|f| format!("--{}", f.name))
         .collect();
     bail!(
         "simulate {model}: {} {} not apply to the {model} model (it takes {}, and --set, \
@@ -513,179 +674,33 @@ fn check_simulate_flags(a: &SimulateArgs) -> anyhow::Result<()> {
     )
 }
 
-/// Values (samples × numbers a sample) a simulation may hold in memory before its CSV is
-/// written: 4·10⁷ `f64`, 320 MB (10⁷ samples of the inchworm's four columns).
-const MAX_VALUES: f64 = 4e7;
-
-/// Refuses a duration and sample interval that cannot work: not positive, over an hour, or
-/// more samples of `values` numbers each than [`MAX_VALUES`] allows.
-fn check_duration(d: f64, dt: f64, values: usize) -> anyhow::Result<()> {
-    let most = (MAX_VALUES / values as f64).floor();
-    if !(d > 0.0 && d <= 3600.0 && dt > 0.0 && dt.is_finite() && d / dt <= most) {
-        bail!(
-            "--duration {d} s with --dt {dt} s: expected 0 < duration ≤ 3600 s, dt > 0 and at \
-             most {most:.0} samples ({values} numbers a sample held in memory), got {:.0}",
-            d / dt
-        );
-    }
-    Ok(())
-}
-
-fn simulate(a: SimulateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
-    let mut params = models::defaults(&a.model)?;
-    check_simulate_flags(&a)?;
+fn simulate(
+    a: &SimulateArgs,
+    robots: &Registry,
+    flags: &[SimFlag],
+    quiet: bool,
+) -> anyhow::Result<ExitCode> {
+    let robot = robots.get(&a.model)?;
+    let mut params = robots.defaults(&a.model)?;
+    check_simulate_flags(a, flags)?;
     io::check_output_file(&a.out)?;
     if let Some(p) = &a.params {
         FitResult::read(p)?.apply(&mut params)?;
     }
     apply_sets(&mut params, &a.set)?;
-    match a.model.as_str() {
-        "inchworm" => {
-            let (Some(v), Some(f), Some(d)) = (a.voltage, a.frequency, a.duration) else {
-                bail!("simulate inchworm needs --voltage KV --frequency HZ --duration S");
-            };
-            let dt = a.dt.unwrap_or(1e-3);
-            check_duration(d, dt, 4)?;
-            let model = inchworm::Inchworm::from_params(&params)?;
-            let drive = inchworm::Drive::new(v * 1e3, f, a.duty.unwrap_or(0.5))?;
-            let run = model.simulate(&drive, d, dt)?;
-            let (mf, mh) = (model.m_front, model.m_hind);
-            io::write_with(&a.out, io::Durability::Process, |w| {
-                writeln!(w, "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]")?;
-                let mut rows = csv::Rows::new(w);
-                for i in 0..run.t.len() {
-                    let com = (mf * run.x_front[i] + mh * run.x_hind[i]) / (mf + mh);
-                    rows.fixed(run.t[i], 6)
-                        .fixed(run.x_front[i] * 1e3, 6)
-                        .fixed(run.x_hind[i] * 1e3, 6)
-                        .shortest(run.voltage[i] / 1e3)
-                        .fixed(com * 1e3, 6)
-                        .end()?;
-                }
-                rows.finish()
-            })?;
-            say!("mean speed {:.2} mm/s", run.mean_speed * 1e3);
-            Ok(ExitCode::SUCCESS)
-        }
-        "snake" => {
-            let (Some(p), Some(f), Some(d)) = (a.pressure, a.frequency, a.duration) else {
-                bail!("simulate snake needs --pressure PSI --frequency HZ --duration S");
-            };
-            let dt = a.dt.unwrap_or(1.0 / 30.0);
-            if let Some(lag) = a.phase_lag {
-                params.set_display("phase_lag", lag)?;
-            }
-            let model = snake::Snake::from_params(&params)?;
-            check_duration(d, dt, 4 + 3 * model.n_links())?;
-            let gait = model.gait(p * snake::PSI, f)?;
-            let run = model.simulate(&gait, d, dt)?;
-            io::write_with(&a.out, io::Durability::Process, |w| {
-                write!(w, "t [s],x [mm],y [mm],heading [rad]")?;
-                for k in 0..model.n_links() {
-                    write!(w, ",link{k}_x [mm],link{k}_y [mm],link{k}_theta [rad]")?;
-                }
-                writeln!(w)?;
-                let mut rows = csv::Rows::new(w);
-                for i in 0..run.t.len() {
-                    rows.fixed(run.t[i], 6)
-                        .fixed(run.x[i] * 1e3, 4)
-                        .fixed(run.y[i] * 1e3, 4)
-                        .fixed(run.heading[i], 6);
-                    for l in &run.links[i] {
-                        rows.fixed(l[0] * 1e3, 4)
-                            .fixed(l[1] * 1e3, 4)
-                            .fixed(l[2], 6);
-                    }
-                    rows.end()?;
-                }
-                rows.finish()
-            })?;
-            say!("mean CoM speed {:.2} mm/s", run.mean_speed * 1e3);
-            Ok(ExitCode::SUCCESS)
-        }
-        "rolling" => {
-            use sorofit::models::rolling::{self, schedule::Schedule, simulate};
-            let model = rolling::Rolling::from_params(&params)?;
-            let sched = match &a.schedule {
-                Some(p) => Schedule::read(p)?,
-                None => Schedule::paper(),
-            };
-            let cycles = a.cycles.unwrap_or(1);
-            let setup = simulate::Setup {
-                slope: a.slope.unwrap_or(0.0).to_radians(),
-                ground_edge: usize::from(a.ground_edge.unwrap_or(2)),
-                simplified: a.simplified,
-                sample_dt: a.dt.unwrap_or(1.0 / 30.0),
-                ..simulate::Setup::default()
-            };
-            setup.check()?;
-            let duration = cycles as f64 * sched.duration();
-            let most = (MAX_VALUES / 7.0).floor();
-            let dt = setup.sample_dt;
-            if !(dt.is_finite() && dt > 0.0 && duration / dt <= most) {
-                bail!(
-                    "--dt {dt} s over {cycles} cycle(s) of {} s: expected dt > 0 and at most \
-                     {most:.0} samples (7 numbers a sample held in memory), got {:.0}",
-                    sched.duration(),
-                    duration / dt
-                );
-            }
-            let pb = spinner(quiet, "solving the deformation table");
-            let prep = simulate::Prepared::new(&model, &sched, cycles)?;
-            pb.finish_and_clear();
-            let run = prep.run(&simulate::contact(&model), &setup)?;
-            io::write_with(&a.out, io::Durability::Process, |w| {
-                writeln!(
-                    w,
-                    "t [s],x [mm],y [mm],phi [rad],p1 [MPa],p2 [MPa],p3 [MPa]"
-                )?;
-                let mut rows = csv::Rows::new(w);
-                for i in 0..run.t.len() {
-                    let p = run.pressures[i];
-                    rows.fixed(run.t[i], 6)
-                        .fixed(run.x[i] * 1e3, 4)
-                        .fixed(run.y[i] * 1e3, 4)
-                        .fixed(run.phi[i], 6)
-                        .fixed(p[0] / 1e6, 5)
-                        .fixed(p[1] / 1e6, 5)
-                        .fixed(p[2] / 1e6, 5)
-                        .end()?;
-                }
-                rows.finish()
-            })?;
-            for (k, c) in run.cycles.iter().enumerate() {
-                say!(
-                    "cycle {}: stride {:.1} mm, turned {:.1} deg ({})",
-                    k + 1,
-                    c.stride * 1e3,
-                    c.turn.to_degrees(),
-                    if c.rolled { "rolled" } else { "did not roll" }
-                );
-            }
-            let lost = prep.closure_lost();
-            say!(
-                "max penetration {:.2} mm{}",
-                run.max_penetration * 1e3,
-                if lost > 0 {
-                    format!(
-                        "; closure lost at {lost} of {} shape samples per cycle (shape held)",
-                        prep.table.t.len()
-                    )
-                } else {
-                    String::new()
-                }
-            );
-            if run.max_penetration > 0.01 * model.edge_length {
-                eprintln!(
-                    "warning: the profile sank {:.1} mm into the ground (over 1 % of the edge): \
-                     the contact penalty is overwhelmed and the motion is not to be trusted",
-                    run.max_penetration * 1e3
-                );
-            }
-            Ok(ExitCode::SUCCESS)
-        }
-        other => bail!("simulate: model `{other}` is not implemented yet"),
+    let mut args = a.given.clone();
+    args.dt = a.dt;
+    let pb = spinner(quiet, &format!("simulating {}", robot.name()));
+    let report = robot.simulate(&params, &args, &a.out);
+    pb.finish_and_clear();
+    let report = report?;
+    for line in &report.lines {
+        say!("{line}");
     }
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn fmt_bound(v: f64) -> String {
@@ -696,15 +711,15 @@ fn fmt_bound(v: f64) -> String {
     }
 }
 
-fn models_text() -> anyhow::Result<String> {
+fn models_text(robots: &Registry) -> String {
     let mut s = String::new();
-    for m in models::MODELS {
-        s.push_str(&format!("{m}\n"));
+    for r in robots.iter() {
+        s.push_str(&format!("{}\n", r.name()));
         s.push_str(&format!(
             "  {:<14} {:<10} {:>12} {:>22}  meaning\n",
             "name", "unit", "default", "range"
         ));
-        for p in models::schema(m)? {
+        for p in r.schema() {
             s.push_str(&format!(
                 "  {:<14} {:<10} {:>12} {:>22}  {}\n",
                 p.name,
@@ -715,13 +730,14 @@ fn models_text() -> anyhow::Result<String> {
             ));
         }
     }
-    Ok(s)
+    s
 }
 
-fn models_json() -> anyhow::Result<String> {
+fn models_json(robots: &Registry) -> anyhow::Result<String> {
     let mut out = serde_json::Map::new();
-    for m in models::MODELS {
-        let params: Vec<serde_json::Value> = models::schema(m)?
+    for r in robots.iter() {
+        let params: Vec<serde_json::Value> = r
+            .schema()
             .iter()
             .map(|p| {
                 serde_json::json!({
@@ -732,7 +748,7 @@ fn models_json() -> anyhow::Result<String> {
                 })
             })
             .collect();
-        out.insert(m.to_string(), serde_json::Value::Array(params));
+        out.insert(r.name().to_string(), serde_json::Value::Array(params));
     }
     Ok(serde_json::to_string_pretty(&out)?)
 }
@@ -744,7 +760,7 @@ fn models_json() -> anyhow::Result<String> {
 /// it runs, under a bar of the jobs done. The table is printed at the end, its rows in the
 /// order of the files whatever order the jobs ended in, and the index is rebuilt once, when
 /// every job has ended.
-fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
+fn all(fits: &Path, reports: &Path, robots: &Registry, quiet: bool) -> anyhow::Result<ExitCode> {
     io::check_output_dir(reports)?;
     report::check_index(reports)?;
     let exps = pipeline::toml_files(fits)?;
@@ -767,7 +783,7 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
         .map(pipeline::Job::Fit)
         .chain(problems.into_iter().map(pipeline::Job::Optimise))
         .collect();
-    let plan = pipeline::Plan::new(jobs, outputs);
+    let plan = pipeline::Plan::new(jobs, robots, outputs);
     let total = plan.jobs.len();
     let multi = if quiet {
         MultiProgress::with_draw_target(ProgressDrawTarget::hidden())
@@ -794,25 +810,29 @@ fn all(fits: &Path, reports: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
         line.enable_steady_tick(Duration::from_millis(200));
         let result = match job {
             pipeline::Job::Fit(_) => {
-                pipeline::fit_file(file, outputs, &|n| line.set_position(n as u64)).map(|run| Row {
-                    text: format!(
-                        "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
-                        run.result.name,
-                        run.result.model,
-                        run.result.termination,
-                        run.result.rmse,
-                        run.result.warnings.len()
-                    ),
-                    failed: false,
-                    unconverged: !run.result.converged,
-                })
+                pipeline::fit_file(file, robots, outputs, &|n| line.set_position(n as u64)).map(
+                    |run| Row {
+                        text: format!(
+                            "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
+                            run.result.name,
+                            run.result.model,
+                            run.result.termination,
+                            run.result.rmse,
+                            run.result.warnings.len()
+                        ),
+                        failed: false,
+                        unconverged: !run.result.converged,
+                    },
+                )
             }
             pipeline::Job::Optimise(_) => {
-                pipeline::optimise_file(file, outputs, &|n| line.set_position(n)).map(|run| Row {
-                    text: format!("{:<24} {:<9} optimise  {}", run.name, "", run.summary),
-                    failed: false,
-                    unconverged: false,
-                })
+                pipeline::optimise_file(file, robots, outputs, &|n| line.set_position(n)).map(
+                    |run| Row {
+                        text: format!("{:<24} {:<9} optimise  {}", run.name, "", run.summary),
+                        failed: false,
+                        unconverged: false,
+                    },
+                )
             }
         };
         line.finish_and_clear();

@@ -778,7 +778,11 @@ mod tests {
         toml.push_str("[[data]]\nkind = \"com-track\"\npath = \"track.csv\"\n");
         toml.push_str("pressure = 4.5\nfrequency = 0.25\n");
         std::fs::write(dir.path().join("e.toml"), &toml).unwrap();
-        let exp = Experiment::read(&dir.path().join("e.toml")).unwrap();
+        let exp = Experiment::read(
+            &dir.path().join("e.toml"),
+            &crate::robots::registry().catalogue(),
+        )
+        .unwrap();
         let obj = crate::fit::snake::SnakeObjective::new(&exp).unwrap();
         let b = &crate::fit::Objective::blocks(&obj)[0];
         let l = Layout::of(&b.dataset.data, b.observed.len()).unwrap();
@@ -800,7 +804,11 @@ mod tests {
         // The Fréchet objective has one residual a trial: nothing to order.
         toml.push_str("[fit]\nobjective = \"frechet\"\n");
         std::fs::write(dir.path().join("e.toml"), &toml).unwrap();
-        let exp = Experiment::read(&dir.path().join("e.toml")).unwrap();
+        let exp = Experiment::read(
+            &dir.path().join("e.toml"),
+            &crate::robots::registry().catalogue(),
+        )
+        .unwrap();
         let obj = crate::fit::snake::SnakeObjective::new(&exp).unwrap();
         let b = &crate::fit::Objective::blocks(&obj)[0];
         assert!(Layout::of(&b.dataset.data, b.observed.len()).is_none());
@@ -825,7 +833,8 @@ mod tests {
                     path = \"pull.csv\"\n[params]\nk = { value = 20.0, min = 1.0, max = 200.0 }\n\
                     rest_span = { value = 35.0, min = 5.0, max = 200.0 }\n";
         std::fs::write(dir.join("e.toml"), toml).unwrap();
-        let exp = Experiment::read(&dir.join("e.toml")).unwrap();
+        let exp =
+            Experiment::read(&dir.join("e.toml"), &crate::robots::registry().catalogue()).unwrap();
         let obj = crate::fit::inchworm::InchwormObjective::new(&exp).unwrap();
         crate::fit::run(&exp, &obj, &|_| {}).unwrap().result
     }
@@ -877,7 +886,8 @@ mod tests {
                     path = \"fb.csv\"\n[params]\nc0 = { value = 0.0 }\nc1 = { value = 3.0 }\n\
                     c2 = { value = -50.0 }\nc3 = { value = 1000.0 }\n";
         std::fs::write(dir.join("e.toml"), toml).unwrap();
-        let exp = Experiment::read(&dir.join("e.toml")).unwrap();
+        let exp =
+            Experiment::read(&dir.join("e.toml"), &crate::robots::registry().catalogue()).unwrap();
         crate::fit::bending::fit(&exp).unwrap().result
     }
 

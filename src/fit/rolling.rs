@@ -1131,13 +1131,13 @@ mod tests {
              \"track.csv\"\n{extra}\n[params]\n{params}\n"
         );
         std::fs::write(dir.join("e.toml"), toml).unwrap();
-        Experiment::read(&dir.join("e.toml")).unwrap()
+        Experiment::read(&dir.join("e.toml"), &crate::robots::registry().catalogue()).unwrap()
     }
 
     #[test]
     fn zero_at_the_truth_without_noise_and_large_for_low_friction() {
         let d = tempfile::tempdir().unwrap();
-        let truth = crate::models::defaults("rolling").unwrap();
+        let truth = crate::robots::registry().defaults("rolling").unwrap();
         // The measured track starts 37 mm along: the first-sample alignment absorbs it.
         let exp = experiment(
             d.path(),
@@ -1164,7 +1164,7 @@ mod tests {
     #[test]
     fn unknown_keys_and_unfittable_parameters_are_named() {
         let d = tempfile::tempdir().unwrap();
-        let truth = crate::models::defaults("rolling").unwrap();
+        let truth = crate::robots::registry().defaults("rolling").unwrap();
         let exp = experiment(d.path(), &truth, 0.0, "slop = 8", "mu = { value = 0.5 }");
         let e = ContactObjective::new(&exp).err().unwrap().to_string();
         assert!(e.contains("data[0].slop"), "{e}");

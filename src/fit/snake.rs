@@ -460,7 +460,7 @@ mod tests {
         // by 1e-4–2e-3); at 1e-6 none does and they agree to 4e-9–7e-9 (rounding), so 1e-7
         // passes exact derivatives only.
         let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake.toml");
-        let exp = Experiment::read(&toml).unwrap();
+        let exp = Experiment::read(&toml, &crate::robots::registry().catalogue()).unwrap();
         let obj = SnakeObjective::new(&exp).unwrap();
         let mut p = exp.params.clone();
         for (name, v) in [

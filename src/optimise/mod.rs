@@ -17,11 +17,11 @@
 //! capacitance = 35.0
 //! ```
 //!
-//! [`Problem::read`] checks the whole file before anything runs: unknown keys in every table,
-//! the objective against the model's ([`objectives`]: `speed` for every model, `slope` for the
-//! rolling robot), `[set]` against the model's parameters and ranges, and `[limits]` with the
-//! model's reader (keys, units and defaults in each model's module); a range `[min, max]` with
-//! min > max is an error, never clamped. The problems:
+//! The whole file is checked before anything runs (`crate::robot::Registry::read_problem`):
+//! unknown keys in every table ([`Problem::read`]), the objective against the robot's (`speed`
+//! for every model, `slope` for the rolling robot), `[set]` against the model's parameters and
+//! ranges, and `[limits]` with the robot's reader (keys, units and defaults in each model's
+//! module); a range `[min, max]` with min > max is an error, never clamped. The problems:
 //!
 //! - [`inchworm`]: the fastest steady speed over voltage, frequency and duty, under an optional
 //!   power cap;
@@ -49,8 +49,7 @@ use std::path::{Path, PathBuf};
 use crate::config::{cfg, number, only_keys, read_table, string};
 use crate::error::Result;
 use crate::fit::FitResult;
-use crate::models;
-use crate::params::ParamSet;
+use crate::params::{Catalogue, ParamSet};
 
 /// A checked optimisation problem file.
 #[derive(Debug, Clone)]
@@ -74,13 +73,14 @@ pub struct Problem {
 }
 
 impl Problem {
-    /// Reads and checks a problem file: every key, the objective against the model's
-    /// ([`objectives`]), `[set]` against the model's parameters and ranges, and `[limits]` with
-    /// the model's reader. Nothing is simulated.
+    /// Reads a problem file and checks every key, `[set]` against the model's parameters and
+    /// ranges, and the fit it names. The objective and `[limits]` are the robot's to check
+    /// (`crate::robot::Registry::read_problem` reads and checks a whole file). Nothing is
+    /// simulated.
     ///
     /// # Errors
     /// [`Error::Io`], [`Error::Config`] naming the key, errors reading the fit JSON.
-    pub fn read(path: &Path) -> Result<Problem> {
+    pub fn read(path: &Path, models: &Catalogue) -> Result<Problem> {
         let (table, sha256) = read_table(path)?;
         only_keys(
             path,
@@ -96,25 +96,11 @@ impl Problem {
         };
         let name = s("name")?.ok_or_else(|| cfg(path, "name", "missing (required)"))?;
         let model_name = s("model")?.ok_or_else(|| cfg(path, "model", "missing (required)"))?;
-        let mut params =
-            models::defaults(&model_name).map_err(|e| cfg(path, "model", e.to_string()))?;
+        let mut params = models
+            .defaults(&model_name)
+            .map_err(|e| cfg(path, "model", e.to_string()))?;
         let model = params.model();
         let objective = s("objective")?.unwrap_or_else(|| "speed".to_string());
-        let allowed = objectives(model);
-        if !allowed.contains(&objective.as_str()) {
-            return Err(cfg(
-                path,
-                "objective",
-                format!(
-                    "`{objective}` is not an objective of the {model} model (expected: {})",
-                    allowed
-                        .iter()
-                        .map(|o| format!("\"{o}\""))
-                        .collect::<Vec<_>>()
-                        .join(" or ")
-                ),
-            ));
-        }
         let base = path.parent().unwrap_or(Path::new("."));
         let fit = match s("fit")? {
             None => None,
@@ -155,23 +141,7 @@ impl Problem {
             limits,
             sha256,
         };
-        problem.check_limits()?;
         Ok(problem)
-    }
-
-    /// Checks `[limits]` with the model's own reader, so a bad limit is refused when the file is
-    /// read, not after a search has started (and `read` alone validates a whole problem file).
-    fn check_limits(&self) -> Result<()> {
-        match self.model {
-            "inchworm" => inchworm::Limits::from_problem(self).map(drop),
-            "snake" => snake::Limits::from_problem(self).map(drop),
-            "rolling" => rolling::Limits::from_problem(self).map(drop),
-            other => Err(cfg(
-                &self.path,
-                "model",
-                format!("optimising model `{other}` is not implemented"),
-            )),
-        }
     }
 
     /// A number in `[limits]`, or `default`.
@@ -270,14 +240,6 @@ impl Problem {
     }
 }
 
-/// The objectives a problem of `model` may name (`objective = …`), the default first.
-pub fn objectives(model: &str) -> &'static [&'static str] {
-    match model {
-        "rolling" => &["speed", "slope"],
-        _ => &["speed"],
-    }
-}
-
 /// A value with its unit (and, for predictions, its standard error), as written to JSON.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Quantity {
@@ -310,7 +272,12 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("p.toml");
         std::fs::write(&p, text).unwrap();
-        Problem::read(&p)
+        read_file(&p)
+    }
+
+    /// Reads and checks a problem file as `optimise` does, against the built-in robots.
+    fn read_file(path: &Path) -> Result<Problem> {
+        crate::robots::registry().read_problem(path).map(|(p, _)| p)
     }
 
     fn err_of(text: &str) -> String {
@@ -328,7 +295,7 @@ mod tests {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                Problem::read(&path).unwrap_or_else(|e| panic!("{e}"));
+                read_file(&path).unwrap_or_else(|e| panic!("{e}"));
                 n += 1;
             }
         }

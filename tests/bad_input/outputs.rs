@@ -516,7 +516,7 @@ fn help_says_where_outputs_go() {
     for unit in [
         "--slope <DEG>",
         "[deg]",
-        "--duty <D>",
+        "--duty <VALUE>",
         "(default 0.5)",
         "--cycles <N>",
     ] {

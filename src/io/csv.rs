@@ -1,4 +1,4 @@
-//! Number formatting for the CSV rows `simulate` writes: the exact text of `format!("{v:.N}")`
+//! Number formatting for the CSV rows `simulate` writes (each robot's trajectory): the exact text of `format!("{v:.N}")`
 //! and `format!("{v}")`, built without the formatting machinery.
 //!
 //! Why by hand: a 10-s inchworm run is 10 001 rows of five numbers, and std's `{:.6}` (exact,

@@ -29,6 +29,8 @@
 //! synthetic datasets, seconds to hours of work, are synced; the trajectories of `simulate`,
 //! recomputed in milliseconds and written by scripts in the thousands, are not.
 
+pub mod csv;
+
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Component, Path, PathBuf};
