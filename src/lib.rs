@@ -64,6 +64,7 @@ pub mod optimise;
 pub mod params;
 pub mod pipeline;
 pub mod report;
+pub mod sim;
 pub mod synth;
 pub mod units;
 
