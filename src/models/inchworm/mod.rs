@@ -42,11 +42,11 @@
 //! pieces are bounded by the zeros of its derivative, which are again of this form one level
 //! down and end in zeros of a pure oscillator, known in closed form (`atan`/`atanh`). The first
 //! sign change is then polished by safeguarded Newton (Numerical Recipes' `rtsafe`,
-//! [`crate::numeric::roots::rtsafe`]), so events are
-//! located to a few ulps without any step size that could jump over a grazing contact. No crate
-//! does event location on closed-form piecewise-linear dynamics; `ode_solvers` has no event
-//! location at all (docs/models.md §4). The oscillator, its zeros and the crossings are not
-//! specific to the inchworm and live in [`crate::sim::events`].
+//! [`crate::numeric::roots::rtsafe`]), so events are located to a few ulps without any step
+//! size that could jump over a grazing contact. No crate does event location on closed-form
+//! piecewise-linear dynamics; `ode_solvers` has no event location at all (docs/models.md §4).
+//! The oscillator, its zeros and the crossings are not specific to the inchworm and live in the
+//! generic layer [`crate::sim::events`].
 //!
 //! Grazing and chattering: a foot breaks loose only when the push strictly exceeds the static
 //! limit; an event found by root finding applies its transition directly instead of re-deriving

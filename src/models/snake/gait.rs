@@ -94,6 +94,8 @@ impl Gait {
 /// sees the mean torque over its span, switches inside it included, so nothing depends on where
 /// a switch falls against the step grid and the speeds are smooth in the frequency and phase lag.
 /// Over [`Dual`] the same closed form gives the torques' derivatives in ΔS, l2, τ_a and τ_vent.
+///
+/// [`Dual`]: crate::models::dual::Dual
 pub(super) struct Actuators<T = f64> {
     pub(super) h: f64,
     /// Interval ends: the valve switches, then the duration; and the current interval.

@@ -17,6 +17,8 @@ impl Snake {
     ///
     /// # Errors
     /// As [`Snake::simulate`]; [`Error::Invalid`] for a name not in [`DIFFERENTIABLE`].
+    ///
+    /// [`Error::Invalid`]: crate::error::Error::Invalid
     pub fn simulate_with_sensitivities(
         &self,
         gait: &Gait,
