@@ -67,6 +67,7 @@ pub mod pipeline;
 pub mod report;
 pub mod robot;
 pub mod robots;
+pub mod sim;
 pub mod synth;
 pub mod units;
 
