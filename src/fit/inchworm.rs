@@ -9,13 +9,20 @@
 use rayon::prelude::*;
 
 use super::lsq::EvalError;
-use super::noise::sweep_sigma;
+use super::sweep::{self, SweepDrive};
 use super::{load_datasets, Block, Objective, SigmaSource};
 use crate::data::{Amplitude, Data, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::models::inchworm::{Drive, Inchworm};
 use crate::params::ParamSet;
+
+/// How the inchworm reads a speed sweep: driven by voltage, two rows at least.
+const SWEEP: SweepDrive = SweepDrive {
+    robot: "inchworm",
+    amplitude: Amplitude::Voltage,
+    min_rows: 2,
+};
 
 /// What one block compares.
 #[derive(Debug, Clone)]
@@ -42,7 +49,7 @@ impl InchwormObjective {
         let sets = load_datasets(exp, &[Kind::ForceSpan, Kind::SpeedSweep])?;
         let mut blocks = Vec::new();
         let mut targets = Vec::new();
-        for (i, (spec, ds)) in exp.data.iter().zip(sets).enumerate() {
+        for (spec, ds) in exp.data.iter().zip(sets) {
             spec.check_keys(
                 &exp.path,
                 if spec.kind == Kind::SpeedSweep {
@@ -51,54 +58,36 @@ impl InchwormObjective {
                     &[]
                 },
             )?;
-            let given = spec.sigma;
-            let (observed, point_sigma, source, target, unit) = match &ds.data {
+            let (block, target) = match &ds.data {
                 Data::ForceSpan(fs) => {
                     ds.require_rows(2, "a force–span fit (slope and intercept)")?;
                     let n = fs.force.len();
-                    let (sigma, source) = match given {
+                    let (sigma, source) = match spec.sigma {
                         Some(g) => (g, SigmaSource::Given),
                         None => match line_noise(&fs.span, &fs.force) {
                             Some(s) => (s, SigmaSource::Regression),
                             None => (1.0, SigmaSource::Estimated),
                         },
                     };
-                    (
-                        fs.force.clone(),
-                        vec![sigma; n],
+                    let target = Target::Pull {
+                        span: fs.span.clone(),
+                    };
+                    let observed = fs.force.clone();
+                    let block = Block {
+                        spec: spec.clone(),
+                        dataset: ds,
+                        point_sigma: vec![sigma; n],
                         source,
-                        Target::Pull {
-                            span: fs.span.clone(),
-                        },
-                        ("mN", 1e-3),
-                    )
+                        unit: ("mN", 1e-3),
+                        observed,
+                    };
+                    (block, target)
                 }
-                Data::SpeedSweep(sw) => {
-                    if sw.amplitude_kind != Amplitude::Voltage {
-                        return Err(Error::Config {
-                            path: exp.path.clone(),
-                            key: format!("data[{i}]"),
-                            message: format!(
-                                "{}: the inchworm is driven by voltage; this sweep's amplitude is a pressure",
-                                spec.path.display()
-                            ),
-                        });
-                    }
-                    ds.require_rows(2, "a speed-sweep fit")?;
-                    let drives = sw
-                        .amplitude
-                        .iter()
-                        .zip(&sw.frequency)
-                        .map(|(v, f)| Drive::new(*v, *f, spec.get("duty").unwrap_or(0.5)))
-                        .collect::<Result<Vec<_>>>()?;
-                    let (point_sigma, source) = sweep_sigma(sw, given);
-                    (
-                        sw.speed.clone(),
-                        point_sigma,
-                        source,
-                        Target::Sweep { drives },
-                        ("mm/s", 1e-3),
-                    )
+                Data::SpeedSweep(_) => {
+                    let duty = spec.get("duty").unwrap_or(0.5);
+                    let (block, drives) =
+                        sweep::block(exp, spec, ds, &SWEEP, |v, f| Drive::new(v, f, duty))?;
+                    (block, Target::Sweep { drives })
                 }
                 _ => {
                     return Err(Error::Invalid(format!(
@@ -107,14 +96,7 @@ impl InchwormObjective {
                     )))
                 }
             };
-            blocks.push(Block {
-                spec: spec.clone(),
-                dataset: ds,
-                point_sigma,
-                source,
-                unit,
-                observed,
-            });
+            blocks.push(block);
             targets.push(target);
         }
         Ok(InchwormObjective { blocks, targets })

@@ -66,6 +66,7 @@ pub mod lsq;
 mod noise;
 pub mod rolling;
 pub mod snake;
+mod sweep;
 pub mod uncertainty;
 
 use std::path::Path;

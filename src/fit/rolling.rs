@@ -21,9 +21,9 @@
 //!   re-solves it per evaluation (≈ 2 s each), which is supported but not cheap.
 //!
 //! # Optimiser
-//! Nelder–Mead (argmin) on box-normalised coordinates `u ∈ [0, 1]ⁿ`, logarithmic in a parameter
-//! whose bounds are positive and span a factor ≥ 10 (cn, ct, kn), linear otherwise; a step
-//! outside the box is clamped and charged its distance. Derivative-free because `F` is a min–max
+//! Nelder–Mead ([`crate::numeric::nelder_mead`]) on box-normalised coordinates `u ∈ [0, 1]ⁿ`,
+//! logarithmic in a parameter whose bounds are positive and span a factor ≥ 10 (cn, ct, kn),
+//! linear otherwise; a step outside the box is clamped and charged its distance. Derivative-free because `F` is a min–max
 //! (it has kinks wherever the maximising pair of the coupling changes) and bounded because the
 //! contact law is unphysical outside. Starts: the experiment's initial values plus `starts − 1`
 //! Latin-hypercube points of the box (seeded by the experiment's seed), run in parallel with
@@ -49,18 +49,13 @@
 //! - **poorly determined** when that range covers more than half of the bounds (in the
 //!   coordinates the optimiser uses).
 //!
-//! Hand-written around argmin's Nelder–Mead because no crate fits a penalty-contact simulation
+//! Hand-written around the shared bounded Nelder–Mead ([`crate::numeric::nelder_mead`]) because no crate fits a penalty-contact simulation
 //! to a path metric; the profiles and the noise floor are the project's own criteria.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::Instant;
 
-use argmin::core::{CostFunction, Executor, TerminationReason, TerminationStatus};
-use argmin::solver::neldermead::NelderMead;
 use rand::rngs::StdRng;
-use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -78,6 +73,8 @@ use crate::models::rolling::simulate::{
     contact, max_cycles, Prepared, Setup, Trajectory, TABLE_DT,
 };
 use crate::models::rolling::Rolling;
+use crate::numeric::design::{latin_hypercube, Draws};
+use crate::numeric::nelder_mead::{self, minimise, Counter, Failure, Options};
 use crate::params::ParamSet;
 
 /// Parameters the contact fit may vary.
@@ -526,56 +523,22 @@ impl ContactObjective {
     }
 }
 
-/// The objective as Nelder–Mead sees it.
-struct Counted<'a> {
-    objective: &'a ContactObjective,
-    evaluations: &'a AtomicUsize,
-    failed: &'a AtomicUsize,
-    /// The first failure's message, for the warning.
-    first_failure: &'a Mutex<Option<String>>,
-    progress: &'a (dyn Fn(usize) + Sync),
-}
-
-impl Counted<'_> {
-    fn at(&self, u: &[f64]) -> f64 {
-        let n = self.evaluations.fetch_add(1, Ordering::Relaxed) + 1;
-        (self.progress)(n);
-        let outside: f64 = u.iter().map(|v| (v - v.clamp(0.0, 1.0)).abs()).sum();
-        match self
-            .objective
-            .params_at(u)
-            .and_then(|p| self.objective.cost(&p))
-        {
-            Ok(c) if c.is_finite() => c + outside,
-            other => {
-                self.failed.fetch_add(1, Ordering::Relaxed);
-                if let Ok(mut first) = self.first_failure.lock() {
-                    if first.is_none() {
-                        let what = match other {
-                            Err(e) => e.to_string(),
-                            Ok(c) => format!("objective {c}"),
-                        };
-                        let at: Vec<String> = self
-                            .objective
-                            .axes
-                            .iter()
-                            .zip(u)
-                            .map(|(a, v)| format!("{} = {:.3e}", a.name, a.value(*v)))
-                            .collect();
-                        *first = Some(format!("{what} (at {})", at.join(", ")));
-                    }
-                }
-                FAILED_COST + outside
-            }
-        }
-    }
-}
-
-impl CostFunction for &Counted<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, u: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
-        Ok(self.at(u))
+/// The objective at box coordinates `u` as Nelder–Mead sees it: a failure (an error or a
+/// non-finite cost) is an error that names the point, for the fit's warning.
+fn cost_at(objective: &ContactObjective, u: &[f64]) -> Result<f64> {
+    let failed = |what: String| {
+        let at: Vec<String> = objective
+            .axes
+            .iter()
+            .zip(u)
+            .map(|(a, v)| format!("{} = {:.3e}", a.name, a.value(*v)))
+            .collect();
+        Error::Invalid(format!("{what} (at {})", at.join(", ")))
+    };
+    match objective.params_at(u).and_then(|p| objective.cost(&p)) {
+        Ok(c) if c.is_finite() => Ok(c),
+        Ok(c) => Err(failed(format!("objective {c}"))),
+        Err(e) => Err(failed(e.to_string())),
     }
 }
 
@@ -722,19 +685,6 @@ fn sig(v: f64) -> String {
     format!("{v:.3e}")
 }
 
-/// Latin-hypercube points in `[0, 1]^dim`, `n` of them, from `rng`.
-fn latin_hypercube(n: usize, dim: usize, rng: &mut StdRng) -> Vec<Vec<f64>> {
-    let mut pts = vec![vec![0.0; dim]; n];
-    for d in 0..dim {
-        let mut cells: Vec<usize> = (0..n).collect();
-        cells.shuffle(rng);
-        for (p, c) in pts.iter_mut().zip(cells) {
-            p[d] = (c as f64 + rng.random::<f64>()) / n as f64;
-        }
-    }
-    pts
-}
-
 /// The indifference range on profile `(u, F)` (sorted by `u`) around index `best`: where `F`
 /// stays ≤ `threshold`, interpolated linearly at the crossings, to the bound when it never
 /// crosses. Returns the range in coordinates.
@@ -789,47 +739,35 @@ pub fn fit(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<ContactOutcome> {
     let start = Instant::now();
-    let evaluations = AtomicUsize::new(0);
-    let failed = AtomicUsize::new(0);
-    let first_failure = Mutex::new(None);
-    let counted = Counted {
-        objective,
-        evaluations: &evaluations,
-        failed: &failed,
-        first_failure: &first_failure,
-        progress,
+    let counter = Counter::with_progress(progress);
+    let cost = |u: &[f64]| cost_at(objective, u);
+    // A step outside the box is charged its distance; a failed evaluation far more than any sum
+    // of normalised distances.
+    let options = Options {
+        step: 0.15,
+        sd_tolerance: 5e-4,
+        max_iters: exp.fit.max_evals as u64,
+        outside_weight: 1.0,
+        failure: Failure::Charge(FAILED_COST),
+        budget: None,
     };
     let dim = objective.axes.len();
     let mut rng = StdRng::seed_from_u64(exp.seed);
     let n_starts = exp.fit.starts.unwrap_or(4).max(1);
     let mut starts = vec![objective.coords(&exp.params)?];
-    starts.extend(latin_hypercube(n_starts - 1, dim, &mut rng));
-    let iters = exp.fit.max_evals as u64;
+    starts.extend(latin_hypercube(
+        n_starts - 1,
+        dim,
+        Draws::CellsFirst,
+        &mut rng,
+    ));
     let runs: Vec<(Vec<f64>, f64, String, bool)> = starts
         .par_iter()
         .map(|u0| -> Result<(Vec<f64>, f64, String, bool)> {
-            let mut simplex = vec![u0.clone()];
-            for k in 0..dim {
-                let mut p = u0.clone();
-                p[k] = if p[k] > 0.5 { p[k] - 0.15 } else { p[k] + 0.15 };
-                simplex.push(p);
-            }
-            let solver = NelderMead::new(simplex)
-                .with_sd_tolerance(5e-4)
-                .map_err(|e| Error::Invalid(e.to_string()))?;
-            let res = Executor::new(&counted, solver)
-                .configure(|s| s.max_iters(iters))
-                .run()
-                .map_err(|e| Error::Invalid(format!("Nelder–Mead failed: {e}")))?;
-            let status = &res.state.termination_status;
-            let converged = matches!(
-                status,
-                TerminationStatus::Terminated(TerminationReason::SolverConverged)
-            );
-            let reason = status.to_string();
-            let u = res.state.best_param.clone().unwrap_or_else(|| u0.clone());
-            let u: Vec<f64> = u.iter().map(|v| v.clamp(0.0, 1.0)).collect();
-            Ok((u, res.state.best_cost, reason, converged))
+            let run = minimise(&cost, &counter, u0, &options)?;
+            // Every start is inside the box, as the clamped best is.
+            let u = run.best.unwrap_or_else(|| u0.clone());
+            Ok((u, run.cost, run.reason, run.converged))
         })
         .collect::<Result<_>>()?;
     let best = runs
@@ -899,11 +837,9 @@ pub fn fit(
         .map(|&(j, uj)| {
             let mut u = u_best.clone();
             u[j] = uj;
-            let c = counted.at(&u);
-            if c >= FAILED_COST {
-                f64::NAN
-            } else {
-                c
+            match nelder_mead::cost(&cost, &counter, &options, &u) {
+                Ok(c) if c < FAILED_COST => c,
+                _ => f64::NAN,
             }
         })
         .collect();
@@ -958,13 +894,9 @@ pub fn fit(
         100.0 * floor_mean,
         100.0 * floor_sd
     ));
-    let n_failed = failed.load(Ordering::Relaxed);
+    let n_failed = counter.failed();
     if n_failed > 0 {
-        let first = first_failure
-            .lock()
-            .ok()
-            .and_then(|f| f.clone())
-            .unwrap_or_default();
+        let first = counter.first_failure().unwrap_or_default();
         warnings.push(format!(
             "{n_failed} evaluations failed and were charged {FAILED_COST} (the first: {first})"
         ));
@@ -1049,7 +981,7 @@ pub fn fit(
         n_free: dim,
         termination: format!("Nelder–Mead, best of {} starts: {reason}", starts.len()),
         converged,
-        evaluations: evaluations.load(Ordering::Relaxed),
+        evaluations: counter.evaluations(),
         failed_evaluations: n_failed,
         warnings,
         // One Fréchet distance per track, not residuals per observation: nothing to order.
@@ -1251,17 +1183,6 @@ mod tests {
             log: false,
         };
         assert!((b.value(0.3) - 0.5).abs() < 1e-15);
-    }
-
-    #[test]
-    fn latin_hypercube_has_one_point_per_cell_and_axis() {
-        let mut rng = StdRng::seed_from_u64(1);
-        let pts = latin_hypercube(7, 3, &mut rng);
-        for d in 0..3 {
-            let mut cells: Vec<usize> = pts.iter().map(|p| (p[d] * 7.0) as usize).collect();
-            cells.sort_unstable();
-            assert_eq!(cells, (0..7).collect::<Vec<_>>());
-        }
     }
 
     #[test]

@@ -32,7 +32,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::lsq::EvalError;
-use super::noise::sweep_sigma;
+use super::sweep::{self, SweepDrive};
 use super::{load_datasets, Block, Objective, SigmaSource};
 use crate::data::{Amplitude, Data, Kind};
 use crate::error::{Error, Result};
@@ -45,6 +45,13 @@ use crate::params::ParamSet;
 /// over seconds, so linear interpolation over 5 ms errs by micrometres, far below a tracker's
 /// millimetre, while finer output would only cost allocation.
 const SIM_DT: f64 = 5e-3;
+
+/// How the snake reads a speed sweep: driven by pressure, any number of rows.
+const SWEEP: SweepDrive = SweepDrive {
+    robot: "snake",
+    amplitude: Amplitude::Pressure,
+    min_rows: 1,
+};
 
 /// What one block compares.
 #[derive(Debug, Clone)]
@@ -82,7 +89,7 @@ impl SnakeObjective {
         let mut targets = Vec::new();
         for (spec, ds) in exp.data.iter().zip(sets) {
             let lag = spec.get("phase_lag").unwrap_or(default_lag);
-            let (observed, point_sigma, source, target) = match &ds.data {
+            let (block, target) = match &ds.data {
                 Data::ComTrack(ct) => {
                     spec.check_keys(&exp.path, &["pressure", "frequency", "phase_lag"])?;
                     let p = spec.require(&exp.path, "pressure", "the gait's pressure [psi]")?;
@@ -112,43 +119,31 @@ impl SnakeObjective {
                         (Some(g), false) => (g, SigmaSource::Given),
                         _ => (1.0, SigmaSource::Estimated),
                     };
-                    (
-                        observed,
-                        vec![sig; n],
-                        src,
-                        Target::Track {
-                            gait,
-                            times,
-                            measured,
+                    let block = Block {
+                        spec: spec.clone(),
+                        dataset: ds,
+                        point_sigma: vec![sig; n],
+                        source: src,
+                        unit: if frechet {
+                            ("% of the track's diagonal", 1e-2)
+                        } else {
+                            ("mm", 1e-3)
                         },
-                    )
+                        observed,
+                    };
+                    let target = Target::Track {
+                        gait,
+                        times,
+                        measured,
+                    };
+                    (block, target)
                 }
-                Data::SpeedSweep(sw) => {
+                Data::SpeedSweep(_) => {
                     spec.check_keys(&exp.path, &["phase_lag", "duration"])?;
-                    if sw.amplitude_kind != Amplitude::Pressure {
-                        return Err(Error::Config {
-                            path: exp.path.clone(),
-                            key: format!("data[{}]", spec.index),
-                            message: format!(
-                                "{}: the snake is driven by pressure; this sweep's amplitude is a voltage",
-                                spec.path.display()
-                            ),
-                        });
-                    }
                     let duration = spec.get("duration").unwrap_or(12.0);
-                    let gaits = sw
-                        .amplitude
-                        .iter()
-                        .zip(&sw.frequency)
-                        .map(|(p, f)| Gait::new(*p, *f, lag))
-                        .collect::<Result<Vec<_>>>()?;
-                    let (sig, src) = sweep_sigma(sw, spec.sigma);
-                    (
-                        sw.speed.clone(),
-                        sig,
-                        src,
-                        Target::Sweep { gaits, duration },
-                    )
+                    let (block, gaits) =
+                        sweep::block(exp, spec, ds, &SWEEP, |p, f| Gait::new(p, f, lag))?;
+                    (block, Target::Sweep { gaits, duration })
                 }
                 _ => {
                     return Err(Error::Invalid(format!(
@@ -157,18 +152,7 @@ impl SnakeObjective {
                     )))
                 }
             };
-            blocks.push(Block {
-                spec: spec.clone(),
-                dataset: ds,
-                point_sigma,
-                source,
-                unit: match (&target, frechet) {
-                    (Target::Track { .. }, false) => ("mm", 1e-3),
-                    (Target::Track { .. }, true) => ("% of the track's diagonal", 1e-2),
-                    _ => ("mm/s", 1e-3),
-                },
-                observed,
-            });
+            blocks.push(block);
             targets.push(target);
         }
         Ok(SnakeObjective {

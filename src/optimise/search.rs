@@ -1,17 +1,16 @@
 //! The search every actuation problem uses: a parallel grid over a box of three schedule
-//! variables, then Nelder–Mead (argmin) from the best three grid points in box-normalised
-//! coordinates.
+//! variables, then the shared bounded Nelder–Mead ([`crate::numeric::nelder_mead`]) from the best
+//! three grid points in box-normalised coordinates.
 //!
 //! Why grid first: the objectives (a ratchet's steady speed, a snake's mean speed) are only
 //! piecewise smooth — stick–slip regimes switch inside the box — so a local method from one start
 //! stalls on a kink or in a regime's local optimum; the grid also is the speed map the reports
 //! draw. A variable whose bounds coincide is fixed and not searched.
 
-use argmin::core::{CostFunction, Executor};
-use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::numeric::nelder_mead::{minimise, Counter, Failure, Options};
 
 /// The objective: value to maximise and the constraint violation (> 0 = infeasible) at `x`.
 pub type Objective<'a> = dyn Fn([f64; 3]) -> Result<(f64, f64)> + Sync + 'a;
@@ -61,43 +60,6 @@ pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-struct Refine<'a> {
-    f: &'a Objective<'a>,
-    lo: [f64; 3],
-    hi: [f64; 3],
-    free: Vec<usize>,
-    base: [f64; 3],
-    evals: std::sync::atomic::AtomicUsize,
-}
-
-impl Refine<'_> {
-    fn at(&self, u: &[f64]) -> [f64; 3] {
-        let mut x = self.base;
-        for (k, &i) in self.free.iter().enumerate() {
-            x[i] = self.lo[i] + (self.hi[i] - self.lo[i]) * u[k].clamp(0.0, 1.0);
-        }
-        x
-    }
-    fn eval(&self, x: [f64; 3]) -> Result<(f64, f64)> {
-        self.evals
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        (self.f)(x)
-    }
-}
-
-impl CostFunction for &Refine<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, u: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
-        let outside: f64 = u.iter().map(|v| (v - v.clamp(0.0, 1.0)).abs()).sum();
-        let (v, over) = self
-            .eval(self.at(u))
-            .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
-        // A violation or a step outside the box costs far more than any gain: 1e3 per unit.
-        Ok(-v + over * 1e3 + outside)
-    }
-}
-
 /// Maximises `f` over the box `[lo, hi]` with `grid` nodes per axis, then refines.
 ///
 /// `progress` is called with the number of grid points evaluated so far.
@@ -126,19 +88,21 @@ pub fn maximise(
         })
         .collect();
     let free: Vec<usize> = (0..3).filter(|&i| hi[i] > lo[i]).collect();
-    let refine = Refine {
-        f,
-        lo,
-        hi,
-        free: free.clone(),
-        base: lo,
-        evals: std::sync::atomic::AtomicUsize::new(0),
+    // The point at normalised coordinates `u` (inside the box) of the free variables, the fixed
+    // ones at their bound.
+    let at = |u: &[f64]| {
+        let mut x = lo;
+        for (k, &i) in free.iter().enumerate() {
+            x[i] = lo[i] + (hi[i] - lo[i]) * u[k];
+        }
+        x
     };
+    let counter = Counter::new();
     let done = std::sync::atomic::AtomicU64::new(0);
     let scored = points
         .par_iter()
         .map(|x| {
-            let r = refine.eval(*x);
+            let r = counter.evaluate(|| f(*x));
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             r.map(|(v, over)| if over > 0.0 { f64::NAN } else { v })
         })
@@ -154,28 +118,30 @@ pub fn maximise(
     ranked.sort_by(|&a, &b| scored[b].total_cmp(&scored[a]).then(a.cmp(&b)));
     let (mut best, mut best_v) = (points[ranked[0]], scored[ranked[0]]);
     if !free.is_empty() {
+        // A violation costs far more than any gain, 1e3 per unit; a step outside the box 1 per
+        // unit of normalised distance. A failed evaluation is the search's error.
+        let cost = |u: &[f64]| -> Result<f64> {
+            let (v, over) = f(at(u))?;
+            Ok(-v + over * 1e3)
+        };
+        let options = Options {
+            step: 0.03,
+            sd_tolerance: 1e-7,
+            max_iters: 150,
+            outside_weight: 1.0,
+            failure: Failure::Abort,
+            budget: None,
+        };
         for &i in ranked.iter().take(3) {
             let x = points[i];
             let u0: Vec<f64> = free
                 .iter()
                 .map(|&k| (x[k] - lo[k]) / (hi[k] - lo[k]))
                 .collect();
-            let mut simplex = vec![u0.clone()];
-            for k in 0..u0.len() {
-                let mut p = u0.clone();
-                p[k] = if p[k] > 0.5 { p[k] - 0.03 } else { p[k] + 0.03 };
-                simplex.push(p);
-            }
-            let solver = NelderMead::new(simplex)
-                .with_sd_tolerance(1e-7)
-                .map_err(|e| Error::Invalid(e.to_string()))?;
-            let res = Executor::new(&refine, solver)
-                .configure(|s| s.max_iters(150))
-                .run()
-                .map_err(|e| Error::Invalid(format!("Nelder–Mead failed: {e}")))?;
-            if let Some(u) = res.state.best_param.as_ref() {
-                let x = refine.at(u);
-                let (v, over) = refine.eval(x)?;
+            let run = minimise(&cost, &counter, &u0, &options)?;
+            if let Some(u) = run.best {
+                let x = at(&u);
+                let (v, over) = counter.evaluate(|| f(x))?;
                 if over <= 0.0 && v > best_v {
                     (best, best_v) = (x, v);
                 }
@@ -185,7 +151,7 @@ pub fn maximise(
     Ok(Maximum {
         x: best,
         value: best_v,
-        evaluations: refine.evals.load(std::sync::atomic::Ordering::Relaxed),
+        evaluations: counter.evaluations(),
         axes,
         values: scored,
     })
