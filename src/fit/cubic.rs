@@ -82,10 +82,11 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
-use statrs::distribution::{ContinuousCDF, FisherSnedecor, StudentsT};
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use crate::error::{Error, Result};
 use crate::models::rolling::bending::{interior_vertex, si_to_paper, slope_minimum, BendingLaw};
+use crate::numeric::stats::t_quantile;
 
 /// Most cutting-plane rounds after the grid solve; each adds the exact minimiser of `f′`.
 const MAX_REFINE_ROUNDS: usize = 8;
@@ -1103,9 +1104,7 @@ fn uncertainty(
             strong.join(", ")
         ));
     }
-    let t975 = StudentsT::new(0.0, 1.0, dof)
-        .ok()
-        .map(|t| t.inverse_cdf(0.975));
+    let t975 = t_quantile(0.975, dof);
     if t975.is_none() {
         warnings.push(format!(
             "no intervals: Student t with {dof} dof unavailable"

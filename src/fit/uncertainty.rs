@@ -29,7 +29,8 @@
 //! warnings are what matter; no crate produces them for a user-supplied Jacobian.
 
 use nalgebra::DMatrix;
-use statrs::distribution::{ContinuousCDF, StudentsT};
+
+use crate::numeric::stats::t_quantile;
 
 /// Singular values of the column-scaled Jacobian below this fraction of the largest count as zero.
 const RANK_RTOL: f64 = 1e-8;
@@ -217,7 +218,7 @@ pub fn estimate(
     let cov = DMatrix::from_fn(p, p, |a, b| {
         sigma2 * inv_scaled[(a, b)] / (norms[a] * norms[b])
     });
-    let t = t975(dof);
+    let t = t_quantile(0.975, dof as f64);
     for j in 0..p {
         let se = cov[(j, j)].sqrt();
         out.stderr[j] = Some(se);
@@ -246,13 +247,6 @@ pub fn confounded(correlation: &DMatrix<f64>) -> Vec<(usize, usize, f64)> {
                 .map(|k| (j, k, correlation[(j, k)]))
         })
         .collect()
-}
-
-/// The 0.975 quantile of Student's t with `dof` degrees of freedom.
-fn t975(dof: usize) -> Option<f64> {
-    let dist = StudentsT::new(0.0, 1.0, dof as f64).ok()?;
-    let t = dist.inverse_cdf(0.975);
-    t.is_finite().then_some(t)
 }
 
 /// Which bound `x` sits on (within [`BOUND_RTOL`] of the bound's magnitude or the box width).
@@ -325,15 +319,6 @@ mod tests {
         let r: Vec<f64> = x.iter().zip(y).map(|(u, v)| a + b * u - v).collect();
         let jac = DMatrix::from_fn(x.len(), 2, |i, j| if j == 0 { 1.0 } else { x[i] });
         (a, b, r, jac)
-    }
-
-    #[test]
-    fn t_quantile_matches_tables() {
-        // Student's t tables: t(0.975, 10) = 2.228139, t(0.975, 1) = 12.706205, t(0.975, 30) = 2.042272.
-        assert!((t975(10).unwrap() - 2.228139).abs() < 1e-6);
-        assert!((t975(1).unwrap() - 12.706205).abs() < 1e-5);
-        assert!((t975(30).unwrap() - 2.042272).abs() < 1e-6);
-        assert!(t975(0).is_none());
     }
 
     #[test]

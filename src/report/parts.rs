@@ -50,9 +50,7 @@ pub(crate) fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -
 /// Student-t 97.5 % quantile for the fit's degrees of freedom (1.96 when unknown).
 pub(crate) fn t975(result: &FitResult) -> f64 {
     let dof = result.n_data.saturating_sub(result.n_free);
-    statrs::distribution::StudentsT::new(0.0, 1.0, dof.max(1) as f64)
-        .map(|t| statrs::distribution::ContinuousCDF::inverse_cdf(&t, 0.975))
-        .unwrap_or(1.96)
+    crate::numeric::stats::t_quantile(0.975, dof.max(1) as f64).unwrap_or(1.96)
 }
 
 /// A prediction and its pointwise 95 % half-width along `xs`.
