@@ -1,0 +1,127 @@
+//! The least-squares fit's warnings, the prose a careful reader of the fit JSON needs: what the
+//! model's objective and the data files caveat, what [`super::uncertainty`] noticed, and what the
+//! solve found (rough or flat parameters, no convergence, the gating parameters' profile
+//! intervals, the confounded parameters' profile intervals beside their linearised ones).
+//!
+//! Kept apart from the computation in [`super::run`] so that the wording can be read and changed
+//! in one place; it only formats what the steps found.
+
+use super::solve::{Linearised, Solved};
+use super::{Objective, ProfileInterval};
+use crate::error::Result;
+use crate::params::ParamSet;
+
+/// What the steps of [`super::run`] found that its warnings report.
+pub(super) struct Findings<'a> {
+    /// The model's objective: its caveats and its blocks' loader warnings.
+    pub(super) objective: &'a dyn Objective,
+    /// The warnings of [`super::uncertainty::estimate`].
+    pub(super) uncertainty: &'a [String],
+    /// The free parameters' names.
+    pub(super) free: &'a [&'static str],
+    /// The fitted parameters (for display units).
+    pub(super) fitted: &'a ParamSet,
+    /// The linearised fit: its rough and flat parameters, termination and gating profiles.
+    pub(super) linearised: &'a Linearised,
+    /// The gating parameters' profile intervals (SI), one per profile of the fit, `None` when
+    /// the profile could not be evaluated.
+    pub(super) gating: &'a [Option<(f64, f64)>],
+    /// Confounded parameters (free index, partner's free index, correlation).
+    pub(super) confounded: &'a [(usize, usize, f64)],
+    /// Their profile intervals (SI), in the same order.
+    pub(super) profiles: &'a [ProfileInterval],
+    /// Every free parameter's linearised (or gating profile) 95 % interval (SI).
+    pub(super) ci95: &'a [Option<(f64, f64)>],
+}
+
+/// The warnings of a least-squares fit, in the fit JSON's order (the adequacy tests' follow).
+///
+/// # Errors
+/// [`crate::error::Error::UnknownParam`] when a free parameter is missing from the fit.
+pub(super) fn least_squares(f: &Findings) -> Result<Vec<String>> {
+    let Solved {
+        smooth,
+        termination,
+        profiles,
+        ..
+    } = &f.linearised.solved;
+    let free = f.free;
+    let mut warnings = f.objective.notes();
+    // What the loader noticed in the files (repeated rows) stays with the fit that used them.
+    warnings.extend(
+        f.objective
+            .blocks()
+            .iter()
+            .flat_map(|b| b.dataset.warnings.iter().cloned()),
+    );
+    warnings.extend(f.uncertainty.iter().cloned());
+    for &c in &f.linearised.rough {
+        warnings.push(format!(
+            "the residuals are not smooth in `{}` at the optimum (derivatives over √ε and over 0.1 % \
+             of its value disagree by more than a factor 2, e.g. a sweep point at a stick–slip \
+             switch): its interval uses the 0.1 % secant and is only as good as that average slope",
+            free[smooth[c]]
+        ));
+    }
+    if !termination.converged() {
+        warnings.push(format!(
+            "the solver did not converge: {termination}; the values are the best found"
+        ));
+    }
+    for &j in &f.linearised.flat {
+        warnings.push(format!(
+            "`{}` does not change the residuals near the optimum (zero Jacobian column): the data \
+             do not constrain it; it has no interval",
+            free[j]
+        ));
+    }
+    for ((j, prof), interval) in profiles.iter().zip(f.gating) {
+        let j = *j;
+        let p = f.fitted.param(free[j])?;
+        match interval {
+            Some((lo, hi)) => warnings.push(format!(
+                "`{}` gates the model (the residuals are piecewise constant in it): its value \
+                 is the best of a {}-point profile and its 95 % interval [{}, {}] {} is where \
+                 the profile (the other parameters re-fitted) stays within the F-test \
+                 threshold, at the scan's resolution; it has no standard error",
+                free[j],
+                prof.len(),
+                p.to_display(*lo),
+                p.to_display(*hi),
+                p.unit
+            )),
+            None => warnings.push(format!(
+                "`{}` gates the model but its profile could not be evaluated",
+                free[j]
+            )),
+        }
+    }
+    for ((j, partner, r), iv) in f.confounded.iter().zip(f.profiles) {
+        let p = f.fitted.param(free[*j])?;
+        let lin = f.ci95[*j].map_or("none".to_string(), |(a, b)| {
+            format!("[{}, {}]", p.to_display(a), p.to_display(b))
+        });
+        let flat = match (iv.flat_below, iv.flat_above) {
+            (true, true) => "; the profile is flat to both bounds: the data do not bound it",
+            (true, false) => {
+                "; the profile is flat down to the lower bound: the data do not bound it below"
+            }
+            (false, true) => {
+                "; the profile is flat up to the upper bound: the data do not bound it above"
+            }
+            (false, false) => "",
+        };
+        warnings.push(format!(
+            "`{}` is confounded with `{}` (r = {r:.4}): its linearised 95 % interval {lin} {} \
+             assumes a straight valley; the profile (the others re-fitted) stays within the \
+             F-test threshold over [{}, {}] {}{flat}",
+            free[*j],
+            free[*partner],
+            p.unit,
+            p.to_display(iv.lower),
+            p.to_display(iv.upper),
+            p.unit
+        ));
+    }
+    Ok(warnings)
+}
