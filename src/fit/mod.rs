@@ -57,6 +57,12 @@
 //!    corrected over the blocks; a block whose residuals are systematic rather than noise is a
 //!    warning, and every test is listed in the fit JSON's `adequacy`. The cubic fit runs the same
 //!    tests along curvature.
+//!
+//! [`run`] is those steps in order; the pieces live in private files by job: the weighted
+//! residuals and block scales (`weighted.rs`, steps 1–3), the solver passes and the secant
+//! Jacobian (`solve.rs`, steps 2 and 4–6), profile intervals (`profile.rs`, steps 4, 7 and 8),
+//! the warnings' prose (`warnings.rs`) and the JSON assembly (`json.rs`); the fit JSON's types
+//! (`result.rs`) and [`propagate`] are re-exported here.
 
 pub mod adequacy;
 pub mod bending;
@@ -68,7 +74,7 @@ pub mod rolling;
 pub mod snake;
 pub mod uncertainty;
 
-// The least-squares route ([`run`]), split by job; its public types are re-exported here.
+// The least-squares route, by job (module doc); its public items are re-exported below.
 mod json;
 mod profile;
 mod propagate;
