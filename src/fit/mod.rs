@@ -62,7 +62,7 @@
 //! residuals and block scales (`weighted.rs`, steps 1–3), the solver passes and the secant
 //! Jacobian (`solve.rs`, steps 2 and 4–6), profile intervals (`profile.rs`, steps 4, 7 and 8),
 //! the warnings' prose (`warnings.rs`) and the JSON assembly (`json.rs`); the fit JSON's types
-//! (`result.rs`) and [`propagate`] are re-exported here.
+//! (`result.rs`) and [`propagate`] (`delta.rs`) are re-exported here.
 
 pub mod adequacy;
 pub mod bending;
@@ -75,9 +75,9 @@ pub mod snake;
 pub mod uncertainty;
 
 // The least-squares route, by job (module doc); its public items are re-exported below.
+mod delta;
 mod json;
 mod profile;
-mod propagate;
 mod result;
 mod solve;
 mod warnings;
@@ -97,7 +97,7 @@ use profile::{confound_profiles, f_threshold, profile_interval};
 use warnings::Findings;
 use weighted::{initial_scales, unweighted, Counted};
 
-pub use propagate::propagate;
+pub use delta::propagate;
 pub use result::{
     BlockResult, DatasetProvenance, FitOutcome, FitResult, NamedMatrix, ParamResult,
     ProfileInterval, Provenance,
