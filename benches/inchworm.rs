@@ -2,9 +2,10 @@
 //! the full fit of the shipped experiment `fits/inchworm.toml` (pull test + 45-point speed sweep).
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
-use sorofit::fit::{self, inchworm::InchwormObjective};
-use sorofit::models::inchworm::{Drive, Inchworm, SCHEMA};
+use sorofit::fit;
 use sorofit::params::ParamSet;
+use sorofit::robots::inchworm::fit::InchwormObjective;
+use sorofit::robots::inchworm::model::{Drive, Inchworm, SCHEMA};
 use std::hint::black_box;
 
 fn inchworm(c: &mut Criterion) {

@@ -2,10 +2,10 @@
 //! segments), the default contact law (docs/models.md §3), level ground, the default 1-ms step; and the
 //! deformation table of the paper schedule at 5-ms samples (1001 shapes) with the default model.
 use criterion::{criterion_group, criterion_main, Criterion};
-use sorofit::models::rolling::deform::deformation_table;
-use sorofit::models::rolling::dynamics::{roll, Contact, RollOptions, RollShape};
-use sorofit::models::rolling::schedule::Schedule;
-use sorofit::models::rolling::{Point, Rolling, ShapeTable};
+use sorofit::robots::rolling::model::deform::deformation_table;
+use sorofit::robots::rolling::model::dynamics::{roll, Contact, RollOptions, RollShape};
+use sorofit::robots::rolling::model::schedule::Schedule;
+use sorofit::robots::rolling::model::{Point, Rolling, ShapeTable};
 
 /// Equilateral triangle (L = 200 mm) whose edge 1 bows inward, skewed toward corner 2, by up to
 /// 40 mm and back over 5 s.

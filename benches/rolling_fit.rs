@@ -5,7 +5,7 @@
 //! samples; its evaluation count times this figure is its cost.
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
-use sorofit::fit::rolling::ContactObjective;
+use sorofit::robots::rolling::contact_fit::ContactObjective;
 use std::path::Path;
 use std::time::Duration;
 

@@ -3,13 +3,14 @@
 //! shipped experiment `fits/snake.toml` (nine CoM tracks, a sweep, two priors).
 use criterion::{criterion_group, criterion_main, Criterion};
 use sorofit::experiment::Experiment;
-use sorofit::fit::{self, snake::SnakeObjective};
-use sorofit::models::snake;
+use sorofit::fit;
+use sorofit::robots::snake::fit::SnakeObjective;
+use sorofit::robots::snake::model;
 
 fn simulate_12s(c: &mut Criterion) {
     let s =
-        snake::Snake::from_params(&sorofit::robots::registry().defaults("snake").unwrap()).unwrap();
-    let gait = s.gait(4.5 * snake::PSI, 0.25).unwrap();
+        model::Snake::from_params(&sorofit::robots::registry().defaults("snake").unwrap()).unwrap();
+    let gait = s.gait(4.5 * model::PSI, 0.25).unwrap();
     c.bench_function("snake/simulate_12s/N=5/4.5psi/0.25Hz", |b| {
         b.iter(|| s.simulate(std::hint::black_box(&gait), 12.0, 0.1).unwrap())
     });

@@ -15,9 +15,9 @@
 //! Run with `cargo run --release --example slope_discrepancy` (a few minutes on two cores).
 
 use rayon::prelude::*;
-use sorofit::models::rolling::schedule::Schedule;
-use sorofit::models::rolling::simulate::{contact, Prepared, Setup};
-use sorofit::models::rolling::Rolling;
+use sorofit::robots::rolling::model::schedule::Schedule;
+use sorofit::robots::rolling::model::simulate::{contact, Prepared, Setup};
+use sorofit::robots::rolling::model::Rolling;
 
 /// One point of the scan.
 struct Outcome {

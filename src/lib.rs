@@ -14,30 +14,30 @@
 //! 3. **Experiments.** [`experiment`] reads an experiment file: the model, its datasets with their
 //!    settings (drive, pressure, slope, noise), which parameters are free within which bounds,
 //!    priors, and fit settings.
-//! 4. **Models.** [`models::inchworm`] (two masses with one-way hooked feet, solved event by event
-//!    in closed form), [`models::snake`] (N links and constant-curvature segments under
-//!    anisotropic friction) and [`models::rolling`] (its free-bending law,
-//!    [`models::rolling::bending`], a quasi-static deformation stage,
-//!    [`models::rolling::deform`], driving a rigid-body rolling stage with distributed ground
-//!    contact, [`models::rolling::dynamics`], over whole schedule cycles,
-//!    [`models::rolling::simulate`]).
+//! 4. **Models.** [`crate::robots::inchworm::model`] (two masses with one-way hooked feet, solved event by event
+//!    in closed form), [`crate::robots::snake::model`] (N links and constant-curvature segments under
+//!    anisotropic friction) and [`crate::robots::rolling::model`] (its free-bending law,
+//!    [`crate::robots::rolling::model::bending`], a quasi-static deformation stage,
+//!    [`crate::robots::rolling::model::deform`], driving a rigid-body rolling stage with distributed ground
+//!    contact, [`crate::robots::rolling::model::dynamics`], over whole schedule cycles,
+//!    [`crate::robots::rolling::model::simulate`]).
 //! 5. **Time-stepping.** Each dynamic model owns its step, because each is a different convex
 //!    problem: the snake's exact anisotropic Coulomb friction as a Moreau midpoint step with a box
-//!    QP per step ([`models::snake`]), the rolling robot's contact as a SAP-style convex step in
-//!    the velocities ([`models::rolling::dynamics`]); docs/models.md §2 and §3 say why.
+//!    QP per step ([`crate::robots::snake::model`]), the rolling robot's contact as a SAP-style convex step in
+//!    the velocities ([`crate::robots::rolling::model::dynamics`]); docs/models.md §2 and §3 say why.
 //! 6. **Metrics.** [`metrics`]: the discrete Fréchet distance between tracks, its optimal
 //!    coupling, arc-length resampling and the normalisations reports state.
 //! 7. **Fitting.** [`fit`] picks a route by model and data: bounded Levenberg–Marquardt
 //!    ([`fit::lsq`]) on weighted residuals for the inchworm and the snake, with covariance,
 //!    Student-t intervals, correlations and warnings ([`fit::uncertainty`]), profiles for gating
 //!    and confounded parameters, and [`fit::propagate`] to carry the covariance to predictions;
-//!    the monotone free-bending cubic as a clarabel QP ([`fit::cubic`], [`fit::bending`]); and the
+//!    the monotone free-bending cubic as a clarabel QP ([`robots::rolling::cubic`], [`crate::robots::rolling::bending_fit`]); and the
 //!    rolling robot's contact law by Fréchet distance and multistart Nelder–Mead, with profiles and
-//!    indifference ranges instead of intervals ([`fit::rolling`]).
+//!    indifference ranges instead of intervals ([`crate::robots::rolling::contact_fit`]).
 //! 8. **Optimisation.** [`optimise`] reads a problem file (a fit, limits, an objective) and
 //!    searches the actuation within the actuators' limits: drive voltage, frequency and duty for
 //!    the inchworm, gait frequency, pressure and phase lag for the snake ([`optimise::search`]),
-//!    phase durations and pressures for the rolling robot ([`optimise::rolling`]).
+//!    phase durations and pressures for the rolling robot ([`crate::robots::rolling::optimise`]).
 //! 9. **Reports.** [`report`] draws SVG figures and tables of fit against data and of each optimum,
 //!    and keeps `reports/index.html` over every report folder.
 //! 10. **Jobs.** [`pipeline`] holds the jobs as library functions ([`pipeline::fit_file`],
@@ -59,7 +59,6 @@ pub mod experiment;
 pub mod fit;
 pub mod io;
 pub mod metrics;
-pub mod models;
 pub mod numeric;
 pub mod optimise;
 pub mod params;

@@ -783,7 +783,7 @@ mod tests {
             &crate::robots::registry().catalogue(),
         )
         .unwrap();
-        let obj = crate::fit::snake::SnakeObjective::new(&exp).unwrap();
+        let obj = crate::robots::snake::fit::SnakeObjective::new(&exp).unwrap();
         let b = &crate::fit::Objective::blocks(&obj)[0];
         let l = Layout::of(&b.dataset.data, b.observed.len()).unwrap();
         let seen: Vec<Vec<f64>> = l
@@ -809,7 +809,7 @@ mod tests {
             &crate::robots::registry().catalogue(),
         )
         .unwrap();
-        let obj = crate::fit::snake::SnakeObjective::new(&exp).unwrap();
+        let obj = crate::robots::snake::fit::SnakeObjective::new(&exp).unwrap();
         let b = &crate::fit::Objective::blocks(&obj)[0];
         assert!(Layout::of(&b.dataset.data, b.observed.len()).is_none());
     }
@@ -835,7 +835,7 @@ mod tests {
         std::fs::write(dir.join("e.toml"), toml).unwrap();
         let exp =
             Experiment::read(&dir.join("e.toml"), &crate::robots::registry().catalogue()).unwrap();
-        let obj = crate::fit::inchworm::InchwormObjective::new(&exp).unwrap();
+        let obj = crate::robots::inchworm::fit::InchwormObjective::new(&exp).unwrap();
         crate::fit::run(&exp, &obj, &|_| {}).unwrap().result
     }
 
@@ -888,7 +888,9 @@ mod tests {
         std::fs::write(dir.join("e.toml"), toml).unwrap();
         let exp =
             Experiment::read(&dir.join("e.toml"), &crate::robots::registry().catalogue()).unwrap();
-        crate::fit::bending::fit(&exp).unwrap().result
+        crate::robots::rolling::bending_fit::fit(&exp)
+            .unwrap()
+            .result
     }
 
     /// A monotone cubic.

@@ -65,14 +65,9 @@
 //! (`result.rs`) and [`propagate`] (`delta.rs`) are re-exported here.
 
 pub mod adequacy;
-pub mod bending;
-pub mod cubic;
-pub mod inchworm;
 pub mod lsq;
-mod noise;
-pub mod rolling;
-pub mod snake;
-mod sweep;
+pub(crate) mod noise;
+pub(crate) mod sweep;
 pub mod uncertainty;
 
 // The least-squares route, by job (module doc); its public items are re-exported below.

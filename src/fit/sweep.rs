@@ -12,7 +12,7 @@ use crate::experiment::{DataSpec, Experiment};
 
 /// How a robot reads a speed sweep.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct SweepDrive {
+pub(crate) struct SweepDrive {
     /// The robot's name, for messages.
     pub robot: &'static str,
     /// The amplitude that drives it.
@@ -34,7 +34,7 @@ fn name(a: Amplitude) -> &'static str {
 /// # Errors
 /// [`Error::Config`] when the sweep's amplitude does not drive the robot; [`Error::Csv`] for too
 /// few rows; the errors of `drive`; [`Error::Invalid`] when `ds` is not a speed sweep.
-pub(super) fn block<T>(
+pub(crate) fn block<T>(
     exp: &Experiment,
     spec: &DataSpec,
     ds: Dataset,

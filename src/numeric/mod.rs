@@ -5,6 +5,7 @@
 //! import none of them.
 
 pub mod design;
+pub mod dual;
 pub mod nelder_mead;
 pub mod roots;
 pub mod stats;

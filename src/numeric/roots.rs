@@ -7,9 +7,9 @@
 //! stopping rule included, rather than left to a general root-finding crate.
 //!
 //! Callers with another safeguard keep their own loop, because their outputs would move in the
-//! last digit: the bending law's inverse (`models::rolling::bending`) updates its bracket
+//! last digit: the bending law's inverse (`crate::robots::rolling::model::bending`) updates its bracket
 //! before each step and stops on the bracket width, and the rolling contact step's line search
-//! (`models::rolling::dynamics`) works on a fixed step interval with a tolerance relative
+//! (`crate::robots::rolling::model::dynamics`) works on a fixed step interval with a tolerance relative
 //! to the initial slope.
 
 /// The root of `f` in `[a, b]` where it changes sign: `fa = f(a)` and `fb = f(b)` have opposite

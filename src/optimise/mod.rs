@@ -39,10 +39,7 @@
 //! (model defaults); the rolling robot's answers carry no uncertainty (each perturbed parameter
 //! would need new deformation tables) and say that too.
 
-pub mod inchworm;
-pub mod rolling;
 pub mod search;
-pub mod snake;
 
 use std::path::{Path, PathBuf};
 
@@ -238,6 +235,15 @@ impl Problem {
             None => Ok(()),
         }
     }
+}
+
+/// Inputs of an optimisation, as every result records them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OptProvenance {
+    /// sorofit's version.
+    pub sorofit_version: String,
+    /// SHA-256 of the problem file.
+    pub config_sha256: String,
 }
 
 /// A value with its unit (and, for predictions, its standard error), as written to JSON.

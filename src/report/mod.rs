@@ -28,11 +28,7 @@
 mod chart;
 mod heatmap;
 mod html;
-pub mod inchworm;
-mod parts;
-pub mod rolling;
-pub mod rolling_sim;
-pub mod snake;
+pub(crate) mod parts;
 mod summary;
 mod table;
 

@@ -2,9 +2,9 @@
 //! that lists them. This list is the only place their names are enumerated: every command,
 //! reader and error message goes through [`registry`].
 
-mod inchworm;
-mod rolling;
-mod snake;
+pub mod inchworm;
+pub mod rolling;
+pub mod snake;
 
 pub use inchworm::Inchworm;
 pub use rolling::Rolling;

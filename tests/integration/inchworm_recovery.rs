@@ -2,8 +2,9 @@
 //! shipped one, fitted from the defaults, must give intervals that contain the truth.
 
 use sorofit::experiment::Experiment;
-use sorofit::fit::{self, inchworm::InchwormObjective};
-use sorofit::synth::{self, InchwormCampaign};
+use sorofit::fit;
+use sorofit::robots::inchworm::fit::InchwormObjective;
+use sorofit::robots::inchworm::synth::{self, InchwormCampaign};
 
 fn recover(seed: u64, truth: &[(&str, f64)]) {
     let dir = tempfile::tempdir().unwrap();
@@ -11,7 +12,7 @@ fn recover(seed: u64, truth: &[(&str, f64)]) {
     for (n, v) in truth {
         p.set_display(n, *v).unwrap();
     }
-    synth::inchworm(&p, &InchwormCampaign::default(), seed, dir.path()).unwrap();
+    synth::campaign(&p, &InchwormCampaign::default(), seed, dir.path()).unwrap();
     let toml = dir.path().join("e.toml");
     std::fs::write(
         &toml,

@@ -5,8 +5,8 @@
 //! flagged as poorly determined. cn is held at its true value to keep the test's cost modest.
 
 use sorofit::experiment::Experiment;
-use sorofit::fit::rolling::{self, ContactObjective};
-use sorofit::synth::{self, RollingCampaign};
+use sorofit::robots::rolling::contact_fit::{self, ContactObjective};
+use sorofit::robots::rolling::synth::{self, RollingCampaign};
 
 #[test]
 fn recovers_friction_and_flags_the_tangential_damping() {
@@ -19,7 +19,7 @@ fn recovers_friction_and_flags_the_tangential_damping() {
         cycles: 1,
         ..RollingCampaign::default()
     };
-    synth::rolling(&truth, &campaign, 11, dir.path()).unwrap();
+    synth::campaign(&truth, &campaign, 11, dir.path()).unwrap();
     let mut toml = String::from("name = \"rolling_recovery\"\nmodel = \"rolling\"\nseed = 2\n");
     for s in &campaign.slopes {
         toml.push_str(&format!(
@@ -43,7 +43,7 @@ fn recovers_friction_and_flags_the_tangential_damping() {
     for t in &obj.tracks {
         assert!((t.sigma - 1.0).abs() < 0.25, "σ = {} mm", t.sigma);
     }
-    let out = rolling::fit(&exp, &obj, &|_| {}).unwrap();
+    let out = contact_fit::fit(&exp, &obj, &|_| {}).unwrap();
     let mu = out.profiles.iter().find(|p| p.name == "mu").unwrap();
     let mu_fit = out.params.get("mu").unwrap();
     // One cycle per track leaves μ above ≈ 0.55 weakly determined (the level stride saturates,

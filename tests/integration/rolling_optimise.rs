@@ -5,9 +5,9 @@
 use std::path::Path;
 use std::process::Command;
 
-use sorofit::models::rolling::schedule::{Schedule, DEFAULT_LIMIT};
-use sorofit::models::rolling::Rolling;
-use sorofit::optimise::rolling::{search, Goal, Limits, Vars};
+use sorofit::robots::rolling::model::schedule::{Schedule, DEFAULT_LIMIT};
+use sorofit::robots::rolling::model::Rolling;
+use sorofit::robots::rolling::optimise::{search, Goal, Limits, Vars};
 
 /// The paper's schedule with a slow last phase (release edge 1 over 2 s, a 6-s cycle); only that
 /// duration is free, in [0.5, 2] s. The robot has rolled and settled before it starts (the roll

@@ -5,9 +5,10 @@
 
 use sorofit::experiment::Experiment;
 use sorofit::fit::lsq::EvalError;
-use sorofit::fit::{self, snake::SnakeObjective, Block, Objective};
+use sorofit::fit::{self, Block, Objective};
 use sorofit::params::ParamSet;
-use sorofit::synth::{self, SnakeCampaign};
+use sorofit::robots::snake::fit::SnakeObjective;
+use sorofit::robots::snake::synth::{self, SnakeCampaign};
 
 /// The snake's objective without its sensitivities: the fit falls back to forward differences,
 /// the route it took before them.
@@ -69,14 +70,14 @@ fn recovers_friction_lag_and_gain_from_tracks() {
         p.set_display(n, v).unwrap();
     }
     let campaign = SnakeCampaign::default();
-    synth::snake(&p, &campaign, 6, dir.path()).unwrap();
+    synth::campaign(&p, &campaign, 6, dir.path()).unwrap();
     let mut toml = String::from("name = \"snake_recovery\"\nmodel = \"snake\"\n");
     for pr in &campaign.pressures {
         for f in &campaign.frequencies {
             toml.push_str(&format!(
                 "[[data]]\nkind = \"com-track\"\npath = \"{}\"\npressure = {}\nfrequency = {f:?}\nsigma = 1.0\n",
                 synth::snake_track_name(*pr, *f),
-                pr / sorofit::models::snake::PSI
+                pr / sorofit::robots::snake::model::PSI
             ));
         }
     }

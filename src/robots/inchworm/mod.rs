@@ -1,0 +1,178 @@
+//! The dielectric-elastomer inchworm as a [`Robot`]: fitted by least squares to pull tests and
+//! speed sweeps, driven by a square wave of voltage, frequency and duty.
+
+pub mod fit;
+pub mod model;
+pub mod optimise;
+pub mod report;
+pub mod synth;
+
+use std::path::{Path, PathBuf};
+
+use crate::data::Kind;
+use crate::error::{Error, Result};
+use crate::experiment::Experiment;
+use crate::io::{self, csv::Rows};
+use crate::optimise::Problem;
+use crate::params::{ParamSet, ParamSpec};
+use crate::robot::{
+    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
+};
+use fit::InchwormObjective;
+use model::Drive;
+
+/// The inchworm robot.
+#[derive(Debug, Clone, Copy)]
+pub struct Inchworm;
+
+/// Its square-wave drive.
+const DRIVE: &[DriveVar] = &[
+    DriveVar {
+        name: "voltage",
+        unit: "kV",
+        meaning: "square-wave amplitude",
+        min: 0.0,
+        max: f64::INFINITY,
+        default: None,
+    },
+    DriveVar {
+        name: "duty",
+        unit: "",
+        meaning: "fraction of each period the voltage is on",
+        min: 0.0,
+        max: 1.0,
+        default: Some(0.5),
+    },
+    DriveVar {
+        name: "frequency",
+        unit: "Hz",
+        meaning: "drive frequency",
+        min: 0.0,
+        max: f64::INFINITY,
+        default: None,
+    },
+];
+
+/// Its other simulation setting.
+const SETTINGS: &[Setting] = &[Setting {
+    name: "duration",
+    kind: SettingKind::Number,
+    value_name: "S",
+    unit: "s",
+    help: "simulated time",
+}];
+
+impl Robot for Inchworm {
+    fn name(&self) -> &'static str {
+        "inchworm"
+    }
+
+    fn schema(&self) -> &'static [ParamSpec] {
+        model::SCHEMA
+    }
+
+    fn fit_kinds(&self) -> &'static [Kind] {
+        &[Kind::ForceSpan, Kind::SpeedSweep]
+    }
+
+    fn fit<'a>(
+        &self,
+        exp: &'a Experiment,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<Box<dyn Fitted + 'a>> {
+        let objective = InchwormObjective::new(exp)?;
+        robot::least_squares(exp, objective, progress, report::fit_report)
+    }
+
+    fn fit_cost(&self, _: &Experiment) -> u32 {
+        // Closed form event by event: a second.
+        1
+    }
+
+    fn drive(&self) -> &'static [DriveVar] {
+        DRIVE
+    }
+
+    fn settings(&self) -> &'static [Setting] {
+        SETTINGS
+    }
+
+    fn simulate(&self, params: &ParamSet, args: &SimArgs, out: &Path) -> Result<SimReport> {
+        let (Some(v), Some(f), Some(d)) = (
+            args.number("voltage"),
+            args.number("frequency"),
+            args.number("duration"),
+        ) else {
+            return Err(Error::Invalid(
+                "simulate inchworm needs --voltage KV --frequency HZ --duration S".into(),
+            ));
+        };
+        let dt = args.dt.unwrap_or(1e-3);
+        robot::check_duration(d, dt, 4)?;
+        let model = model::Inchworm::from_params(params)?;
+        let drive = Drive::new(v * 1e3, f, args.number("duty").unwrap_or(0.5))?;
+        let run = model.simulate(&drive, d, dt)?;
+        let (mf, mh) = (model.m_front, model.m_hind);
+        io::write_with(out, io::Durability::Process, |w| {
+            writeln!(w, "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]")?;
+            let mut rows = Rows::new(w);
+            for i in 0..run.t.len() {
+                let com = (mf * run.x_front[i] + mh * run.x_hind[i]) / (mf + mh);
+                rows.fixed(run.t[i], 6)
+                    .fixed(run.x_front[i] * 1e3, 6)
+                    .fixed(run.x_hind[i] * 1e3, 6)
+                    .shortest(run.voltage[i] / 1e3)
+                    .fixed(com * 1e3, 6)
+                    .end()?;
+            }
+            rows.finish()
+        })?;
+        Ok(SimReport {
+            lines: vec![format!("mean speed {:.2} mm/s", run.mean_speed * 1e3)],
+            warnings: Vec::new(),
+        })
+    }
+
+    fn synth(&self, truth: &ParamSet, seed: u64, dir: &Path) -> Result<Vec<PathBuf>> {
+        synth::campaign(truth, &synth::InchwormCampaign::default(), seed, dir)
+    }
+
+    fn objectives(&self) -> &'static [&'static str] {
+        &["speed"]
+    }
+
+    fn check_problem(&self, problem: &Problem) -> Result<()> {
+        optimise::Limits::from_problem(problem).map(drop)
+    }
+
+    fn optimise<'a>(
+        &self,
+        problem: &'a Problem,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Box<dyn Optimised + 'a>> {
+        let (optimum, search) = optimise::optimise(problem, progress)?;
+        Ok(Box::new(Optimum {
+            problem,
+            optimum,
+            search,
+            summary: |opt| {
+                let s = &opt.predicted.speed;
+                format!(
+                    "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
+                    opt.schedule.voltage.value,
+                    opt.schedule.frequency.value,
+                    opt.schedule.duty.value,
+                    s.value,
+                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+                    opt.predicted.power.value
+                )
+            },
+            draw: report::optimum_report,
+            side: robot::no_side_files,
+        }))
+    }
+
+    fn optimise_cost(&self) -> u32 {
+        1
+    }
+}

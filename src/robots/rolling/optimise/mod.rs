@@ -1,0 +1,329 @@
+//! The rolling robot's pressure schedule: phase durations and pressures for (a) the fastest
+//! level roll and (b) the steepest slope on which the cycle still rolls.
+//!
+//! # Variables
+//! The paper's schedule structure (§4.2, Fig. 9) with its order kept by construction: five phases
+//! — stiffen edge 1 to `p1`; bend edge 2 to `p2`; hold; release edge 2; release edge 1 — each a
+//! cosine ramp over the whole phase ([`Schedule::paper`]'s ramps), so the variables are the five
+//! durations and the two pressures ([`Vars`]). The cycle ends at zero pressure, so it can be
+//! repeated ([`Prepared`]).
+//!
+//! # Objectives
+//! - `speed`: mean level speed = Σ stride / (cycles · cycle duration) when every cycle rolls. A
+//!   schedule that does not roll earns no speed: it scores `min(stride, 0)/duration`, so going
+//!   backwards is worse than rocking in place. (Scoring a non-rolling cycle by its raw stride
+//!   would reward a robot that tipped over half-way: such a cycle can advance the CoM by 95 mm
+//!   without a −120° turn.)
+//! - `slope`: the largest slope (°) on which every cycle still rolls, by bisection on
+//!   [0, `slope_max`] to `slope_resolution` with the deformation table reused across slopes
+//!   (only the rolling stage depends on the slope). Bisection assumes one roll/no-roll boundary;
+//!   near the roll-over point the outcome is sensitive (chaotic rocking, docs/models.md §3), so the
+//!   answer is a boundary, not a guarantee that every smaller slope rolls — the report's slope
+//!   sweep shows that. Ties (the bisection's answers are quantised) are broken by the stride at
+//!   that slope: + 0.01°·stride/L. A schedule that does not roll on level ground scores
+//!   −1° + min(stride, 0)/L.
+//!
+//! # Search
+//! Each evaluation solves a new deformation table (≈ 1–2 s) and then one or more rolls, so the
+//! budget is a few dozen evaluations, spent as: a Latin-hypercube design (seeded, in parallel
+//! with rayon) plus the paper schedule, then the shared bounded Nelder–Mead
+//! ([`crate::numeric::nelder_mead`]) in box-normalised coordinates from the best `refine_starts` points, the chains run in parallel, each limited to
+//! `refine_evaluations` evaluations. [`crate::optimise::search::maximise`] does not fit: it grids three
+//! variables, and a grid over seven would cost thousands of tables. A chain past its budget stops
+//! simulating (its cost function returns a large constant) and its best evaluated point is kept,
+//! whatever state Nelder–Mead ends in. An evaluation that fails (the rolling stage does not
+//! integrate, or a cycle cannot be chained) is counted and scored as infeasible; only a failure
+//! of the paper schedule is an error.
+//!
+//! # Limits (`[limits]`, in the units shown)
+//! | key | unit | default | meaning |
+//! |---|---|---|---|
+//! | stiffen, bend, hold, release_bend, release_stiffen | s | [0.3, 2] | phase duration range |
+//! | p1, p2 | MPa | [0, 0.2] | pressure range (0.2 MPa, the valves' limit, is the most allowed) |
+//! | cycles | – | 1 | cycles simulated per evaluation (each must roll) |
+//! | slope_max | ° | 16 | upper end of the bisection |
+//! | slope_resolution | ° | 0.25 | bisection stops when the bracket is this narrow |
+//! | sweep_step, sweep_max | ° | 1, 16 | the reported slope sweep |
+//! | design_points | – | 16 | Latin-hypercube points |
+//! | refine_starts | – | 2 | Nelder–Mead chains |
+//! | refine_evaluations | – | 20 | evaluations per chain |
+//! | seed | – | 1 | design seed |
+//!
+//! # Layout
+//! [`Limits`] reads the box and budget (`limits`), [`evaluate`] simulates one schedule
+//! (`evaluate`), [`search`] spends the budget (`search`), [`slope_sweep`] is the reported sweep
+//! (`sweep`) and the JSON and the schedule CSV are written from `output`; [`optimise`] here runs
+//! them in order.
+
+mod evaluate;
+mod limits;
+mod output;
+mod search;
+mod sweep;
+
+use crate::error::{Error, Result};
+use crate::optimise::OptProvenance;
+use crate::optimise::{Problem, Quantity};
+use crate::robots::rolling::model::schedule::{Phase, Schedule};
+use crate::robots::rolling::model::simulate::{contact, Prepared, Setup};
+use crate::robots::rolling::model::Rolling;
+
+use evaluate::evaluate_prepared;
+pub use evaluate::{bisect_max, evaluate, Evaluation};
+pub use limits::Limits;
+pub use output::{
+    schedule_csv, schedule_csv_name, PaperReported, Performance, RollingOptimum, RollingSearch,
+    ScheduleOut,
+};
+pub use search::{search, Found};
+pub use sweep::{slope_sweep, sweep_max_slope, SweepPoint};
+
+/// Names of the five phase durations, in schedule order.
+pub const PHASES: [&str; 5] = ["stiffen", "bend", "hold", "release_bend", "release_stiffen"];
+
+/// The paper's reported numbers (§4.2): level stride (m), stride on 8° (m), maximum slope (rad).
+pub const PAPER_REPORTED: (f64, f64, f64) = (0.106, 0.065, 8.0 * std::f64::consts::PI / 180.0);
+
+/// The schedule variables (SI): five phase durations (s) and the two pressures (Pa).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vars {
+    /// Durations of stiffen, bend, hold, release-bend, release-stiffen (s).
+    pub durations: [f64; 5],
+    /// Pressure of edge 1, the stiffened edge (Pa).
+    pub p1: f64,
+    /// Pressure of edge 2, the bent bottom edge (Pa).
+    pub p2: f64,
+}
+
+impl Vars {
+    /// The paper's schedule: 1-s phases, 0.06 and 0.2 MPa ([`Schedule::paper`]).
+    pub fn paper() -> Vars {
+        Vars {
+            durations: [1.0; 5],
+            p1: 0.06e6,
+            p2: 0.2e6,
+        }
+    }
+
+    /// The five-phase schedule of these variables (cosine ramps over each whole phase).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a duration that is not finite and > 0 or a pressure outside
+    /// [0, 0.2] MPa.
+    pub fn schedule(&self) -> Result<Schedule> {
+        let [a, b, c, d, e] = self.durations;
+        let (p1, p2) = (self.p1, self.p2);
+        Schedule::new(vec![
+            Phase::new(a, [p1, 0.0, 0.0]),
+            Phase::new(b, [p1, p2, 0.0]),
+            Phase::new(c, [p1, p2, 0.0]),
+            Phase::new(d, [p1, 0.0, 0.0]),
+            Phase::new(e, [0.0, 0.0, 0.0]),
+        ])
+    }
+
+    /// Cycle duration (s).
+    pub fn period(&self) -> f64 {
+        self.durations.iter().sum()
+    }
+
+    fn to_array(self) -> [f64; 7] {
+        let d = self.durations;
+        [d[0], d[1], d[2], d[3], d[4], self.p1, self.p2]
+    }
+
+    fn from_array(x: [f64; 7]) -> Vars {
+        Vars {
+            durations: [x[0], x[1], x[2], x[3], x[4]],
+            p1: x[5],
+            p2: x[6],
+        }
+    }
+}
+
+/// What is maximised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Goal {
+    /// Mean level speed (mm/s).
+    Speed,
+    /// Largest slope that still rolls (°).
+    Slope,
+}
+
+/// Finds the best schedule for `problem` (objective `speed` or `slope`).
+///
+/// # Errors
+/// [`Error::Config`] for a bad objective or limits; model errors; any failure of the paper
+/// schedule's evaluation.
+pub fn optimise(
+    problem: &Problem,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(RollingOptimum, RollingSearch)> {
+    let started = std::time::Instant::now();
+    let goal = match problem.objective.as_str() {
+        "speed" => Goal::Speed,
+        "slope" => Goal::Slope,
+        other => {
+            return Err(Error::Config {
+                path: problem.path.clone(),
+                key: "objective".into(),
+                message: format!("`{other}`: expected `speed` or `slope` for model rolling"),
+            })
+        }
+    };
+    let limits = Limits::from_problem(problem)?;
+    let model = Rolling::from_params(&problem.params)?;
+    let paper_vars = Vars::paper();
+    let paper_prep = Prepared::new(&model, &paper_vars.schedule()?, limits.cycles)?;
+    let paper_eval = evaluate_prepared(&model, &paper_prep, &limits, goal)?;
+    let found = search(&model, &limits, goal, Some(paper_vars), progress)?;
+    let best = found.best;
+    let best_prep = Prepared::new(&model, &best.schedule()?, limits.cycles)?;
+    let c = contact(&model);
+    let fine = Setup {
+        sample_dt: 1.0 / 120.0,
+        ..Setup::default()
+    };
+    let ((sweep_best, sweep_paper), (track_best, track_paper)) = rayon::join(
+        || {
+            rayon::join(
+                || slope_sweep(&best_prep, &c, limits.sweep_step, limits.sweep_max),
+                || slope_sweep(&paper_prep, &c, limits.sweep_step, limits.sweep_max),
+            )
+        },
+        || rayon::join(|| best_prep.run(&c, &fine), || paper_prep.run(&c, &fine)),
+    );
+    let (sweep_best, sweep_paper) = (sweep_best?, sweep_paper?);
+    let tracks = (track_best?, track_paper?);
+
+    let mut active = Vec::new();
+    let x = best.to_array();
+    let names = [
+        PHASES[0], PHASES[1], PHASES[2], PHASES[3], PHASES[4], "p1", "p2",
+    ];
+    for (i, name) in names.iter().enumerate() {
+        let span = limits.hi[i] - limits.lo[i];
+        let near = |b: f64| (x[i] - b).abs() <= 1e-3 * span;
+        if span > 0.0 && (near(limits.lo[i]) || near(limits.hi[i])) {
+            active.push((*name).to_string());
+        }
+    }
+    let mut warnings = Vec::new();
+    let params_source = match &problem.fit {
+        Some((rel, _)) => {
+            warnings.push(
+                "no uncertainty propagated: each parameter perturbation needs a new \
+                 deformation table per schedule"
+                    .into(),
+            );
+            rel.clone()
+        }
+        None => {
+            warnings.push("parameters are the model defaults, not a fit: no uncertainty".into());
+            "defaults".into()
+        }
+    };
+    if !found.eval.rolled {
+        warnings.push("the best schedule found does not roll on level ground".into());
+    }
+    if let Some(s) = found.eval.max_slope {
+        if s >= limits.slope_max - 2.0 * limits.slope_resolution {
+            warnings.push(format!(
+                "the maximum slope {:.2}° is at the bisection's upper end slope_max = {:.2}°",
+                s.to_degrees(),
+                limits.slope_max.to_degrees()
+            ));
+        }
+    }
+    if found.failed > 0 {
+        warnings.push(format!(
+            "{} of {} evaluations failed and were scored infeasible",
+            found.failed, found.evaluations
+        ));
+    }
+    if let (Some(a), Some(b)) = (found.eval.max_slope, paper_eval.max_slope) {
+        if (a - b).abs() < limits.slope_resolution {
+            warnings.push(format!(
+                "the optimum's maximum slope {:.2}° equals the paper schedule's {:.2}° within \
+                 the bisection's resolution: it wins only on the stride tie-break",
+                a.to_degrees(),
+                b.to_degrees()
+            ));
+        }
+    }
+    let gap = |sweep: &[SweepPoint]| {
+        let first_fail = sweep.iter().position(|p| !p.rolled)?;
+        sweep[first_fail..]
+            .iter()
+            .find(|p| p.rolled)
+            .map(|p| (sweep[first_fail].slope_deg, p.slope_deg))
+    };
+    for (what, sweep) in [("optimum", &sweep_best), ("paper schedule", &sweep_paper)] {
+        if let Some((fail, again)) = gap(sweep) {
+            warnings.push(format!(
+                "{what}: the sweep fails at {fail:.0}° but rolls again at {again:.0}°: the \
+                 roll/no-roll outcome near roll-over is not monotone in the slope (sensitive \
+                 rocking), so single maximum slopes are fragile"
+            ));
+        }
+    }
+    if found.eval.value <= paper_eval.value {
+        warnings.push("the search found nothing better than the paper schedule".into());
+    }
+    let (r_level, r_8, r_max) = PAPER_REPORTED;
+    let out = RollingOptimum {
+        name: problem.name.clone(),
+        model: problem.model.to_string(),
+        objective: problem.objective.clone(),
+        schedule: ScheduleOut::new(&best),
+        schedule_csv: schedule_csv_name(&problem.name),
+        predicted: Performance::new(goal, &found.eval, sweep_best),
+        paper_schedule: ScheduleOut::new(&paper_vars),
+        paper: Performance::new(goal, &paper_eval, sweep_paper),
+        paper_reported: PaperReported {
+            level_stride: Quantity::new(r_level * 1e3, "mm"),
+            stride_8deg: Quantity::new(r_8 * 1e3, "mm"),
+            max_slope: Quantity::new(r_max.to_degrees(), "deg"),
+        },
+        cycles: limits.cycles,
+        active_limits: active,
+        params_source,
+        evaluations: found.evaluations,
+        failed_evaluations: found.failed,
+        warnings,
+        provenance: OptProvenance {
+            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
+            config_sha256: problem.sha256.clone(),
+        },
+        elapsed_s: started.elapsed().as_secs_f64(),
+    };
+    Ok((
+        out,
+        RollingSearch {
+            model,
+            limits,
+            goal,
+            best,
+            optimum: best_prep,
+            paper: paper_prep,
+            tracks,
+            design: found.design,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vars_build_the_paper_schedule() {
+        assert_eq!(Vars::paper().schedule().unwrap(), Schedule::paper());
+        assert_eq!(Vars::paper().period(), 5.0);
+        let over = Vars {
+            p2: 0.25e6,
+            ..Vars::paper()
+        };
+        assert!(over.schedule().is_err());
+    }
+}

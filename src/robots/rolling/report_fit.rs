@@ -1,0 +1,548 @@
+//! The rolling robot's fit reports.
+//!
+//! - Free bending ([`bending_report`]): measured curvature against pressure with the fitted
+//!   law's inverse, the knee and its profile interval, the points below the knee and any
+//!   unloading rows marked apart, the parameter table and residuals in kPa.
+//! - Contact law from CoM tracks ([`contact_report`]): per track the measured and simulated CoM
+//!   paths with the optimal Fréchet coupling drawn between them (its normalised distance in the
+//!   title), a stride/speed table per cycle, each free parameter's objective profile with its
+//!   indifference range, and the coupling distances along each track in place of residuals.
+
+use std::path::Path;
+
+use crate::data::Data;
+use crate::error::Result;
+use crate::experiment::Experiment;
+use crate::metrics::frechet_coupling;
+use crate::report::parts::{chart, finish_fit_report, series, write_svg, H, W};
+use crate::report::{chart_svg, table_svg, Series, SeriesKind, Table};
+use crate::robots::rolling::bending_fit::BendingFit;
+use crate::robots::rolling::contact_fit::{ContactObjective, ContactOutcome};
+
+/// Open diamonds of half-size `(dx, dy)` (data units) at each point: one outline each, the
+/// first carrying the legend label. The chart draws every point series as filled dots, and the
+/// points below the knee must stand apart from the cubic's residual points.
+fn diamonds(label: String, color: usize, pts: &[(f64, f64)], dx: f64, dy: f64) -> Vec<Series> {
+    pts.iter()
+        .enumerate()
+        .map(|(i, &(x, y))| {
+            series(
+                if i == 0 { label.clone() } else { String::new() },
+                color,
+                SeriesKind::Polygon {
+                    x: vec![x - dx, x, x + dx, x],
+                    y: vec![y, y + dy, y, y - dy],
+                    filled: false,
+                },
+            )
+        })
+        .collect()
+}
+
+/// Writes the free-bending report into `dir`.
+///
+/// The main figure shows the fitted points above the knee as dots, the points at or below it
+/// (exact zeros and creep readings, which bound the knee and are not cubic residuals) as open
+/// diamonds, unloading rows that were not fitted as crosses, the fitted law's inverse, and the
+/// knee as a dashed line inside its shaded profile interval. The numbers go in the legend and the
+/// note, not on the plot, so no label covers a point.
+///
+/// # Errors
+/// [`crate::Error::Io`] for the files.
+pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<()> {
+    let (result, cubic, sets) = (&fit.result, &fit.cubic, &fit.sets);
+    let mut figures = Vec::new();
+    let mut c = chart(
+        "Free bending: curvature against pressure",
+        "pressure [kPa]",
+        "curvature [1/m]",
+    );
+    let mut resid = chart(
+        "Residuals of the cubic, f(κ) − P, above the knee",
+        "curvature [1/m]",
+        "residual [kPa]",
+    );
+    let (mut pmin, mut pmax, mut kmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for ds in sets {
+        if let Data::FreeBending(fb) = &ds.data {
+            pmin = fb.pressure.iter().fold(pmin, |a, p| a.min(*p));
+            pmax = fb.pressure.iter().fold(pmax, |a, p| a.max(*p));
+            kmax = fb.curvature.iter().fold(kmax, |a, k| a.max(*k));
+        }
+    }
+    // Diamonds about 1 % of the plot wide, square on screen (the plot is about 0.8 W × 0.7 H).
+    let (xspan, yspan) = ((pmax - pmin).max(1e-9) / 1e3, kmax.max(1e-9));
+    let dx = 0.007 * xspan;
+    let dy = dx * (yspan / xspan) * (0.8 * f64::from(W)) / (0.7 * f64::from(H));
+    let knee_p = cubic.knee.as_ref().map(|k| k.pressure);
+    if let (Some(k), Some((lo, hi))) = (
+        cubic.knee.as_ref(),
+        cubic.knee.as_ref().and_then(|k| k.ci95),
+    ) {
+        // The band is clipped to the plot; the legend states the interval as the JSON has it.
+        let (lo, hi) = (lo / 1e3, hi / 1e3);
+        c.series.push(series(
+            format!(
+                "knee {:.1} kPa, 95 % profile interval [{lo:.1}, {hi:.1}] kPa",
+                k.pressure / 1e3
+            ),
+            2,
+            SeriesKind::Band {
+                x: vec![lo.max(pmin / 1e3), hi],
+                lo: vec![0.0; 2],
+                hi: vec![kmax; 2],
+            },
+        ));
+    }
+    if let Some(kp) = knee_p {
+        c.series.push(series(
+            if cubic.knee.as_ref().is_some_and(|k| k.ci95.is_none()) {
+                format!("knee {:.1} kPa (c0 fixed)", kp / 1e3)
+            } else {
+                String::new()
+            },
+            2,
+            SeriesKind::Line {
+                x: vec![kp / 1e3; 2],
+                y: vec![0.0, kmax],
+                dashed: true,
+            },
+        ));
+    }
+    // The fit saw the fitted rows of every dataset in order: `below` follows them.
+    let mut below = cubic.below.iter();
+    let mut creep_pts = Vec::new();
+    let mut unloading = Vec::new();
+    for (i, ((ds, spec), fitted)) in sets.iter().zip(&exp.data).zip(&fit.fitted).enumerate() {
+        let Data::FreeBending(fb) = &ds.data else {
+            continue;
+        };
+        let (mut above, mut res) = (Vec::new(), Vec::new());
+        for j in 0..fb.pressure.len() {
+            let pt = (fb.pressure[j] / 1e3, fb.curvature[j]);
+            if !fitted.get(j).copied().unwrap_or(true) {
+                unloading.push(pt);
+            } else if below.next().copied().unwrap_or(false) {
+                creep_pts.push(pt);
+            } else {
+                above.push(pt);
+                res.push((
+                    fb.curvature[j],
+                    (cubic.pressure(fb.curvature[j]) - fb.pressure[j]) / 1e3,
+                ));
+            }
+        }
+        c.series.push(series(
+            format!("measured: {}", spec.path_as_written),
+            i,
+            SeriesKind::Points {
+                x: above.iter().map(|p| p.0).collect(),
+                y: above.iter().map(|p| p.1).collect(),
+                yerr: None,
+            },
+        ));
+        resid.series.push(series(
+            spec.path_as_written.clone(),
+            i,
+            SeriesKind::Points {
+                x: res.iter().map(|p| p.0).collect(),
+                y: res.iter().map(|p| p.1).collect(),
+                yerr: None,
+            },
+        ));
+    }
+    if !creep_pts.is_empty() {
+        let creep = cubic.knee.as_ref().map_or(0.0, |k| k.creep_max);
+        c.series.extend(diamonds(
+            if creep > 0.0 {
+                format!(
+                    "at or below the knee ({} points, creep ≤ {creep:.2} 1/m): bound the knee only",
+                    creep_pts.len()
+                )
+            } else {
+                format!(
+                    "at or below the knee ({} point{}, all κ = 0): bound the knee only",
+                    creep_pts.len(),
+                    if creep_pts.len() == 1 { "" } else { "s" }
+                )
+            },
+            1,
+            &creep_pts,
+            dx,
+            dy,
+        ));
+    }
+    if !unloading.is_empty() {
+        c.series.push(series(
+            format!("unloading branch ({} rows, not fitted)", unloading.len()),
+            6,
+            SeriesKind::Segments {
+                pairs: unloading
+                    .iter()
+                    .flat_map(|&(x, y)| {
+                        [
+                            ((x - dx, y - dy), (x + dx, y + dy)),
+                            ((x - dx, y + dy), (x + dx, y - dy)),
+                        ]
+                    })
+                    .collect(),
+            },
+        ));
+    }
+    // The inverse of the fitted law across the measured pressures: κ = 0 up to c0 (the knee),
+    // then f⁻¹(P) on the increasing branch (from κ_rest at P = 0 when c0 < 0).
+    let ps: Vec<f64> = (0..=240)
+        .map(|i| pmin.min(0.0) + (pmax - pmin.min(0.0)) * f64::from(i) / 240.0)
+        .collect();
+    let ks: Vec<f64> = ps.iter().map(|p| cubic.curvature(*p)).collect();
+    c.series.push(series(
+        match cubic.kappa_rest {
+            Some(r) => format!("fitted law κ = f⁻¹(P); rest curvature {r:.2} 1/m at 0 kPa"),
+            None => "fitted law κ = f⁻¹(P)".to_string(),
+        },
+        7,
+        SeriesKind::Line {
+            x: ps.iter().map(|p| p / 1e3).collect(),
+            y: ks,
+            dashed: false,
+        },
+    ));
+    let mut note = format!(
+        "f′ ≥ ε enforced on [0, {:.1}] 1/m (minimum slope {:.3} kPa·m at κ = {:.2} 1/m); RMS \
+         residual above the knee {:.2} kPa over {} points. ",
+        cubic.kappa_max,
+        cubic.min_slope.1 / 1e3,
+        cubic.min_slope.0,
+        cubic.rmse / 1e3,
+        cubic.n_used
+    );
+    match (&cubic.knee, cubic.kappa_rest) {
+        (Some(k), _) => note.push_str(&format!(
+            "Knee c0 = {:.2} kPa ({}): {} point(s) at or below it ({}) bound it and are not \
+             cubic residuals.",
+            k.pressure / 1e3,
+            k.method,
+            k.points_below,
+            if k.creep_max > 0.0 {
+                format!("creep up to {:.2} 1/m", k.creep_max)
+            } else {
+                "all read κ = 0".to_string()
+            }
+        )),
+        (None, Some(r)) => note.push_str(&format!(
+            "No knee: the actuator is curved at rest (c0 = {:.2} kPa < 0, κ_rest = {r:.2} 1/m).",
+            cubic.c[0] / 1e3
+        )),
+        (None, None) => note.push_str(&format!(
+            "No point lies below c0 = {:.2} kPa: the threshold is an extrapolation.",
+            cubic.c[0] / 1e3
+        )),
+    }
+    if !fit.loops.is_empty() {
+        note.push_str(&format!(
+            " Hysteresis in {} trial(s): loading branch fitted; width {} at equal curvature.",
+            fit.loops.len(),
+            fit.width()
+                .map_or("not measurable".to_string(), |w| format!(
+                    "up to {w:.2} kPa"
+                ))
+        ));
+    }
+    c.note = Some(note);
+    write_svg(dir, "free_bending.svg", &chart_svg(&c, W, H)?, &mut figures)?;
+    finish_fit_report(exp, result, &resid, figures, dir)
+}
+
+/// Coupling segments drawn per track at most (the rest are thinned evenly; the longest is always
+/// drawn).
+const MAX_SEGMENTS: usize = 120;
+
+/// Writes the contact-fit report into `dir`.
+///
+/// # Errors
+/// Chart and metric errors; [`crate::Error::Io`] for the files.
+pub fn contact_report(
+    exp: &Experiment,
+    objective: &ContactObjective,
+    outcome: &ContactOutcome,
+    dir: &Path,
+) -> Result<()> {
+    let mut figures = Vec::new();
+    let mut resid = chart(
+        "Fréchet coupling: distance of each measured sample to its coupled simulated sample",
+        "time [s]",
+        "distance [mm]",
+    );
+    for (k, ((track, cmp), tr)) in objective
+        .tracks
+        .iter()
+        .zip(&outcome.comparisons)
+        .zip(&outcome.tracks)
+        .enumerate()
+    {
+        let (d, pairs) = frechet_coupling(&cmp.path, &track.path)?;
+        let gap = |&(i, j): &(usize, usize)| {
+            let (a, b) = (cmp.path[i], track.path[j]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        };
+        let longest = pairs
+            .iter()
+            .copied()
+            .max_by(|a, b| gap(a).total_cmp(&gap(b)))
+            .unwrap_or((0, 0));
+        let step = pairs.len().div_ceil(MAX_SEGMENTS).max(1);
+        let seg = |&(i, j): &(usize, usize)| {
+            let (a, b) = (cmp.path[i], track.path[j]);
+            ((a[0], a[1]), (b[0], b[1]))
+        };
+        let what = if tr.slope_deg == 0.0 {
+            "level ground".to_string()
+        } else {
+            format!("{}° slope", tr.slope_deg)
+        };
+        let mut c = chart(
+            &format!(
+                "{} ({what}): normalised Fréchet distance {:.2} % (diag)",
+                track.spec.path_as_written, tr.frechet_pct
+            ),
+            "x along the ground [mm]",
+            "CoM height y [mm]",
+        );
+        c.series.push(series(
+            format!("coupling (1 pair in {step})"),
+            7,
+            SeriesKind::Segments {
+                pairs: pairs.iter().step_by(step).map(seg).collect(),
+            },
+        ));
+        c.series.push(series(
+            "measured",
+            0,
+            SeriesKind::Points {
+                x: track.path.iter().map(|p| p[0]).collect(),
+                y: track.path.iter().map(|p| p[1]).collect(),
+                yerr: None,
+            },
+        ));
+        c.series.push(series(
+            "simulated (fitted)",
+            1,
+            SeriesKind::Line {
+                x: cmp.path.iter().map(|p| p[0]).collect(),
+                y: cmp.path.iter().map(|p| p[1]).collect(),
+                dashed: false,
+            },
+        ));
+        c.series.push(series(
+            "longest coupling pair",
+            3,
+            SeriesKind::Segments {
+                pairs: vec![seg(&longest)],
+            },
+        ));
+        let j = longest.1;
+        c.series.push(series(
+            "",
+            3,
+            SeriesKind::Marker {
+                x: track.path[j][0],
+                y: track.path[j][1],
+                text: format!("{d:.2} mm at t = {:.2} s", track.t[j]),
+            },
+        ));
+        c.note = Some(format!(
+            "{} cycles, {} fps; the simulated x is shifted by {:.2} mm (first-sample alignment, \
+             then the offset profiled); y not shifted. Tracker σ {:.2} mm ({}); noise floor of \
+             this track {:.2} %. Axes not to scale (y stretched).",
+            tr.cycles,
+            (1.0 / track.dt).round(),
+            tr.shift_mm,
+            tr.sigma_mm,
+            match tr.sigma_source {
+                crate::fit::SigmaSource::Given => "given",
+                _ => "estimated from the track's second differences",
+            },
+            tr.noise_floor_pct
+        ));
+        write_svg(
+            dir,
+            &format!("track_{}.svg", k + 1),
+            &chart_svg(&c, W, H)?,
+            &mut figures,
+        )?;
+        let mut by_sample = vec![f64::NAN; track.path.len()];
+        for p in &pairs {
+            let g = gap(p);
+            if by_sample[p.1].is_nan() || g < by_sample[p.1] {
+                by_sample[p.1] = g;
+            }
+        }
+        resid.series.push(series(
+            track.spec.path_as_written.clone(),
+            k,
+            SeriesKind::Points {
+                x: track.t.clone(),
+                y: by_sample,
+                yerr: None,
+            },
+        ));
+    }
+
+    let period = objective.period();
+    let mut rows = Vec::new();
+    for tr in &outcome.tracks {
+        for (c, (m, s)) in tr
+            .measured_stride_mm
+            .iter()
+            .zip(&tr.simulated_stride_mm)
+            .enumerate()
+        {
+            rows.push(vec![
+                tr.path.clone(),
+                format!("{}", tr.slope_deg),
+                format!("{}", c + 1),
+                format!("{m:.1}"),
+                format!("{s:.1}"),
+                format!("{:+.1} %", 100.0 * (s - m) / m),
+                format!("{:.1}", m / period),
+                format!("{:.1}", s / period),
+                if tr.rolled.get(c).copied().unwrap_or(false) {
+                    "yes"
+                } else {
+                    "no"
+                }
+                .into(),
+            ]);
+        }
+    }
+    let table = Table {
+        title: format!(
+            "{}: stride and mean speed per {period}-s cycle, measured and simulated",
+            exp.name
+        ),
+        header: [
+            "track",
+            "slope [°]",
+            "cycle",
+            "measured stride [mm]",
+            "simulated [mm]",
+            "error",
+            "measured speed [mm/s]",
+            "simulated [mm/s]",
+            "rolled",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows,
+        notes: vec![
+            "Measured strides from the mean x within 0.1 s of each cycle boundary (the robot is at \
+             rest there), so the tracker noise averages down."
+                .into(),
+        ],
+    };
+    write_svg(dir, "strides.svg", &table_svg(&table), &mut figures)?;
+
+    let s = &outcome.summary;
+    for (prof, axis) in outcome.profiles.iter().zip(&objective.axes) {
+        let unit = outcome
+            .result
+            .param(&prof.name)
+            .map(|p| p.unit)
+            .unwrap_or_default();
+        let tx = |v: f64| if axis.log { v.log10() } else { v };
+        let x: Vec<f64> = prof.values.iter().map(|v| tx(*v)).collect();
+        let label = if axis.log {
+            format!("log₁₀ {} [{unit}]", prof.name)
+        } else {
+            format!("{} [{unit}]", prof.name)
+        };
+        let ymin = prof
+            .objective
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min);
+        let mut c = chart(
+            &format!(
+                "Profile of {}: {}",
+                prof.name,
+                if prof.poorly_determined {
+                    "poorly determined (flat within the noise floor)"
+                } else {
+                    "determined"
+                }
+            ),
+            &label,
+            "Σ normalised Fréchet distance [%]",
+        );
+        // Far-off values (hundreds of %) would flatten the part that matters: show up to four
+        // times the threshold; the chart clips the rest.
+        c.y_range = Some((0.0, 4.0 * s.threshold_pct));
+        let (lo, hi) = (tx(prof.indifference[0]), tx(prof.indifference[1]));
+        c.series.push(series(
+            format!(
+                "indifference range [{}, {}] ({:.0} % of the bounds)",
+                crate::report::parts::sig(prof.indifference[0]),
+                crate::report::parts::sig(prof.indifference[1]),
+                100.0 * prof.coverage
+            ),
+            2,
+            SeriesKind::Band {
+                x: vec![lo, hi],
+                lo: vec![ymin.min(s.threshold_pct); 2],
+                hi: vec![s.threshold_pct; 2],
+            },
+        ));
+        c.series.push(series(
+            format!("threshold {:.2} %", s.threshold_pct),
+            1,
+            SeriesKind::Line {
+                x: vec![x[0], x[x.len() - 1]],
+                y: vec![s.threshold_pct; 2],
+                dashed: true,
+            },
+        ));
+        c.series.push(series(
+            "objective, others held at the optimum",
+            0,
+            SeriesKind::Line {
+                x: x.clone(),
+                y: prof.objective.clone(),
+                dashed: false,
+            },
+        ));
+        c.series.push(series(
+            "",
+            0,
+            SeriesKind::Points {
+                x,
+                y: prof.objective.clone(),
+                yerr: None,
+            },
+        ));
+        if let Some(p) = outcome.result.param(&prof.name) {
+            c.series.push(series(
+                "",
+                7,
+                SeriesKind::Marker {
+                    x: tx(p.value),
+                    y: s.optimum_pct,
+                    text: format!("fit {}", crate::report::parts::sig(p.value)),
+                },
+            ));
+        }
+        c.note = Some(format!(
+            "Threshold = max(optimum {:.2} %, noise floor {:.2} %) + 2 × its spread {:.2} %. Not a \
+             confidence interval: a Fréchet objective has no likelihood. y clipped at 4 × the \
+             threshold.",
+            s.optimum_pct, s.noise_floor_pct, s.noise_floor_sd_pct
+        ));
+        write_svg(
+            dir,
+            &format!("profile_{}.svg", prof.name),
+            &chart_svg(&c, W, H)?,
+            &mut figures,
+        )?;
+    }
+    finish_fit_report(exp, &outcome.result, &resid, figures, dir)
+}

@@ -1,0 +1,467 @@
+//! The rolling robot's schedule-optimisation report: shape snapshots at the phase boundaries
+//! (to scale), the optimum's CoM track against the paper schedule's, pressures over time, the
+//! slope sweep with the paper's reported points and the slope discrepancy stated in numbers, and
+//! the answer's table.
+//!
+//! Snapshots are placed from the simulated pose: a profile node ρ (construction frame, relative
+//! to the shape's CoM) is at `r_g + R(−φ)·ρ` mirrored in x — the inverse of the mirror
+//! [`crate::robots::rolling::model::simulate`] applies — so each drawn shape rests on the ground line
+//! exactly where the rolling stage put it. Each snapshot gets its own panel, centred on its CoM,
+//! so shapes that barely move between boundaries do not overlap; the CoM track shows the travel.
+
+use std::path::Path;
+
+use crate::error::Result;
+use crate::optimise::Problem;
+use crate::report::parts::{chart, optimum_page, series, write_svg, H, W};
+use crate::report::{chart_svg, Chart, SeriesKind};
+use crate::robots::rolling::model::simulate::{Prepared, Trajectory};
+use crate::robots::rolling::model::{mass_properties, Point};
+use crate::robots::rolling::optimise::{
+    Goal, Performance, RollingOptimum, RollingSearch, SweepPoint, PAPER_REPORTED,
+};
+
+/// Panel pitch of the snapshot figure (mm): wide enough for a 200-mm triangle lying on an edge.
+const PANEL_W: f64 = 320.0;
+/// Row pitch of the snapshot figure (mm).
+const PANEL_H: f64 = 300.0;
+
+/// The profile (mm, report frame: rolling towards +x, y up from the ground) at the trajectory
+/// sample nearest `t`, from the one-cycle deformation table of `prep`, and its CoM (mm).
+pub(crate) fn world_profile(prep: &Prepared, run: &Trajectory, t: f64) -> (Vec<Point>, Point) {
+    let nearest = |ts: &[f64]| {
+        ts.iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
+            .map_or(0, |(k, _)| k)
+    };
+    let k = nearest(&prep.table.t);
+    let j = nearest(&run.t);
+    let Some(nodes) = prep.table.nodes.get(k) else {
+        return (Vec::new(), [0.0, 0.0]);
+    };
+    let (g, _) = mass_properties(nodes);
+    let (x, y, phi) = (run.x[j], run.y[j], run.phi[j]);
+    let (s, c) = phi.sin_cos();
+    let world = nodes
+        .iter()
+        .map(|n| {
+            let (rx, ry) = (n[0] - g[0], n[1] - g[1]);
+            // The run's pose is (−x, y, −φ) in the construction-frame world; mirror back.
+            [
+                (x - (c * rx + s * ry)) * 1e3,
+                (y + (-s * rx + c * ry)) * 1e3,
+            ]
+        })
+        .collect();
+    (world, [x * 1e3, y * 1e3])
+}
+
+fn snapshots(prep: &Prepared, run: &Trajectory, which: &str) -> Result<String> {
+    let times = prep.schedule.boundaries();
+    let mut c = chart(
+        &format!("Shapes at the phase boundaries: {which} (to scale, one panel each)"),
+        "x − CoM x + panel offset [mm]",
+        "height [mm]",
+    );
+    c.equal_aspect = true;
+    for (k, &t) in times.iter().enumerate() {
+        let (ox, oy) = ((k % 3) as f64 * PANEL_W, -((k / 3) as f64) * PANEL_H);
+        let (nodes, com) = world_profile(prep, run, t);
+        let shift = |p: &Point| [p[0] - com[0] + ox, p[1] + oy];
+        let pts: Vec<Point> = nodes.iter().map(shift).collect();
+        let p = prep.schedule.pressures(t);
+        c.series.push(series(
+            "",
+            7,
+            SeriesKind::Line {
+                x: vec![ox - 0.45 * PANEL_W, ox + 0.45 * PANEL_W],
+                y: vec![oy, oy],
+                dashed: false,
+            },
+        ));
+        c.series.push(series(
+            format!(
+                "{}: t = {t:.2} s, p1 {:.3}, p2 {:.3} MPa, CoM x {:.0} mm",
+                k + 1,
+                p[0] / 1e6,
+                p[1] / 1e6,
+                // + 0.0 turns a rounded −0 into 0.
+                com[0].round() + 0.0
+            ),
+            k,
+            SeriesKind::Polygon {
+                x: pts.iter().map(|p| p[0]).collect(),
+                y: pts.iter().map(|p| p[1]).collect(),
+                filled: true,
+            },
+        ));
+        c.series.push(series(
+            "",
+            k,
+            SeriesKind::Marker {
+                x: ox,
+                y: com[1] + oy,
+                text: format!("{}", k + 1),
+            },
+        ));
+    }
+    c.note = Some(
+        "Each panel is centred on the CoM (ringed, numbered) and has its own ground line (black); \
+         panels are 320 mm apart, rows 300 mm. Pressures are of the cycle's edges 1 (stiffened) \
+         and 2 (bent, on the ground at the start)."
+            .into(),
+    );
+    chart_svg(&c, W, 560)
+}
+
+fn track_charts(opt: &RollingOptimum, search: &RollingSearch) -> (Chart, Chart) {
+    let (best, paper) = &search.tracks;
+    let label = |what: &str, p: &Performance, period: f64| {
+        format!(
+            "{what}: {period:.2} s cycle, {:.1} mm stride, {:.1} mm/s",
+            p.level_stride.value, p.speed.value
+        )
+    };
+    let lb = label("optimum", &opt.predicted, opt.schedule.period.value);
+    let lp = label(
+        "paper schedule",
+        &opt.paper,
+        opt.paper_schedule.period.value,
+    );
+    let mut xy = chart(
+        &format!(
+            "Level CoM track over {} cycle(s): optimum and paper schedule",
+            opt.cycles
+        ),
+        "x [mm]",
+        "CoM height [mm]",
+    );
+    xy.equal_aspect = true;
+    let mut xt = chart("Level CoM advance against time", "time [s]", "x [mm]");
+    for (i, (run, l, dashed)) in [(best, lb, false), (paper, lp, true)]
+        .into_iter()
+        .enumerate()
+    {
+        let mm = |v: &[f64]| v.iter().map(|v| v * 1e3).collect::<Vec<_>>();
+        xy.series.push(series(
+            l.clone(),
+            i,
+            SeriesKind::Line {
+                x: mm(&run.x),
+                y: mm(&run.y),
+                dashed,
+            },
+        ));
+        xt.series.push(series(
+            l,
+            i,
+            SeriesKind::Line {
+                x: run.t.clone(),
+                y: mm(&run.x),
+                dashed,
+            },
+        ));
+    }
+    (xy, xt)
+}
+
+fn pressure_chart(search: &RollingSearch) -> Chart {
+    let mut c = chart(
+        "Pressures over one cycle: optimum (solid) and paper schedule (dashed)",
+        "time [s]",
+        "pressure [MPa]",
+    );
+    for (prep, what, dashed) in [
+        (&search.optimum, "optimum", false),
+        (&search.paper, "paper", true),
+    ] {
+        let period = prep.period();
+        let t: Vec<f64> = (0..=400).map(|k| period * f64::from(k) / 400.0).collect();
+        for (e, name) in [(0, "p1 (edge 1, stiffened)"), (1, "p2 (edge 2, bent)")] {
+            c.series.push(series(
+                format!("{what} {name}"),
+                e,
+                SeriesKind::Line {
+                    x: t.clone(),
+                    y: t.iter()
+                        .map(|&t| prep.schedule.pressures(t)[e] / 1e6)
+                        .collect(),
+                    dashed,
+                },
+            ));
+        }
+    }
+    c.note = Some(
+        "Five phases in the paper's order (stiffen edge 1, bend edge 2, hold, release edge 2, \
+         release edge 1), cosine ramps over each whole phase; 0.2 MPa is the valves' limit."
+            .into(),
+    );
+    c
+}
+
+/// The stride at `deg` in a sweep, if that slope was run.
+fn stride_at(sweep: &[SweepPoint], deg: f64) -> Option<f64> {
+    sweep
+        .iter()
+        .find(|p| (p.slope_deg - deg).abs() < 1e-6)
+        .map(|p| p.stride_mm)
+}
+
+/// The sentence stating the slope discrepancy between this model and the paper, with numbers.
+pub(crate) fn discrepancy(paper: &Performance) -> String {
+    let (r_level, r_8, r_max) = PAPER_REPORTED;
+    let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.1} mm"));
+    let max = paper
+        .sweep_max_slope
+        .as_ref()
+        .map_or("does not roll on level ground".to_string(), |m| {
+            format!("keeps rolling up to {:.0}°", m.value)
+        });
+    format!(
+        "Slope discrepancy: with the paper's schedule this model strides {} on level ground \
+         (paper: {:.0} mm), {} on 8° (paper: {:.0} mm) and {max} (paper: {:.0}°, 9° fails).",
+        fmt(stride_at(&paper.sweep, 0.0)),
+        r_level * 1e3,
+        fmt(stride_at(&paper.sweep, 8.0)),
+        r_8 * 1e3,
+        r_max.to_degrees()
+    )
+}
+
+fn sweep_chart(opt: &RollingOptimum) -> Chart {
+    let mut c = chart(
+        "Slope sweep: first-cycle stride against slope",
+        "slope [°]",
+        "stride [mm]",
+    );
+    for (i, (p, what)) in [(&opt.predicted, "optimum"), (&opt.paper, "paper schedule")]
+        .into_iter()
+        .enumerate()
+    {
+        let (rolled, failed): (Vec<&SweepPoint>, Vec<&SweepPoint>) =
+            p.sweep.iter().partition(|s| s.rolled);
+        // NaN where a slope does not roll, so the line breaks there instead of bridging it.
+        c.series.push(series(
+            format!("{what} (this model): rolls"),
+            i,
+            SeriesKind::Line {
+                x: p.sweep.iter().map(|s| s.slope_deg).collect(),
+                y: p.sweep
+                    .iter()
+                    .map(|s| if s.rolled { s.stride_mm } else { f64::NAN })
+                    .collect(),
+                dashed: i == 1,
+            },
+        ));
+        c.series.push(series(
+            "",
+            i,
+            SeriesKind::Points {
+                x: rolled.iter().map(|s| s.slope_deg).collect(),
+                y: rolled.iter().map(|s| s.stride_mm).collect(),
+                yerr: None,
+            },
+        ));
+        c.series.push(series(
+            format!("{what}: does not roll"),
+            i + 3,
+            SeriesKind::Points {
+                x: failed.iter().map(|s| s.slope_deg).collect(),
+                y: failed.iter().map(|s| s.stride_mm).collect(),
+                yerr: None,
+            },
+        ));
+    }
+    let (r_level, r_8, r_max) = PAPER_REPORTED;
+    c.series.push(series(
+        "paper (Wang et al. 2019): 106 mm level, 65 mm on 8°",
+        7,
+        SeriesKind::Points {
+            x: vec![0.0, 8.0],
+            y: vec![r_level * 1e3, r_8 * 1e3],
+            yerr: None,
+        },
+    ));
+    c.series.push(series(
+        "paper's maximum slope 8° (9° fails)",
+        7,
+        SeriesKind::Line {
+            x: vec![r_max.to_degrees(); 2],
+            y: vec![0.0, 120.0],
+            dashed: true,
+        },
+    ));
+    c.note = Some(discrepancy(&opt.paper));
+    c
+}
+
+/// Writes the report of a rolling-schedule optimisation into `dir`.
+///
+/// # Errors
+/// Chart errors; [`crate::Error::Io`] for the files.
+pub fn optimum_report(
+    problem: &Problem,
+    opt: &RollingOptimum,
+    search: &RollingSearch,
+    dir: &Path,
+) -> Result<()> {
+    let mut figures = Vec::new();
+    let (xy, xt) = track_charts(opt, search);
+    write_svg(dir, "com_track.svg", &chart_svg(&xy, W, H)?, &mut figures)?;
+    write_svg(dir, "com_x.svg", &chart_svg(&xt, W, H)?, &mut figures)?;
+    write_svg(
+        dir,
+        "pressures.svg",
+        &chart_svg(&pressure_chart(search), W, H)?,
+        &mut figures,
+    )?;
+    write_svg(
+        dir,
+        "slope_sweep.svg",
+        &chart_svg(&sweep_chart(opt), W, H)?,
+        &mut figures,
+    )?;
+    write_svg(
+        dir,
+        "snapshots_optimum.svg",
+        &snapshots(&search.optimum, &search.tracks.0, "optimum")?,
+        &mut figures,
+    )?;
+    write_svg(
+        dir,
+        "snapshots_paper.svg",
+        &snapshots(&search.paper, &search.tracks.1, "paper schedule")?,
+        &mut figures,
+    )?;
+
+    let s = &opt.schedule;
+    let ps = &opt.paper_schedule;
+    let both = |a: &crate::optimise::Quantity, b: &crate::optimise::Quantity, d: usize| {
+        format!("{:.d$} {} (paper {:.d$})", a.value, a.unit, b.value)
+    };
+    let (p, q) = (&opt.predicted, &opt.paper);
+    let slope = |x: &Performance| {
+        x.sweep_max_slope
+            .as_ref()
+            .map_or("does not roll".to_string(), |m| format!("{:.0}°", m.value))
+    };
+    let mut rows = vec![
+        vec!["stiffen edge 1".into(), both(&s.stiffen, &ps.stiffen, 3)],
+        vec!["bend edge 2".into(), both(&s.bend, &ps.bend, 3)],
+        vec!["hold".into(), both(&s.hold, &ps.hold, 3)],
+        vec![
+            "release edge 2".into(),
+            both(&s.release_bend, &ps.release_bend, 3),
+        ],
+        vec![
+            "release edge 1".into(),
+            both(&s.release_stiffen, &ps.release_stiffen, 3),
+        ],
+        vec!["cycle".into(), both(&s.period, &ps.period, 3)],
+        vec!["p1".into(), both(&s.p1, &ps.p1, 4)],
+        vec!["p2".into(), both(&s.p2, &ps.p2, 4)],
+        vec!["level speed".into(), both(&p.speed, &q.speed, 2)],
+        vec![
+            "level stride".into(),
+            both(&p.level_stride, &q.level_stride, 1),
+        ],
+        vec![
+            "rolls up to (sweep)".into(),
+            format!("{} (paper schedule {})", slope(p), slope(q)),
+        ],
+    ];
+    if search.goal == Goal::Slope {
+        if let (Some(a), Some(b)) = (&p.max_slope, &q.max_slope) {
+            rows.push(vec!["max slope (bisection)".into(), both(a, b, 2)]);
+        }
+    }
+    rows.push(vec![
+        "evaluations".into(),
+        format!(
+            "{} ({} failed), {} cycle(s) each, {:.0} s",
+            opt.evaluations, opt.failed_evaluations, opt.cycles, opt.elapsed_s
+        ),
+    ]);
+    rows.push(vec!["active limits".into(), opt.active_limits.join(", ")]);
+    rows.push(vec!["parameters".into(), opt.params_source.clone()]);
+    let mut warnings = opt.warnings.clone();
+    warnings.push(discrepancy(&opt.paper));
+    let what = match search.goal {
+        Goal::Speed => "fastest level roll within the limits",
+        Goal::Slope => "steepest slope that still rolls within the limits",
+    };
+    optimum_page(problem, what, rows, &warnings, figures, dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robots::rolling::model::schedule::Schedule;
+    use crate::robots::rolling::model::simulate::{contact, Setup};
+    use crate::robots::rolling::model::{Rolling, NODES_PER_EDGE};
+
+    /// The placed profile rests on the ground: at t = 0 edge 2 (nodes K..2K and the next corner)
+    /// lies on y ≈ 0 and nothing is below it by more than the penetration; after the roll
+    /// (t = 5 s) the undeformed triangle rests on an edge again, and the CoM is L/(2√3) = 57.7 mm
+    /// above the ground with the x the run reports.
+    #[test]
+    fn snapshots_rest_on_the_ground() {
+        let model = Rolling::paper().unwrap();
+        let sched = Schedule::paper();
+        let prep = Prepared::with_table_dt(&model, &sched, 1, 0.02).unwrap();
+        let run = prep.run(&contact(&model), &Setup::default()).unwrap();
+        let (p0, g0) = world_profile(&prep, &run, 0.0);
+        let k = NODES_PER_EDGE;
+        for n in &p0[k..=2 * k] {
+            assert!(n[1].abs() < 1.0, "{n:?}");
+        }
+        let h = 200.0 / (2.0 * 3f64.sqrt());
+        for (t, g) in [(0.0, g0), (5.0, world_profile(&prep, &run, 5.0).1)] {
+            let (p, _) = world_profile(&prep, &run, t);
+            let min = p.iter().map(|n| n[1]).fold(f64::INFINITY, f64::min);
+            assert!(min > -1.0 && min < 1.0, "t = {t}: lowest node {min} mm");
+            assert!((g[1] - h).abs() < 1.0, "t = {t}: CoM height {}", g[1]);
+            let (cx, _) = mass_properties(&p);
+            assert!((cx[0] - g[0]).abs() < 1e-6, "CoM of the placed profile");
+            let on_ground = p.iter().filter(|n| n[1] < 1.0).count();
+            assert!(on_ground > k / 2, "t = {t}: an edge lies on the ground");
+        }
+        // A forward roll: the robot moved +x by about a stride.
+        assert!(g0[0].abs() < 1.0);
+    }
+
+    #[test]
+    fn discrepancy_sentence_carries_the_numbers() {
+        let pt = |s: f64, mm: f64, rolled| SweepPoint {
+            slope_deg: s,
+            stride_mm: mm,
+            turn_deg: -120.0,
+            rolled,
+        };
+        let perf = Performance {
+            objective: crate::optimise::Quantity::new(1.0, "mm/s"),
+            speed: crate::optimise::Quantity::new(21.2, "mm/s"),
+            level_stride: crate::optimise::Quantity::new(106.2, "mm"),
+            rolled: true,
+            max_slope: None,
+            stride_at_max_slope: None,
+            sweep_max_slope: Some(crate::optimise::Quantity::new(12.0, "deg")),
+            sweep: vec![
+                pt(0.0, 106.2, true),
+                pt(8.0, 23.1, true),
+                pt(13.0, -5.0, false),
+            ],
+        };
+        let s = discrepancy(&perf);
+        for needle in [
+            "106.2 mm",
+            "23.1 mm on 8°",
+            "65 mm",
+            "up to 12°",
+            "8°, 9° fails",
+        ] {
+            assert!(s.contains(needle), "{needle}: {s}");
+        }
+    }
+}
