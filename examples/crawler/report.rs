@@ -1,0 +1,378 @@
+//! The crawler's reports, drawn with sorofit's public figure and table builders
+//! ([`sorofit::report`]: charts, heatmaps, tables) and registered in the report folder's index
+//! through a `summary.json` ([`Summary`]), as the built-in robots' are.
+//!
+//! Fit: speed against frequency per pressure with the fitted curve and its pointwise 95 % band
+//! (delta method, [`sorofit::fit::propagate`]), the pull test, normalised residuals and the
+//! parameter table. Optimum: the speed map over pressure and frequency and the answer's table.
+
+use std::path::Path;
+
+use sorofit::data::Data;
+use sorofit::error::{Error, Result};
+use sorofit::experiment::Experiment;
+use sorofit::fit::{self, FitOutcome, FitResult, Objective};
+use sorofit::optimise::Problem;
+use sorofit::params::ParamSet;
+use sorofit::report::{
+    chart_svg, heatmap_svg, table_svg, Chart, Heatmap, Series, SeriesKind, Summary, Table,
+};
+
+use crate::fit::CrawlerObjective;
+use crate::model::{Crawler, Drive};
+use crate::robot::{CrawlerOptimum, Search};
+
+/// Figure size (pixels), as the built-in reports'.
+const W: u32 = 760;
+const H: u32 = 480;
+
+/// An empty chart with its title and axis labels.
+fn chart(title: &str, x: &str, y: &str) -> Chart {
+    Chart {
+        title: title.into(),
+        x_label: x.into(),
+        y_label: y.into(),
+        series: Vec::new(),
+        x_range: None,
+        y_range: None,
+        equal_aspect: false,
+        note: None,
+    }
+}
+
+/// A series.
+fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Series {
+    Series {
+        label: label.into(),
+        color,
+        kind,
+    }
+}
+
+/// Writes `svg` as `name` into `dir` and lists it among the figures.
+fn write(dir: &Path, name: &str, svg: &str, figures: &mut Vec<String>) -> Result<()> {
+    sorofit::io::write_atomic(&dir.join(name), svg.as_bytes())?;
+    figures.push(name.into());
+    Ok(())
+}
+
+/// Student-t 97.5 % quantile for the fit's residual degrees of freedom.
+fn t975(result: &FitResult) -> f64 {
+    let dof = result.n_data.saturating_sub(result.n_free).max(1) as f64;
+    statrs::distribution::StudentsT::new(0.0, 1.0, dof)
+        .map(|t| statrs::distribution::ContinuousCDF::inverse_cdf(&t, 0.975))
+        .unwrap_or(1.96)
+}
+
+/// `f` at `xs` and its pointwise 95 % half-width from the fit's covariance.
+fn band(
+    params: &ParamSet,
+    cov: Option<&(Vec<String>, nalgebra::DMatrix<f64>)>,
+    t: f64,
+    xs: &[f64],
+    f: &(dyn Fn(&ParamSet, f64) -> Result<f64> + Sync),
+) -> Result<(Vec<f64>, Vec<f64>)> {
+    xs.iter()
+        .map(|&x| match cov {
+            Some((names, c)) => fit::propagate(params, names, c, &|q| f(q, x)),
+            None => f(params, x).map(|v| (v, 0.0)),
+        })
+        .map(|r| r.map(|(v, se)| (v, t * se)))
+        .collect::<Result<Vec<_>>>()
+        .map(|v| v.into_iter().unzip())
+}
+
+/// Writes the fit report of a crawler experiment into `dir`.
+///
+/// # Errors
+/// Model errors while drawing curves, [`Error::Io`] for the files.
+pub fn fit_report(
+    exp: &Experiment,
+    obj: &CrawlerObjective,
+    outcome: &FitOutcome,
+    dir: &Path,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    let (result, params) = (&outcome.result, &outcome.params);
+    let cov = result.covariance_si(params);
+    let t = t975(result);
+    let mut figures = Vec::new();
+    for (bi, b) in obj.blocks().iter().enumerate() {
+        match &b.dataset.data {
+            Data::SpeedSweep(sw) => {
+                let mut c = chart(
+                    "Speed against drive frequency, one curve per pressure",
+                    "frequency [Hz]",
+                    "speed [mm/s]",
+                );
+                let mut pressures = sw.amplitude.clone();
+                pressures.sort_by(f64::total_cmp);
+                pressures.dedup();
+                let (fmin, fmax) = sw
+                    .frequency
+                    .iter()
+                    .fold((f64::INFINITY, 0.0f64), |(a, b), f| (a.min(*f), b.max(*f)));
+                let xs: Vec<f64> = (0..=60)
+                    .map(|i| fmin + (fmax - fmin) * f64::from(i) / 60.0)
+                    .collect();
+                let duty = b.spec.get("duty").unwrap_or(0.5);
+                for (pi, p) in pressures.iter().enumerate() {
+                    let sel: Vec<usize> = (0..sw.amplitude.len())
+                        .filter(|&i| sw.amplitude[i] == *p)
+                        .collect();
+                    c.series.push(series(
+                        format!("measured, {:.0} kPa", p / 1e3),
+                        pi,
+                        SeriesKind::Points {
+                            x: sel.iter().map(|&i| sw.frequency[i]).collect(),
+                            y: sel.iter().map(|&i| sw.speed[i] * 1e3).collect(),
+                            yerr: sw
+                                .speed_std
+                                .as_ref()
+                                .map(|sd| sel.iter().map(|&i| sd[i] * 1e3).collect()),
+                        },
+                    ));
+                    let (m, hw) = band(params, cov.as_ref(), t, &xs, &|q, f| {
+                        Ok(Crawler::from_params(q)?.steady_speed(&Drive::new(*p, f, duty)?))
+                    })?;
+                    c.series.push(series(
+                        "",
+                        pi,
+                        SeriesKind::Band {
+                            x: xs.clone(),
+                            lo: m.iter().zip(&hw).map(|(m, h)| (m - h) * 1e3).collect(),
+                            hi: m.iter().zip(&hw).map(|(m, h)| (m + h) * 1e3).collect(),
+                        },
+                    ));
+                    c.series.push(series(
+                        format!("fit ± 95 %, {:.0} kPa", p / 1e3),
+                        pi,
+                        SeriesKind::Line {
+                            x: xs.clone(),
+                            y: m.iter().map(|m| m * 1e3).collect(),
+                            dashed: false,
+                        },
+                    ));
+                }
+                let model = Crawler::from_params(params)?;
+                c.note = Some(format!(
+                    "Closed form v = f·max(0, Δe − (F_f + F_h)/k); the feet's friction takes \
+                     {:.2} mm out of every cycle.",
+                    model.friction_loss() * 1e3
+                ));
+                let svg = chart_svg(&c, W, H)?;
+                write(dir, &format!("speed_sweep_{bi}.svg"), &svg, &mut figures)?;
+            }
+            Data::ForceSpan(fs) => {
+                let mut c = chart("Pull test: force against span", "span [mm]", "force [mN]");
+                c.series.push(series(
+                    "measured",
+                    0,
+                    SeriesKind::Points {
+                        x: fs.span.iter().map(|s| s * 1e3).collect(),
+                        y: fs.force.iter().map(|f| f * 1e3).collect(),
+                        yerr: None,
+                    },
+                ));
+                let (lo, hi) = fs
+                    .span
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+                        (a.min(*s), b.max(*s))
+                    });
+                let xs = [lo, hi];
+                let model = Crawler::from_params(params)?;
+                c.series.push(series(
+                    format!(
+                        "fit: k = {:.1} N/m, rest span = {:.2} mm",
+                        model.k,
+                        model.rest_span * 1e3
+                    ),
+                    1,
+                    SeriesKind::Line {
+                        x: xs.iter().map(|s| s * 1e3).collect(),
+                        y: xs
+                            .iter()
+                            .map(|s| model.k * (s - model.rest_span) * 1e3)
+                            .collect(),
+                        dashed: false,
+                    },
+                ));
+                let svg = chart_svg(&c, W, H)?;
+                write(dir, &format!("force_span_{bi}.svg"), &svg, &mut figures)?;
+            }
+            _ => {}
+        }
+    }
+    write(
+        dir,
+        "residuals.svg",
+        &chart_svg(&residual_chart(obj, outcome)?, W, H)?,
+        &mut figures,
+    )?;
+    let table = param_table(exp, result);
+    write(dir, "params.svg", &table_svg(&table), &mut figures)?;
+    Summary {
+        name: exp.name.clone(),
+        model: exp.model.to_string(),
+        job: "fit".into(),
+        header: vec!["parameter".into(), "value".into(), "95 % interval".into()],
+        rows: table
+            .rows
+            .iter()
+            .filter(|r| r[4] == "fitted")
+            .map(|r| vec![r[0].clone(), format!("{} {}", r[1], r[2]), r[3].clone()])
+            .collect(),
+        figures,
+        warnings: result.warnings.clone(),
+    }
+    .write(dir)
+}
+
+/// Normalised residuals `(model − data)/σ` of every block against the data point's index.
+fn residual_chart(obj: &CrawlerObjective, outcome: &FitOutcome) -> Result<Chart> {
+    let pred = obj
+        .predictions(&outcome.params)
+        .map_err(|e| Error::Invalid(e.0))?;
+    let mut c = chart(
+        "Normalised residuals (model − data) / σ",
+        "data point",
+        "residual [σ]",
+    );
+    let mut offset = 0usize;
+    for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
+        let scale = outcome.block_sigma.get(bi).copied().unwrap_or(1.0);
+        let r: Vec<f64> = pr
+            .iter()
+            .zip(&b.observed)
+            .zip(&b.point_sigma)
+            .map(|((p, o), s)| (p - o) / (s * scale))
+            .collect();
+        let x = (0..r.len()).map(|i| (offset + i + 1) as f64).collect();
+        offset += r.len();
+        c.series.push(series(
+            format!("{} ({})", b.spec.path_as_written, b.spec.kind),
+            bi,
+            SeriesKind::Points {
+                x,
+                y: r,
+                yerr: None,
+            },
+        ));
+    }
+    Ok(c)
+}
+
+/// The parameter table: name, value, unit, 95 % interval and whether it was fitted.
+fn param_table(exp: &Experiment, result: &FitResult) -> Table {
+    let rows = result
+        .params
+        .keys()
+        .filter_map(|k| result.param(k).map(|p| (k, p)))
+        .map(|(k, p)| {
+            vec![
+                k.clone(),
+                format!("{:.5}", p.value),
+                p.unit.clone(),
+                p.ci95
+                    .map_or("–".into(), |[a, b]| format!("[{a:.5}, {b:.5}]")),
+                if p.vary { "fitted" } else { "fixed" }.into(),
+            ]
+        })
+        .collect();
+    Table {
+        title: format!(
+            "{}: {} data, RMS normalised residual {:.3}, {}",
+            exp.name, result.n_data, result.rmse, result.termination
+        ),
+        header: ["parameter", "value", "unit", "95 % interval", ""]
+            .map(String::from)
+            .to_vec(),
+        rows,
+        notes: result.warnings.clone(),
+    }
+}
+
+/// Writes the report of a crawler drive optimisation into `dir`.
+///
+/// # Errors
+/// [`Error::Io`] for the files.
+pub fn optimum_report(
+    problem: &Problem,
+    opt: &CrawlerOptimum,
+    search: &Search,
+    dir: &Path,
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    let mut figures = Vec::new();
+    let (ps, fs, map) = &search.grid;
+    let best = &search.best;
+    let hm = Heatmap {
+        title: format!(
+            "Steady speed over the search grid at duty {:.2} (blank: not quasi-static)",
+            best.duty
+        ),
+        x_label: "frequency [Hz]".into(),
+        y_label: "pressure [kPa]".into(),
+        z_label: "speed [mm/s]".into(),
+        x: fs.clone(),
+        y: ps.iter().map(|p| p / 1e3).collect(),
+        z: map
+            .iter()
+            .map(|row| row.iter().map(|s| s * 1e3).collect())
+            .collect(),
+        marker: Some((
+            best.frequency,
+            best.pressure / 1e3,
+            format!("optimum {:.2} mm/s", opt.predicted.speed.value),
+        )),
+    };
+    write(dir, "speed_map.svg", &heatmap_svg(&hm, W, H)?, &mut figures)?;
+    let s = &opt.schedule;
+    let v = &opt.predicted.speed;
+    let rows = vec![
+        vec!["pressure".into(), format!("{:.2} kPa", s.pressure.value)],
+        vec!["frequency".into(), format!("{:.3} Hz", s.frequency.value)],
+        vec!["duty".into(), format!("{:.3}", s.duty.value)],
+        vec![
+            "speed".into(),
+            format!(
+                "{:.2}{} mm/s",
+                v.value,
+                v.stderr
+                    .map_or(String::new(), |e| format!(" ± {e:.2} (1 s.e.)"))
+            ),
+        ],
+        vec![
+            "stride".into(),
+            format!("{:.3} mm a cycle", opt.predicted.stride.value),
+        ],
+        vec![
+            "quasi-static ceiling".into(),
+            format!(
+                "{:.2} Hz (natural frequency {:.2} Hz / 3)",
+                opt.quasi_static_max_hz,
+                search.model.natural_frequency()
+            ),
+        ],
+        vec!["active limits".into(), opt.active_limits.join(", ")],
+        vec!["parameters".into(), opt.params_source.clone()],
+    ];
+    let table = Table {
+        title: format!("{}: fastest drive within the limits", problem.name),
+        header: vec!["quantity".into(), "value".into()],
+        rows,
+        notes: opt.warnings.clone(),
+    };
+    write(dir, "optimum.svg", &table_svg(&table), &mut figures)?;
+    Summary {
+        name: problem.name.clone(),
+        model: problem.model.to_string(),
+        job: "optimise".into(),
+        header: table.header,
+        rows: table.rows,
+        figures,
+        warnings: opt.warnings.clone(),
+    }
+    .write(dir)
+}
