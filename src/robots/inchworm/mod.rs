@@ -4,7 +4,8 @@
 pub mod fit;
 pub mod model;
 pub mod optimise;
-pub mod report;
+pub mod report_fit;
+pub mod report_optimum;
 pub mod synth;
 
 use std::path::{Path, PathBuf};
@@ -81,7 +82,7 @@ impl Robot for Inchworm {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Box<dyn Fitted + 'a>> {
         let objective = InchwormObjective::new(exp)?;
-        robot::least_squares(exp, objective, progress, report::fit_report)
+        robot::least_squares(exp, objective, progress, report_fit::fit_report)
     }
 
     fn fit_cost(&self, _: &Experiment) -> u32 {
@@ -167,7 +168,7 @@ impl Robot for Inchworm {
                     opt.predicted.power.value
                 )
             },
-            draw: report::optimum_report,
+            draw: report_optimum::optimum_report,
             side: robot::no_side_files,
         }))
     }

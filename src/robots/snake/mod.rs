@@ -5,7 +5,8 @@
 pub mod fit;
 pub mod model;
 pub mod optimise;
-pub mod report;
+pub mod report_fit;
+pub mod report_optimum;
 pub mod synth;
 
 use std::path::{Path, PathBuf};
@@ -82,7 +83,7 @@ impl Robot for Snake {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Box<dyn Fitted + 'a>> {
         let objective = SnakeObjective::new(exp)?;
-        robot::least_squares(exp, objective, progress, report::fit_report)
+        robot::least_squares(exp, objective, progress, report_fit::fit_report)
     }
 
     fn fit_cost(&self, exp: &Experiment) -> u32 {
@@ -182,7 +183,7 @@ impl Robot for Snake {
                     opt.predicted.heading_drift.value
                 )
             },
-            draw: report::optimum_report,
+            draw: report_optimum::optimum_report,
             side: robot::no_side_files,
         }))
     }
