@@ -17,22 +17,28 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context};
-use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use clap::{Args, FromArgMatches, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::data::{self, Kind, LoadOptions};
 use crate::fit::FitResult;
 use crate::params::ParamSet;
-use crate::robot::{Registry, SettingKind, SimArgs};
+use crate::robot::{Registry, SimArgs};
 use crate::{io, pipeline, report};
 
 /// `println!` that returns a failed write as an error (`?` in a function returning
 /// `anyhow::Result`); see [`say`].
 macro_rules! say {
     ($($arg:tt)*) => {
-        say(format_args!($($arg)*))?
+        $crate::cli::say(format_args!($($arg)*))?
     };
 }
+
+// After `say!`, which they use (macros are in scope from their definition on).
+mod all;
+mod simulate;
+
+pub use simulate::{simulate_flags, SimFlag};
 
 /// Prints one line on stdout.
 ///
@@ -193,172 +199,6 @@ pub struct SimulateArgs {
     pub given: SimArgs,
 }
 
-/// One model-specific flag of `simulate`: what it holds and the robots that declare it.
-#[derive(Debug, Clone)]
-pub struct SimFlag {
-    /// The flag's name, without `--`.
-    pub name: &'static str,
-    /// What it holds.
-    pub kind: SettingKind,
-    /// The value's name in `--help`.
-    pub value_name: String,
-    /// `--help`: the robots, what it is, its unit.
-    pub help: String,
-    /// The robots that take it, in registry order.
-    pub robots: Vec<&'static str>,
-}
-
-/// The model-specific flags of `simulate`: every registered robot's drive variables and
-/// settings, merged by name in registry order.
-///
-/// # Errors
-/// When two robots declare one flag with different kinds or units (their declarations
-/// contradict each other, so one would misread the other's value).
-pub fn simulate_flags(robots: &Registry) -> anyhow::Result<Vec<SimFlag>> {
-    /// A flag as one robot declares it: name, kind, value name, unit, meaning.
-    type Declared = (&'static str, SettingKind, String, &'static str, String);
-    let mut flags: Vec<(SimFlag, &'static str, String)> = Vec::new();
-    for robot in robots.iter() {
-        let drive = robot.drive().iter().map(|d| -> Declared {
-            let meaning = match d.default {
-                Some(v) => format!("{} (default {v})", d.meaning),
-                None => d.meaning.to_string(),
-            };
-            let value_name = if d.unit.is_empty() {
-                "VALUE".to_string()
-            } else {
-                d.unit.to_uppercase()
-            };
-            (d.name, SettingKind::Number, value_name, d.unit, meaning)
-        });
-        let settings = robot.settings().iter().map(|s| -> Declared {
-            (
-                s.name,
-                s.kind,
-                s.value_name.to_string(),
-                s.unit,
-                s.help.to_string(),
-            )
-        });
-        for (name, kind, value_name, unit, meaning) in drive.chain(settings) {
-            match flags.iter_mut().find(|(f, _, _)| f.name == name) {
-                Some((f, u, _)) => {
-                    if f.kind != kind || *u != unit {
-                        bail!(
-                            "robots {} and {} both declare --{name}, with different kinds or \
-                             units",
-                            f.robots[0],
-                            robot.name()
-                        );
-                    }
-                    f.robots.push(robot.name());
-                }
-                None => flags.push((
-                    SimFlag {
-                        name,
-                        kind,
-                        value_name,
-                        help: String::new(),
-                        robots: vec![robot.name()],
-                    },
-                    unit,
-                    meaning,
-                )),
-            }
-        }
-    }
-    Ok(flags
-        .into_iter()
-        .map(|(mut f, unit, meaning)| {
-            let unit = if unit.is_empty() {
-                String::new()
-            } else {
-                format!(" [{unit}]")
-            };
-            // The unit right after what it measures, before any note in parentheses.
-            let (what, note) = meaning
-                .split_once(" (")
-                .map_or((meaning.as_str(), String::new()), |(w, n)| {
-                    (w, format!(" ({n}"))
-                });
-            f.help = format!("{}: {what}{unit}{note}", capitalised(&and_list(&f.robots)));
-            f
-        })
-        .collect())
-}
-
-/// `a`, `a and b`, `a, b and c`.
-fn and_list(items: &[&str]) -> String {
-    match items {
-        [] => String::new(),
-        [one] => (*one).to_string(),
-        [init @ .., last] => format!("{} and {last}", init.join(", ")),
-    }
-}
-
-/// `s` with its first letter upper case.
-fn capitalised(s: &str) -> String {
-    let mut c = s.chars();
-    c.next().map_or_else(String::new, |f| {
-        f.to_uppercase().chain(c).collect::<String>()
-    })
-}
-
-/// The parser: the derived commands, with `simulate`'s model-specific flags added.
-fn parser(flags: &[SimFlag]) -> clap::Command {
-    Cli::command().mut_subcommand("simulate", |mut c| {
-        for f in flags {
-            let mut arg = clap::Arg::new(f.name).long(f.name).help(f.help.clone());
-            arg = match f.kind {
-                SettingKind::Number => arg
-                    .value_name(f.value_name.clone())
-                    .allow_negative_numbers(true)
-                    .value_parser(clap::value_parser!(f64)),
-                SettingKind::Count => arg
-                    .value_name(f.value_name.clone())
-                    .allow_negative_numbers(true)
-                    .value_parser(clap::value_parser!(usize)),
-                SettingKind::Switch => arg.action(clap::ArgAction::SetTrue),
-                SettingKind::File => arg
-                    .value_name(f.value_name.clone())
-                    .value_parser(clap::value_parser!(PathBuf)),
-            };
-            c = c.arg(arg);
-        }
-        c
-    })
-}
-
-/// The model-specific flags given to `simulate`, from its matches.
-fn given_flags(m: &clap::ArgMatches, flags: &[SimFlag]) -> SimArgs {
-    let mut given = SimArgs::default();
-    for f in flags {
-        match f.kind {
-            SettingKind::Number => {
-                if let Some(v) = m.get_one::<f64>(f.name) {
-                    given.numbers.insert(f.name, *v);
-                }
-            }
-            SettingKind::Count => {
-                if let Some(v) = m.get_one::<usize>(f.name) {
-                    given.counts.insert(f.name, *v);
-                }
-            }
-            SettingKind::Switch => {
-                if m.get_flag(f.name) {
-                    given.switches.push(f.name);
-                }
-            }
-            SettingKind::File => {
-                if let Some(v) = m.get_one::<PathBuf>(f.name) {
-                    given.files.insert(f.name, v.clone());
-                }
-            }
-        }
-    }
-    given
-}
-
 /// The `sorofit` program on `robots`: parses the command line, runs the command and returns
 /// the exit code (0 success, 1 not converged, 2 bad input, usage or a failed write). A lab's
 /// crate calls it from its own `main` with its robot added:
@@ -378,7 +218,7 @@ pub fn main(robots: Registry) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let parsed = parser(&flags)
+    let parsed = simulate::parser(&flags)
         .try_get_matches()
         .and_then(|m| Cli::from_arg_matches(&m).map(|cli| (cli, m)));
     let cli = match parsed {
@@ -386,7 +226,7 @@ pub fn main(robots: Registry) -> ExitCode {
             if let (Command::Simulate(a), Some(sub)) =
                 (&mut cli.command, m.subcommand_matches("simulate"))
             {
-                a.given = given_flags(sub, &flags);
+                a.given = simulate::given_flags(sub, &flags);
             }
             cli
         }
@@ -510,7 +350,7 @@ pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<Exi
                 ExitCode::from(1)
             })
         }
-        Command::Simulate(args) => simulate(&args, robots, flags, quiet),
+        Command::Simulate(args) => simulate::simulate(&args, robots, flags, quiet),
         Command::Optimise {
             problem,
             out,
@@ -537,7 +377,7 @@ pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<Exi
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::All { fits, reports } => all(&fits, &reports, robots, quiet),
+        Command::All { fits, reports } => all::all(&fits, &reports, robots, quiet),
         Command::Frechet {
             a,
             b,
@@ -641,68 +481,6 @@ fn print_fit(r: &FitResult) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Refuses a flag given to a robot that does not declare it (it would be ignored, and the
-/// user would believe it had been used).
-fn check_simulate_flags(a: &SimulateArgs, flags: &[SimFlag]) -> anyhow::Result<()> {
-    let g = &a.given;
-    let given = |f: &SimFlag| match f.kind {
-        SettingKind::Number => g.number(f.name).is_some(),
-        SettingKind::Count => g.count(f.name).is_some(),
-        SettingKind::Switch => g.switch(f.name),
-        SettingKind::File => g.file(f.name).is_some(),
-    };
-    let model = a.model.as_str();
-    let wrong: Vec<String> = flags
-        .iter()
-        .filter(|f| given(f) && !f.robots.contains(&model))
-        .map(|f| format!("--{}", f.name))
-        .collect();
-    if wrong.is_empty() {
-        return Ok(());
-    }
-    let takes: Vec<String> = flags
-        .iter()
-        .filter(|f| f.robots.contains(&model))
-        .map(|f| format!("--{}", f.name))
-        .collect();
-    bail!(
-        "simulate {model}: {} {} not apply to the {model} model (it takes {}, and --set, \
-         --params, --dt, --out)",
-        wrong.join(", "),
-        if wrong.len() == 1 { "does" } else { "do" },
-        takes.join(", ")
-    )
-}
-
-fn simulate(
-    a: &SimulateArgs,
-    robots: &Registry,
-    flags: &[SimFlag],
-    quiet: bool,
-) -> anyhow::Result<ExitCode> {
-    let robot = robots.get(&a.model)?;
-    let mut params = robots.defaults(&a.model)?;
-    check_simulate_flags(a, flags)?;
-    io::check_output_file(&a.out)?;
-    if let Some(p) = &a.params {
-        FitResult::read(p)?.apply(&mut params)?;
-    }
-    apply_sets(&mut params, &a.set)?;
-    let mut args = a.given.clone();
-    args.dt = a.dt;
-    let pb = spinner(quiet, &format!("simulating {}", robot.name()));
-    let report = robot.simulate(&params, &args, &a.out);
-    pb.finish_and_clear();
-    let report = report?;
-    for line in &report.lines {
-        say!("{line}");
-    }
-    for w in &report.warnings {
-        eprintln!("warning: {w}");
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
 fn fmt_bound(v: f64) -> String {
     if v.is_finite() {
         format!("{v}")
@@ -751,136 +529,4 @@ fn models_json(robots: &Registry) -> anyhow::Result<String> {
         out.insert(r.name().to_string(), serde_json::Value::Array(params));
     }
     Ok(serde_json::to_string_pretty(&out)?)
-}
-
-/// `sorofit all`: every job is run even when another fails, so one bad file does not hide the
-/// other results; each failure is a row of the summary table with its error.
-///
-/// The jobs run several at once ([`pipeline::run_plan`]); each shows one line on stderr while
-/// it runs, under a bar of the jobs done. The table is printed at the end, its rows in the
-/// order of the files whatever order the jobs ended in, and the index is rebuilt once, when
-/// every job has ended.
-fn all(fits: &Path, reports: &Path, robots: &Registry, quiet: bool) -> anyhow::Result<ExitCode> {
-    io::check_output_dir(reports)?;
-    report::check_index(reports)?;
-    let exps = pipeline::toml_files(fits)?;
-    let opt_dir = fits.join("optimise");
-    let problems = if opt_dir.is_dir() {
-        pipeline::toml_files(&opt_dir)?
-    } else {
-        Vec::new()
-    };
-    if exps.is_empty() && problems.is_empty() {
-        bail!("{}: no *.toml experiment or problem files", fits.display());
-    }
-    let outputs = pipeline::Outputs {
-        json: None,
-        report: None,
-        root: reports,
-    };
-    let jobs = exps
-        .into_iter()
-        .map(pipeline::Job::Fit)
-        .chain(problems.into_iter().map(pipeline::Job::Optimise))
-        .collect();
-    let plan = pipeline::Plan::new(jobs, robots, outputs);
-    let total = plan.jobs.len();
-    let multi = if quiet {
-        MultiProgress::with_draw_target(ProgressDrawTarget::hidden())
-    } else {
-        MultiProgress::with_draw_target(ProgressDrawTarget::stderr())
-    };
-    let overall = multi.add(styled(total as u64, "sorofit all"));
-    overall.enable_steady_tick(Duration::from_millis(200));
-    /// A job's row, and whether it failed or did not converge.
-    struct Row {
-        text: String,
-        failed: bool,
-        unconverged: bool,
-    }
-    let run = |j: usize| -> Row {
-        let job = &plan.jobs[j];
-        let file = job.file();
-        let what = match job {
-            pipeline::Job::Fit(_) => "fitting",
-            pipeline::Job::Optimise(_) => "optimising",
-        };
-        // Each running job's own line, above the overall bar.
-        let line = multi.insert_before(&overall, styled(0, &format!("{what} {}", file.display())));
-        line.enable_steady_tick(Duration::from_millis(200));
-        let result = match job {
-            pipeline::Job::Fit(_) => {
-                pipeline::fit_file(file, robots, outputs, &|n| line.set_position(n as u64)).map(
-                    |run| Row {
-                        text: format!(
-                            "{:<24} {:<9} fit       {:<28} rmse {:.3}, {} warnings",
-                            run.result.name,
-                            run.result.model,
-                            run.result.termination,
-                            run.result.rmse,
-                            run.result.warnings.len()
-                        ),
-                        failed: false,
-                        unconverged: !run.result.converged,
-                    },
-                )
-            }
-            pipeline::Job::Optimise(_) => {
-                pipeline::optimise_file(file, robots, outputs, &|n| line.set_position(n)).map(
-                    |run| Row {
-                        text: format!("{:<24} {:<9} optimise  {}", run.name, "", run.summary),
-                        failed: false,
-                        unconverged: false,
-                    },
-                )
-            }
-        };
-        line.finish_and_clear();
-        multi.remove(&line);
-        overall.inc(1);
-        result.unwrap_or_else(|e| {
-            // The whole message (a TOML error draws its line and a caret) goes to stderr, the
-            // table keeps one line a job. `suspend` keeps it off the progress lines.
-            multi.suspend(|| eprintln!("error: {e}"));
-            let stem = file.file_name().map_or_else(
-                || file.display().to_string(),
-                |n| n.to_string_lossy().into_owned(),
-            );
-            let msg = e.to_string();
-            let first = msg.lines().next().unwrap_or_default();
-            let more = if msg.lines().nth(1).is_some() {
-                " …"
-            } else {
-                ""
-            };
-            let job = match job {
-                pipeline::Job::Fit(_) => "fit",
-                pipeline::Job::Optimise(_) => "optimise",
-            };
-            Row {
-                text: format!("{stem:<24} {:<9} {job:<9} FAILED: {first}{more}", ""),
-                failed: true,
-                unconverged: false,
-            }
-        })
-    };
-    let rows = pipeline::run_plan(&plan, &run);
-    // Every job may have failed before writing anything; the index then says "No results".
-    std::fs::create_dir_all(reports).with_context(|| format!("{}", reports.display()))?;
-    report::write_index(reports)?;
-    overall.finish_and_clear();
-    say!("{:<24} {:<9} {:<9} result", "name", "model", "job");
-    for r in &rows {
-        say!("{}", r.text);
-    }
-    say!("reports: {}", reports.join("index.html").display());
-    let failed = rows.iter().filter(|r| r.failed).count();
-    Ok(if failed > 0 {
-        eprintln!("error: {failed} of {total} jobs failed (rows marked FAILED above)");
-        ExitCode::from(2)
-    } else if rows.iter().any(|r| r.unconverged) {
-        ExitCode::from(1)
-    } else {
-        ExitCode::SUCCESS
-    })
 }
