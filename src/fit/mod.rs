@@ -1,22 +1,17 @@
 //! Fitting model parameters to lab data, with an honest account of what the data determine.
 //!
-//! Three routes, chosen by the model and the kinds of data in the experiment
-//! ([`crate::pipeline::fit_file`]); every one writes a [`FitResult`] (the fit JSON):
-//!
-//! - **Weighted nonlinear least squares** ([`run`]): the inchworm ([`inchworm`]: pull tests and
-//!   speed sweeps) and the snake ([`snake`]: CoM tracks compared frame by frame, or by one
-//!   normalised Fréchet distance per track with `[fit] objective = "frechet"`, and speed sweeps).
-//!   A model supplies an [`Objective`] (raw residuals per dataset, its gating parameters, its
-//!   caveats); everything else is generic and described below.
-//! - **Monotone cubic** ([`bending`] on [`cubic`]): the rolling robot's free-bending law from
-//!   free-bending data, a linear least-squares problem under the constraint f′(κ) ≥ ε, i.e. a
-//!   convex QP solved with clarabel, with a covariance conditional on the active constraints
-//!   (docs/models.md §3.1).
-//! - **Fréchet distance and Nelder–Mead** ([`rolling`]): the rolling robot's contact law from CoM
-//!   tracks, by the sum of normalised Fréchet distances over several tracks (level and slopes),
-//!   multistart Nelder–Mead in parallel. That objective has no likelihood, hence no covariance:
-//!   each parameter gets a 1-D profile and an *indifference range* against a simulated noise
-//!   floor, and is flagged when it is poorly determined.
+//! The generic route a robot hands its data to, **weighted nonlinear least squares** ([`run`]):
+//! a robot supplies an [`Objective`] (raw residuals per dataset, its gating parameters, its
+//! caveats, optionally its Jacobian) and gets the weighting, the solver, the intervals, profiles,
+//! warnings and adequacy tests, all described below; the result is a [`FitResult`] (the fit JSON).
+//! The inchworm (pull tests and speed sweeps) and the snake (CoM tracks compared frame by frame
+//! or by one normalised Fréchet distance per track, and speed sweeps) fit this way
+//! ([`crate::robots::inchworm::fit`], [`crate::robots::snake::fit`]), and so does the crawler of
+//! `examples/`. A robot whose data call for another method keeps that route in its own folder
+//! and still reports a [`FitResult`]: the rolling robot's monotone free-bending cubic, a convex QP
+//! ([`crate::robots::rolling::bending_fit`]), and its contact law by Fréchet distance and
+//! multistart Nelder–Mead, with profiles and indifference ranges instead of intervals
+//! ([`crate::robots::rolling::contact_fit`]).
 //!
 //! [`propagate`] carries a least-squares fit's covariance to a prediction (the delta method), for
 //! the optimisers.

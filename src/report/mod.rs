@@ -1,13 +1,12 @@
 //! SVG figures, tables and the HTML index of a report.
 //!
 //! Two layers. The generic building blocks are [`chart_svg`] (lines, points, error bars, bands),
-//! [`heatmap_svg`] (speed maps), [`table_svg`] / [`table_html`] and [`index_html`]. The per-model
-//! reports assemble them, through shared pieces (parameter table, residual chart, confidence
-//! bands, optimum page) in a private module: [`inchworm`] and [`snake`] (a fit's report and an
-//! optimum's), [`rolling`] (the free-bending fit and the contact fit) and [`rolling_sim`] (a
-//! schedule optimisation). Every report folder gets a `summary.json` ([`Summary`]), and
-//! [`write_index`] rebuilds `reports/index.html` from all of them, so `sorofit fit` (one
-//! experiment) and `sorofit all` keep one index between them.
+//! [`heatmap_svg`] (speed maps), [`table_svg`] / [`table_html`] and [`index_html`], with shared
+//! pieces (parameter table, residual chart, optimum page) in `parts`. Each robot assembles its
+//! own report from them in its folder (`crate::robots::NAME::report_fit`, `report_optimum`).
+//! Every report folder gets a `summary.json` ([`Summary`]), and [`write_index`] rebuilds
+//! `reports/index.html` from all of them, so `sorofit fit` (one experiment) and `sorofit all`
+//! keep one index between them.
 //!
 //! Choices, and why:
 //! - Charts are drawn with plotters' SVG backend into a `String`, without its `ttf` feature (that
