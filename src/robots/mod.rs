@@ -6,15 +6,15 @@ pub mod inchworm;
 pub mod rolling;
 pub mod snake;
 
-pub use inchworm::Inchworm;
-pub use rolling::Rolling;
-pub use snake::Snake;
+pub use inchworm::InchwormRobot;
+pub use rolling::RollingRobot;
+pub use snake::SnakeRobot;
 
 use crate::robot::Registry;
 
 /// The built-in robots, in the order `sorofit models` lists them.
 pub fn registry() -> Registry {
-    Registry::new(vec![&Inchworm, &Snake, &Rolling])
+    Registry::new(vec![&InchwormRobot, &SnakeRobot, &RollingRobot])
 }
 
 #[cfg(test)]
@@ -38,6 +38,6 @@ mod tests {
     #[test]
     #[should_panic(expected = "two robots are named `snake`")]
     fn a_name_registered_twice_is_refused() {
-        let _ = registry().with(&Snake);
+        let _ = registry().with(&SnakeRobot);
     }
 }

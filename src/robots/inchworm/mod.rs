@@ -24,7 +24,7 @@ use model::Drive;
 
 /// The inchworm robot.
 #[derive(Debug, Clone, Copy)]
-pub struct Inchworm;
+pub struct InchwormRobot;
 
 /// Its square-wave drive.
 const DRIVE: &[DriveVar] = &[
@@ -63,7 +63,7 @@ const SETTINGS: &[Setting] = &[Setting {
     help: "simulated time",
 }];
 
-impl Robot for Inchworm {
+impl Robot for InchwormRobot {
     fn name(&self) -> &'static str {
         "inchworm"
     }

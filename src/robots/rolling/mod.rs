@@ -30,7 +30,7 @@ use model::{schedule::Schedule, simulate};
 
 /// The rolling robot.
 #[derive(Debug, Clone, Copy)]
-pub struct Rolling;
+pub struct RollingRobot;
 
 /// Its simulation settings; its actuation is a schedule file, not a parametric gait.
 const SETTINGS: &[Setting] = &[
@@ -115,7 +115,7 @@ fn fits_contact(exp: &Experiment) -> bool {
     exp.data.iter().any(|d| d.kind == Kind::ComTrack)
 }
 
-impl Robot for Rolling {
+impl Robot for RollingRobot {
     fn name(&self) -> &'static str {
         "rolling"
     }

@@ -25,7 +25,7 @@ use model::PSI;
 
 /// The snake robot.
 #[derive(Debug, Clone, Copy)]
-pub struct Snake;
+pub struct SnakeRobot;
 
 /// Its square-wave gait.
 const DRIVE: &[DriveVar] = &[
@@ -64,7 +64,7 @@ const SETTINGS: &[Setting] = &[Setting {
     help: "simulated time",
 }];
 
-impl Robot for Snake {
+impl Robot for SnakeRobot {
     fn name(&self) -> &'static str {
         "snake"
     }

@@ -270,8 +270,8 @@ impl Rolling {
     }
 }
 
-/// A point of the plane (m).
-pub type Point = [f64; 2];
+/// A point of the plane (m), as the metrics measure tracks.
+pub use crate::metrics::Point;
 
 /// Quasi-static shapes sampled along a pressure schedule.
 ///

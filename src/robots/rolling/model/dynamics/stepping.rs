@@ -42,7 +42,7 @@ impl RollShape {
             samples.push(t0 + span);
         }
         let (sb, cb) = opts.slope.sin_cos();
-        let setup = Setup {
+        let setup = StepSettings {
             gravity: [-G * sb, -G * cb],
             simplified: opts.simplified,
             step: opts.step,
@@ -140,7 +140,7 @@ impl RollShape {
     pub(super) fn simulate(
         &self,
         contact: &Contact,
-        setup: &Setup,
+        setup: &StepSettings,
         start: [f64; 6],
         mut on_step: impl FnMut(f64, &[f64; 6]),
     ) -> Result<Stats> {
@@ -240,8 +240,9 @@ impl RollShape {
     }
 }
 
-/// Settings of one run beyond the contact law.
-pub(super) struct Setup {
+/// Settings of one run beyond the contact law (the stepping loop's own; `simulate::Setup` is
+/// what a user sets).
+pub(super) struct StepSettings {
     pub(super) gravity: Point,
     pub(super) simplified: bool,
     pub(super) step: f64,
@@ -408,7 +409,7 @@ mod tests {
     fn trace(
         shape: &RollShape,
         c: &Contact,
-        setup: &Setup,
+        setup: &StepSettings,
         start: [f64; 6],
     ) -> (Vec<f64>, Vec<[f64; 6]>, f64) {
         let (mut ts, mut states) = (Vec::new(), Vec::new());
@@ -428,7 +429,7 @@ mod tests {
     fn bouncing(step: f64) -> (f64, f64, f64) {
         let shape = RollShape::new(&rigid(0.5), MASS).unwrap();
         let c = quiet(0.0);
-        let setup = Setup {
+        let setup = StepSettings {
             gravity: [0.0, -G],
             simplified: false,
             step,
@@ -478,7 +479,7 @@ mod tests {
             let c = quiet(3.0);
             let beta = 62f64.to_radians();
             let g = [-G * beta.sin(), -G * beta.cos()];
-            let setup = Setup {
+            let setup = StepSettings {
                 gravity: g,
                 simplified: false,
                 step,
@@ -506,8 +507,8 @@ mod tests {
         assert!(a < 0.03 && b < 0.6 * a, "{a:e} {b:e}");
     }
 
-    fn free_setup(simplified: bool, step: f64) -> Setup {
-        Setup {
+    fn free_setup(simplified: bool, step: f64) -> StepSettings {
+        StepSettings {
             gravity: [0.0, 0.0],
             simplified,
             step,
