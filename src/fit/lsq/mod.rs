@@ -54,11 +54,21 @@
 //! The `levenberg-marquardt` crate (0.15) is a MINPACK port without bounds or a finite-difference
 //! Jacobian and would need its internals to add an active set; argmin 0.11 has no
 //! Levenberg–Marquardt and no bounds in its gradient solvers.
+//!
+//! # Layout
+//! This file holds the interface, the outer iteration ([`minimise`]) and its bookkeeping;
+//! `jacobian` takes the finite-difference Jacobian and `step` solves the trust-region
+//! subproblem (the SVD and Moré's λ iteration).
+
+mod jacobian;
+mod step;
 
 use std::fmt;
 
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
+
+use jacobian::FiniteDiff;
+use step::trust_region_step;
 
 /// A residual evaluation that failed at one point (message says why).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -220,8 +230,6 @@ pub struct LsqReport {
     pub at_bound: Vec<Option<BoundSide>>,
 }
 
-/// Relative threshold below which a singular value of `J D⁻¹` is treated as zero in the step.
-const SVD_RTOL: f64 = 1e3 * f64::EPSILON;
 /// Steps with `ρ` below this are rejected (MINPACK's 1e-4).
 const ACCEPT_RATIO: f64 = 1e-4;
 /// Initial trust region as a multiple of `‖D x0‖` (MINPACK's `factor`).
@@ -604,218 +612,6 @@ fn eval_checked(f: &dyn Residuals, x: &[f64], n: usize) -> Result<DVector<f64>, 
         )));
     }
     Ok(DVector::from_vec(out))
-}
-
-/// Finite-difference Jacobian of one residual function inside one box.
-struct FiniteDiff<'a> {
-    f: &'a dyn Residuals,
-    lower: &'a [f64],
-    upper: &'a [f64],
-    typ: &'a [f64],
-    central: bool,
-}
-
-/// One column's outcome: the derivative (or `None`) and the evaluations spent on it.
-struct Column {
-    values: Option<Vec<f64>>,
-    evaluations: usize,
-    failed: usize,
-}
-
-impl FiniteDiff<'_> {
-    /// The `n × p` Jacobian at `x`; on failure of a column, the matrix with that column zero and
-    /// the index of the first such column.
-    fn jacobian(
-        &self,
-        x: &[f64],
-        r: &DVector<f64>,
-        counts: &mut Counts,
-    ) -> Result<DMatrix<f64>, (DMatrix<f64>, usize)> {
-        let n = r.len();
-        let p = x.len();
-        if let Some(analytic) = self.f.jacobian(x) {
-            counts.evaluations += 1;
-            match analytic {
-                Ok(j) if j.shape() == (n, p) && j.iter().all(|v| v.is_finite()) => return Ok(j),
-                _ => counts.failed_evaluations += 1,
-            }
-        }
-        let columns: Vec<Column> = (0..p)
-            .into_par_iter()
-            .map(|j| self.column(x, r.as_slice(), j))
-            .collect();
-        let mut jac = DMatrix::zeros(n, p);
-        let mut failed_param = None;
-        for (j, col) in columns.into_iter().enumerate() {
-            counts.evaluations += col.evaluations;
-            counts.failed_evaluations += col.failed;
-            match col.values {
-                Some(v) => jac.set_column(j, &DVector::from_vec(v)),
-                None => {
-                    failed_param.get_or_insert(j);
-                }
-            }
-        }
-        match failed_param {
-            None => Ok(jac),
-            Some(j) => Err((jac, j)),
-        }
-    }
-
-    fn column(&self, x: &[f64], r: &[f64], j: usize) -> Column {
-        let n = r.len();
-        let (l, u, xj) = (self.lower[j], self.upper[j], x[j]);
-        let mut col = Column {
-            values: None,
-            evaluations: 0,
-            failed: 0,
-        };
-        if l == u {
-            col.values = Some(vec![0.0; n]);
-            return col;
-        }
-        let scale = xj.abs().max(self.typ[j]);
-        let mut xt = x.to_vec();
-        let mut eval_at = |value: f64, col: &mut Column| -> Option<Vec<f64>> {
-            xt[j] = value;
-            col.evaluations += 1;
-            match eval_checked(self.f, &xt, n) {
-                Ok(v) => Some(v.as_slice().to_vec()),
-                Err(_) => {
-                    col.failed += 1;
-                    None
-                }
-            }
-        };
-        if self.central {
-            let h = f64::EPSILON.cbrt() * scale;
-            let (hi, lo) = (xj + h, xj - h);
-            if hi <= u && lo >= l && hi > lo {
-                if let (Some(rp), Some(rm)) = (eval_at(hi, &mut col), eval_at(lo, &mut col)) {
-                    let d = hi - lo;
-                    let v: Vec<f64> = rp.iter().zip(&rm).map(|(a, b)| (a - b) / d).collect();
-                    if v.iter().all(|e| e.is_finite()) {
-                        col.values = Some(v);
-                        return col;
-                    }
-                }
-            }
-        }
-        let h = f64::EPSILON.sqrt() * scale;
-        let room_up = u - xj;
-        let room_down = xj - l;
-        let prefer_up = room_up >= h || (room_down < h && room_up >= room_down);
-        let sides: [f64; 2] = if prefer_up { [1.0, -1.0] } else { [-1.0, 1.0] };
-        for hh in [h, 1e-2 * h] {
-            for side in sides {
-                let room = if side > 0.0 { room_up } else { room_down };
-                let step = hh.min(room);
-                if step.is_nan() || step <= 0.0 {
-                    continue;
-                }
-                let target = (xj + side * step).clamp(l, u);
-                let actual = target - xj;
-                if actual == 0.0 {
-                    continue;
-                }
-                if let Some(rt) = eval_at(target, &mut col) {
-                    let v: Vec<f64> = rt.iter().zip(r).map(|(a, b)| (a - b) / actual).collect();
-                    if v.iter().all(|e| e.is_finite()) {
-                        col.values = Some(v);
-                        return col;
-                    }
-                }
-            }
-        }
-        col
-    }
-}
-
-/// The trust-region step for the free parameters (zero for the others), or `None` if the SVD
-/// does not converge.
-fn trust_region_step(
-    jac: &DMatrix<f64>,
-    r: &DVector<f64>,
-    free: &[bool],
-    diag: &[f64],
-    delta: f64,
-) -> Option<Vec<f64>> {
-    let p = jac.ncols();
-    let idx: Vec<usize> = (0..p).filter(|&j| free[j]).collect();
-    let mut step = vec![0.0; p];
-    if idx.is_empty() {
-        return Some(step);
-    }
-    let n = jac.nrows();
-    let k = idx.len();
-    let a = DMatrix::from_fn(n, k, |i, c| jac[(i, idx[c])] / diag[idx[c]]);
-    let svd = a.try_svd(true, true, f64::EPSILON, 10_000)?;
-    let u = svd.u.as_ref()?;
-    let vt = svd.v_t.as_ref()?;
-    let sv = &svd.singular_values;
-    let smax = sv.iter().copied().fold(0.0, f64::max);
-    let beta = u.tr_mul(r);
-    // Only singular values above the threshold carry the step (pseudo-inverse for λ = 0).
-    let kept: Vec<(usize, f64, f64)> = (0..sv.len())
-        .filter(|&i| sv[i] > SVD_RTOL * smax * (n.max(k) as f64))
-        .map(|i| (i, sv[i], beta[i]))
-        .collect();
-    let coeff_norm = |lambda: f64| -> (f64, f64) {
-        // ‖z(λ)‖ and d‖z‖/dλ.
-        let mut sq = 0.0;
-        let mut dsq = 0.0;
-        for &(_, s, b) in &kept {
-            let den = s * s + lambda;
-            let c = s * b / den;
-            sq += c * c;
-            dsq += -2.0 * c * c / den;
-        }
-        let norm = sq.sqrt();
-        let dnorm = if norm > 0.0 { 0.5 * dsq / norm } else { 0.0 };
-        (norm, dnorm)
-    };
-    let (gn_norm, _) = coeff_norm(0.0);
-    let mut lambda = 0.0;
-    if gn_norm > delta {
-        let grad_norm = kept
-            .iter()
-            .map(|&(_, s, b)| (s * b) * (s * b))
-            .sum::<f64>()
-            .sqrt();
-        let (mut lo, mut hi) = (0.0, grad_norm / delta);
-        let mut lam = 0.0;
-        for _ in 0..100 {
-            let (norm, dnorm) = coeff_norm(lam);
-            if (norm - delta).abs() <= 0.1 * delta {
-                break;
-            }
-            if norm > delta {
-                lo = lam;
-            } else {
-                hi = lam;
-            }
-            // Newton on 1/Δ − 1/‖z(λ)‖ (Moré 1978 §5), bisection when it leaves the bracket.
-            let newton = if dnorm < 0.0 {
-                lam - (norm - delta) * norm / (delta * dnorm)
-            } else {
-                f64::NAN
-            };
-            lam = if newton > lo && newton < hi {
-                newton
-            } else {
-                0.5 * (lo + hi)
-            };
-        }
-        lambda = lam;
-    }
-    for c in 0..k {
-        let mut z = 0.0;
-        for &(i, s, b) in &kept {
-            z -= vt[(i, c)] * s * b / (s * s + lambda);
-        }
-        step[idx[c]] = z / diag[idx[c]];
-    }
-    Some(step)
 }
 
 #[cfg(test)]
