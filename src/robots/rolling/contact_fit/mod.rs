@@ -56,6 +56,9 @@
 //! `objective` holds the tracks and `F`, `search` the multistart Nelder–Mead that [`fit`]
 //! runs, `profiles` the noise floor, the profiles and their indifference ranges, and
 //! `outcome` the result and its JSON.
+//!
+//! [`normalised_frechet`]: crate::metrics::normalised_frechet
+//! [`Prepared::run`]: crate::robots::rolling::model::simulate::Prepared::run
 
 mod objective;
 mod outcome;
