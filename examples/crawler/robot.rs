@@ -14,7 +14,8 @@ use sorofit::data::Kind;
 use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
 use sorofit::io::{self, csv::Rows};
-use sorofit::optimise::{search, Problem, Quantity};
+use sorofit::optimise::search::{self, Point, Space, Var};
+use sorofit::optimise::{Problem, Quantity};
 use sorofit::params::{ParamSet, ParamSpec};
 use sorofit::robot::{
     self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
@@ -449,35 +450,42 @@ pub fn optimise(
     let limits = Limits::from_problem(problem)?;
     let model = model::Crawler::from_params(&problem.params)?;
     let f_qs = model.natural_frequency() / 3.0;
-    let lo = [limits.pressure.0, limits.frequency.0, limits.duty.0];
-    let hi = [limits.pressure.1, limits.frequency.1, limits.duty.1];
-    let objective = |x: [f64; 3]| -> Result<(f64, f64)> {
-        let d = Drive::new(x[0], x[1], x[2])?;
+    let space = Space::new(vec![
+        Var::new("pressure", limits.pressure),
+        Var::new("frequency", limits.frequency),
+        Var::new("duty", limits.duty),
+    ]);
+    let drive_at = |x: &Point| Drive::new(x.get("pressure")?, x.get("frequency")?, x.get("duty")?);
+    let objective = |x: &Point| -> Result<(f64, f64)> {
+        let d = drive_at(x)?;
         // Violation in Hz above the quasi-static ceiling: weighed at 1e3 a unit by the search.
-        Ok((model.steady_speed(&d), (x[1] - f_qs).max(0.0)))
+        Ok((model.steady_speed(&d), (d.frequency - f_qs).max(0.0)))
     };
-    let grid = [11, ((hi[1] - lo[1]) / 0.1).round() as usize + 1, 5];
+    let (flo, fhi) = limits.frequency;
+    let grid = [11, ((fhi - flo) / 0.1).round() as usize + 1, 5];
     let found =
-        search::maximise(lo, hi, grid, &objective, progress).map_err(|e| Error::Config {
+        search::maximise(&space, grid, &objective, progress).map_err(|e| Error::Config {
             path: problem.path.clone(),
             key: "limits".into(),
             message: e.to_string(),
         })?;
-    let x = found.x;
-    let drive = Drive::new(x[0], x[1], x[2])?;
+    let drive = drive_at(&found.x)?;
     let (params_source, stderr, warnings) =
         problem.propagate(&|q| Ok(model::Crawler::from_params(q)?.steady_speed(&drive)))?;
     let tol = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b.abs().max(1e-12);
     let mut active = Vec::new();
-    if tol(x[0], hi[0]) {
+    if tol(drive.pressure, limits.pressure.1) {
         active.push("pressure_max".to_string());
     }
-    for (i, name) in [(1, "frequency"), (2, "duty")] {
-        if hi[i] > lo[i] && (tol(x[i], lo[i]) || tol(x[i], hi[i])) {
+    for (name, (lo, hi), x) in [
+        ("frequency", limits.frequency, drive.frequency),
+        ("duty", limits.duty, drive.duty),
+    ] {
+        if hi > lo && (tol(x, lo) || tol(x, hi)) {
             active.push(name.to_string());
         }
     }
-    if x[1] >= f_qs * (1.0 - 1e-3) {
+    if drive.frequency >= f_qs * (1.0 - 1e-3) {
         active.push("quasi-static ceiling".to_string());
     }
     let out = CrawlerOptimum {
@@ -485,9 +493,9 @@ pub fn optimise(
         model: problem.model.to_string(),
         objective: problem.objective.clone(),
         schedule: Schedule {
-            pressure: Quantity::new(x[0] / 1e3, "kPa"),
-            frequency: Quantity::new(x[1], "Hz"),
-            duty: Quantity::new(x[2], "–"),
+            pressure: Quantity::new(drive.pressure / 1e3, "kPa"),
+            frequency: Quantity::new(drive.frequency, "Hz"),
+            duty: Quantity::new(drive.duty, "–"),
         },
         predicted: Predicted {
             speed: Quantity {
@@ -498,9 +506,9 @@ pub fn optimise(
             stride: Quantity::new(model.steady_stride(&drive) * 1e3, "mm"),
         },
         limits: LimitsOut {
-            pressure_kpa: [lo[0] / 1e3, hi[0] / 1e3],
-            frequency_hz: [lo[1], hi[1]],
-            duty: [lo[2], hi[2]],
+            pressure_kpa: [limits.pressure.0 / 1e3, limits.pressure.1 / 1e3],
+            frequency_hz: [limits.frequency.0, limits.frequency.1],
+            duty: [limits.duty.0, limits.duty.1],
         },
         quasi_static_max_hz: f_qs,
         active_limits: active,

@@ -30,8 +30,11 @@
 //! - [`rolling`]: the five phase durations and two pressures of the paper's schedule structure,
 //!   for the fastest level roll (`speed`) or the steepest slope that still rolls (`slope`).
 //!
+//! Every robot's answer has one shape, [`OptResult`]: the drive found and its prediction as
+//! named quantities, and the robot's own extras.
+//!
 //! The inchworm and the snake are searched by [`search::maximise`]: a parallel grid over three
-//! schedule variables (the speed map the reports draw), then Nelder–Mead from the best grid
+//! named drive variables (the speed map the reports draw), then Nelder–Mead from the best grid
 //! points. The rolling robot cannot afford a grid (each evaluation solves a new deformation
 //! table), so it takes a seeded Latin-hypercube design and parallel Nelder–Mead chains on a small
 //! budget ([`rolling::search`]). For the inchworm and the snake, [`Problem::propagate`] gives the
@@ -39,7 +42,10 @@
 //! (model defaults); the rolling robot's answers carry no uncertainty (each perturbed parameter
 //! would need new deformation tables) and say that too.
 
+pub mod result;
 pub mod search;
+
+pub use result::{After, Named, OptResult};
 
 use std::path::{Path, PathBuf};
 

@@ -157,15 +157,17 @@ impl Robot for Inchworm {
             optimum,
             search,
             summary: |opt| {
-                let s = &opt.predicted.speed;
+                let (d, p) = (&opt.schedule, &opt.predicted);
+                let s = p.get("speed");
                 format!(
                     "{:.2} kV, {:.2} Hz, duty {:.2}: {:.1}{} mm/s, {:.1} mW",
-                    opt.schedule.voltage.value,
-                    opt.schedule.frequency.value,
-                    opt.schedule.duty.value,
-                    s.value,
-                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                    opt.predicted.power.value
+                    d.value("voltage"),
+                    d.value("frequency"),
+                    d.value("duty"),
+                    p.value("speed"),
+                    s.and_then(|s| s.stderr)
+                        .map_or(String::new(), |e| format!(" ± {e:.1}")),
+                    p.value("power")
                 )
             },
             draw: report_optimum::optimum_report,

@@ -7,10 +7,12 @@
 //! with C the `capacitance` parameter). The predicted speed's standard error is propagated from the fit's covariance by
 //! the delta method ([`crate::fit::propagate`]).
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::optimise::{search, OptProvenance, Problem, Quantity};
+use crate::optimise::search::{self, Point, Space, Var};
+use crate::optimise::{After, Named, OptResult, Problem, Quantity};
 use crate::robots::inchworm::model::{Drive, Inchworm};
 
 /// The search box, SI.
@@ -91,82 +93,29 @@ impl Limits {
         })
     }
 
-    fn lo(&self) -> [f64; 3] {
-        [self.voltage.0, self.frequency.0, self.duty.0]
+    /// The box searched, SI, in the grid's order: voltage, frequency, duty.
+    fn space(&self) -> Space {
+        Space::new(vec![
+            Var::new("voltage", self.voltage),
+            Var::new("frequency", self.frequency),
+            Var::new("duty", self.duty),
+        ])
     }
-    fn hi(&self) -> [f64; 3] {
-        [self.voltage.1, self.frequency.1, self.duty.1]
-    }
 }
 
-/// The optimiser's answer, as written to JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct InchwormOptimum {
-    /// Problem name.
-    pub name: String,
-    /// Model name.
-    pub model: String,
-    /// What was maximised.
-    pub objective: String,
-    /// The best drive found.
-    pub schedule: Schedule,
-    /// Its predicted performance.
-    pub predicted: Predicted,
-    /// The limits searched within (in the units of the problem file).
-    pub limits: LimitsOut,
-    /// Limits the optimum presses against.
-    pub active_limits: Vec<String>,
-    /// Where the parameters came from (`defaults` or the fit's path).
-    pub params_source: String,
-    /// Model evaluations used.
-    pub evaluations: usize,
-    /// What the reader should doubt.
-    pub warnings: Vec<String>,
-    /// Inputs.
-    pub provenance: OptProvenance,
-    /// Wall time.
-    pub elapsed_s: f64,
+/// The limits in file units, as the JSON echoes them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+struct LimitsOut {
+    voltage_kv: [f64; 2],
+    frequency_hz: [f64; 2],
+    duty: [f64; 2],
+    power_max_mw: Option<f64>,
 }
 
-/// The schedule variables, with units.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Schedule {
-    /// Amplitude of the unipolar square wave.
-    pub voltage: Quantity,
-    /// Drive frequency.
-    pub frequency: Quantity,
-    /// Fraction of the period the voltage is on.
-    pub duty: Quantity,
-}
-
-/// Predicted performance at the optimum.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Predicted {
-    /// Steady speed (± from the fit's covariance).
-    pub speed: Quantity,
-    /// Electrical power C·V²·f.
-    pub power: Quantity,
-    /// Energy per cycle C·V².
-    pub energy_per_cycle: Quantity,
-}
-
-/// The limits in file units.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LimitsOut {
-    /// kV.
-    pub voltage_kv: [f64; 2],
-    /// Hz.
-    pub frequency_hz: [f64; 2],
-    /// –.
-    pub duty: [f64; 2],
-    /// mW.
-    pub power_max_mw: Option<f64>,
-}
-
-/// What the report needs besides the JSON.
+/// What the report draws besides the JSON, computed here so that the report only draws.
 #[derive(Debug, Clone)]
 pub struct Search {
-    /// The fitted/default model.
+    /// The fitted/default model (its capacitance labels the power cap).
     pub model: Inchworm,
     /// The limits.
     pub limits: Limits,
@@ -175,46 +124,52 @@ pub struct Search {
     /// Grid voltages (V) and frequencies (Hz) and the speed map (m/s, NaN where infeasible) at the
     /// best duty: `map[iv][if]`.
     pub grid: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+    /// Frequencies (Hz) of the line through the optimum: 81 across the frequency range.
+    pub line: Vec<f64>,
+    /// Steady speed (mm/s) along `line` at the optimum's voltage and duty.
+    pub at_optimum: Vec<f64>,
+    /// The same at the supply's top voltage, when it is not the optimum's (by more than 1 V).
+    pub at_supply_limit: Option<Vec<f64>>,
 }
 
 /// Finds the fastest drive for `problem`.
 ///
 /// # Errors
 /// Limit and model errors; [`Error::Config`] when no grid point satisfies the power cap.
-pub fn optimise(
-    problem: &Problem,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<(InchwormOptimum, Search)> {
+pub fn optimise(problem: &Problem, progress: &(dyn Fn(u64) + Sync)) -> Result<(OptResult, Search)> {
     let start = std::time::Instant::now();
     let limits = Limits::from_problem(problem)?;
     let model = Inchworm::from_params(&problem.params)?;
-    let (lo, hi) = (limits.lo(), limits.hi());
-    let objective = |x: [f64; 3]| -> Result<(f64, f64)> {
-        let d = Drive::new(x[0], x[1], x[2])?;
+    let space = limits.space();
+    let drive_at = |x: &Point| Drive::new(x.get("voltage")?, x.get("frequency")?, x.get("duty")?);
+    let objective = |x: &Point| -> Result<(f64, f64)> {
+        let d = drive_at(x)?;
         let over = limits
             .power_max
             .map_or(0.0, |pm| (model.power(&d) - pm).max(0.0));
         // The violation in W: the search weighs it at 1e3 a unit, so 1 mW over costs 1 m/s.
         Ok((model.steady_speed(&d)?, over))
     };
-    let grid = [9, ((hi[1] - lo[1]) / 0.5).round() as usize + 1, 5];
+    let (flo, fhi) = limits.frequency;
+    let grid = [9, ((fhi - flo) / 0.5).round() as usize + 1, 5];
     let found =
-        search::maximise(lo, hi, grid, &objective, progress).map_err(|e| Error::Config {
+        search::maximise(&space, grid, &objective, progress).map_err(|e| Error::Config {
             path: problem.path.clone(),
             key: "limits".into(),
             message: e.to_string(),
         })?;
-    let (x, speed) = (found.x, found.value);
-    let drive = Drive::new(x[0], x[1], x[2])?;
+    let (x, speed) = (&found.x, found.value);
+    let drive = drive_at(x)?;
     let (params_source, stderr, warnings) =
         problem.propagate(&|q| Inchworm::from_params(q)?.steady_speed(&drive))?;
     let mut active = Vec::new();
     let tol = |a: f64, b: f64| (a - b).abs() <= 1e-3 * b.abs().max(1e-12);
-    if tol(x[0], hi[0]) {
+    if tol(x.get("voltage")?, limits.voltage.1) {
         active.push("voltage_max".to_string());
     }
-    for (i, name) in [(1, "frequency"), (2, "duty")] {
-        if hi[i] > lo[i] && (tol(x[i], lo[i]) || tol(x[i], hi[i])) {
+    for name in ["frequency", "duty"] {
+        let (v, xi) = (space.var(name)?, x.get(name)?);
+        if v.hi > v.lo && (tol(xi, v.lo) || tol(xi, v.hi)) {
             active.push(name.to_string());
         }
     }
@@ -224,51 +179,79 @@ pub fn optimise(
         }
     }
     let power = model.power(&drive);
-    let out = InchwormOptimum {
-        name: problem.name.clone(),
-        model: problem.model.to_string(),
-        objective: problem.objective.clone(),
-        schedule: Schedule {
-            voltage: Quantity::new(x[0] / 1e3, "kV"),
-            frequency: Quantity::new(x[1], "Hz"),
-            duty: Quantity::new(x[2], "–"),
-        },
-        predicted: Predicted {
-            speed: Quantity {
-                value: speed * 1e3,
-                unit: "mm/s".into(),
-                stderr: stderr.map(|s| s * 1e3),
-            },
-            power: Quantity::new(power * 1e3, "mW"),
-            energy_per_cycle: Quantity::new(power / x[1] * 1e3, "mJ"),
-        },
-        limits: LimitsOut {
-            voltage_kv: [lo[0] / 1e3, hi[0] / 1e3],
-            frequency_hz: [lo[1], hi[1]],
-            duty: [lo[2], hi[2]],
-            power_max_mw: limits.power_max.map(|p| p * 1e3),
-        },
-        active_limits: active,
-        params_source,
-        evaluations: found.evaluations,
-        warnings,
-        provenance: OptProvenance {
-            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
-            config_sha256: problem.sha256.clone(),
-        },
-        elapsed_s: start.elapsed().as_secs_f64(),
+    let (voltage, frequency, duty) = (x.get("voltage")?, x.get("frequency")?, x.get("duty")?);
+    let mut out = OptResult::new(
+        problem,
+        Named::new()
+            .with("voltage", Quantity::new(voltage / 1e3, "kV"))
+            .with("frequency", Quantity::new(frequency, "Hz"))
+            .with("duty", Quantity::new(duty, "–")),
+        Named::new()
+            .with(
+                "speed",
+                Quantity {
+                    value: speed * 1e3,
+                    unit: "mm/s".into(),
+                    stderr: stderr.map(|s| s * 1e3),
+                },
+            )
+            .with("power", Quantity::new(power * 1e3, "mW"))
+            .with(
+                "energy_per_cycle",
+                Quantity::new(power / frequency * 1e3, "mJ"),
+            ),
+    );
+    let echo = LimitsOut {
+        voltage_kv: [limits.voltage.0 / 1e3, limits.voltage.1 / 1e3],
+        frequency_hz: [limits.frequency.0, limits.frequency.1],
+        duty: [limits.duty.0, limits.duty.1],
+        power_max_mw: limits.power_max.map(|p| p * 1e3),
     };
+    out.extra(
+        After::Predicted,
+        "limits",
+        serde_json::to_value(echo).map_err(|e| Error::Invalid(e.to_string()))?,
+    );
+    out.active_limits = active;
+    out.params_source = params_source;
+    out.evaluations = found.evaluations;
+    out.warnings = warnings;
+    out.elapsed_s = start.elapsed().as_secs_f64();
+    // The curves the report draws: speed against frequency through the optimum.
+    let line: Vec<f64> = (0..=80)
+        .map(|i| flo + (fhi - flo) * i as f64 / 80.0)
+        .collect();
+    let curve = |v: f64| -> Result<Vec<f64>> {
+        line.par_iter()
+            .map(|&f| {
+                model
+                    .steady_speed(&Drive::new(v, f, drive.duty)?)
+                    .map(|s| s * 1e3)
+            })
+            .collect()
+    };
+    let at_optimum = curve(drive.voltage)?;
+    let vmax = limits.voltage.1;
+    let at_supply_limit = if (vmax - drive.voltage).abs() > 1.0 {
+        Some(curve(vmax)?)
+    } else {
+        None
+    };
+    let grid = (
+        found.axes[0].clone(),
+        found.axes[1].clone(),
+        found.slice01(),
+    );
     Ok((
         out,
         Search {
             model,
             limits,
             best: drive,
-            grid: (
-                found.axes[0].clone(),
-                found.axes[1].clone(),
-                found.slice01(),
-            ),
+            grid,
+            line,
+            at_optimum,
+            at_supply_limit,
         },
     ))
 }

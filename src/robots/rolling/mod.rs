@@ -279,13 +279,12 @@ impl Robot for Rolling {
                 format!(
                     "{:.2} s cycle, p1 {:.3} MPa, p2 {:.3} MPa: {:.1} mm/s level ({:.1} mm \
                      stride){}",
-                    s.period.value,
-                    s.p1.value,
-                    s.p2.value,
-                    p.speed.value,
-                    p.level_stride.value,
-                    p.max_slope
-                        .as_ref()
+                    s.value("period"),
+                    s.value("p1"),
+                    s.value("p2"),
+                    p.value("speed"),
+                    p.value("level_stride"),
+                    p.get("max_slope")
                         .map_or(String::new(), |m| format!(", rolls up to {:.2}°", m.value))
                 )
             },

@@ -12,14 +12,12 @@
 use std::path::Path;
 
 use crate::error::Result;
-use crate::optimise::Problem;
+use crate::optimise::{Named, OptResult, Problem, Quantity};
 use crate::report::parts::{chart, optimum_page, series, write_svg, H, W};
 use crate::report::{chart_svg, Chart, SeriesKind};
 use crate::robots::rolling::model::simulate::{Prepared, Trajectory};
 use crate::robots::rolling::model::{mass_properties, Point};
-use crate::robots::rolling::optimise::{
-    Goal, Performance, RollingOptimum, RollingSearch, SweepPoint, PAPER_REPORTED,
-};
+use crate::robots::rolling::optimise::{Goal, RollingSearch, SweepPoint, PAPER_REPORTED};
 
 /// Panel pitch of the snapshot figure (mm): wide enough for a 200-mm triangle lying on an edge.
 const PANEL_W: f64 = 320.0;
@@ -115,24 +113,25 @@ fn snapshots(prep: &Prepared, run: &Trajectory, which: &str) -> Result<String> {
     chart_svg(&c, W, 560)
 }
 
-fn track_charts(opt: &RollingOptimum, search: &RollingSearch) -> (Chart, Chart) {
+fn track_charts(opt: &OptResult, search: &RollingSearch) -> (Chart, Chart) {
     let (best, paper) = &search.tracks;
-    let label = |what: &str, p: &Performance, period: f64| {
+    let label = |what: &str, p: &Named, period: f64| {
         format!(
             "{what}: {period:.2} s cycle, {:.1} mm stride, {:.1} mm/s",
-            p.level_stride.value, p.speed.value
+            p.value("level_stride"),
+            p.value("speed")
         )
     };
-    let lb = label("optimum", &opt.predicted, opt.schedule.period.value);
+    let lb = label("optimum", &opt.predicted, opt.schedule.value("period"));
     let lp = label(
         "paper schedule",
-        &opt.paper,
-        opt.paper_schedule.period.value,
+        &search.paper_predicted,
+        search.paper_schedule.value("period"),
     );
     let mut xy = chart(
         &format!(
             "Level CoM track over {} cycle(s): optimum and paper schedule",
-            opt.cycles
+            search.limits.cycles
         ),
         "x [mm]",
         "CoM height [mm]",
@@ -208,46 +207,47 @@ fn stride_at(sweep: &[SweepPoint], deg: f64) -> Option<f64> {
         .map(|p| p.stride_mm)
 }
 
-/// The sentence stating the slope discrepancy between this model and the paper, with numbers.
-pub(crate) fn discrepancy(paper: &Performance) -> String {
+/// The sentence stating the slope discrepancy between this model and the paper, with numbers:
+/// from the paper schedule's performance `paper` and its slope sweep.
+pub(crate) fn discrepancy(paper: &Named, sweep: &[SweepPoint]) -> String {
     let (r_level, r_8, r_max) = PAPER_REPORTED;
     let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.1} mm"));
     let max = paper
-        .sweep_max_slope
-        .as_ref()
+        .get("sweep_max_slope")
         .map_or("does not roll on level ground".to_string(), |m| {
             format!("keeps rolling up to {:.0}°", m.value)
         });
     format!(
         "Slope discrepancy: with the paper's schedule this model strides {} on level ground \
          (paper: {:.0} mm), {} on 8° (paper: {:.0} mm) and {max} (paper: {:.0}°, 9° fails).",
-        fmt(stride_at(&paper.sweep, 0.0)),
+        fmt(stride_at(sweep, 0.0)),
         r_level * 1e3,
-        fmt(stride_at(&paper.sweep, 8.0)),
+        fmt(stride_at(sweep, 8.0)),
         r_8 * 1e3,
         r_max.to_degrees()
     )
 }
 
-fn sweep_chart(opt: &RollingOptimum) -> Chart {
+fn sweep_chart(search: &RollingSearch) -> Chart {
     let mut c = chart(
         "Slope sweep: first-cycle stride against slope",
         "slope [°]",
         "stride [mm]",
     );
-    for (i, (p, what)) in [(&opt.predicted, "optimum"), (&opt.paper, "paper schedule")]
+    let (best, paper) = &search.sweeps;
+    for (i, (sweep, what)) in [(best, "optimum"), (paper, "paper schedule")]
         .into_iter()
         .enumerate()
     {
         let (rolled, failed): (Vec<&SweepPoint>, Vec<&SweepPoint>) =
-            p.sweep.iter().partition(|s| s.rolled);
+            sweep.iter().partition(|s| s.rolled);
         // NaN where a slope does not roll, so the line breaks there instead of bridging it.
         c.series.push(series(
             format!("{what} (this model): rolls"),
             i,
             SeriesKind::Line {
-                x: p.sweep.iter().map(|s| s.slope_deg).collect(),
-                y: p.sweep
+                x: sweep.iter().map(|s| s.slope_deg).collect(),
+                y: sweep
                     .iter()
                     .map(|s| if s.rolled { s.stride_mm } else { f64::NAN })
                     .collect(),
@@ -292,7 +292,7 @@ fn sweep_chart(opt: &RollingOptimum) -> Chart {
             dashed: true,
         },
     ));
-    c.note = Some(discrepancy(&opt.paper));
+    c.note = Some(discrepancy(&search.paper_predicted, paper));
     c
 }
 
@@ -302,7 +302,7 @@ fn sweep_chart(opt: &RollingOptimum) -> Chart {
 /// Chart errors; [`crate::Error::Io`] for the files.
 pub fn optimum_report(
     problem: &Problem,
-    opt: &RollingOptimum,
+    opt: &OptResult,
     search: &RollingSearch,
     dir: &Path,
 ) -> Result<()> {
@@ -319,7 +319,7 @@ pub fn optimum_report(
     write_svg(
         dir,
         "slope_sweep.svg",
-        &chart_svg(&sweep_chart(opt), W, H)?,
+        &chart_svg(&sweep_chart(search), W, H)?,
         &mut figures,
     )?;
     write_svg(
@@ -335,58 +335,57 @@ pub fn optimum_report(
         &mut figures,
     )?;
 
-    let s = &opt.schedule;
-    let ps = &opt.paper_schedule;
-    let both = |a: &crate::optimise::Quantity, b: &crate::optimise::Quantity, d: usize| {
-        format!("{:.d$} {} (paper {:.d$})", a.value, a.unit, b.value)
+    let (s, ps) = (&opt.schedule, &search.paper_schedule);
+    let (p, q) = (&opt.predicted, &search.paper_predicted);
+    let missing = || Quantity::new(f64::NAN, "");
+    let both = |a: &Named, b: &Named, name: &str, d: usize| {
+        let (a, b) = (a.get(name).unwrap_or_else(missing), b.value(name));
+        format!("{:.d$} {} (paper {b:.d$})", a.value, a.unit)
     };
-    let (p, q) = (&opt.predicted, &opt.paper);
-    let slope = |x: &Performance| {
-        x.sweep_max_slope
-            .as_ref()
+    let slope = |x: &Named| {
+        x.get("sweep_max_slope")
             .map_or("does not roll".to_string(), |m| format!("{:.0}°", m.value))
     };
-    let mut rows = vec![
-        vec!["stiffen edge 1".into(), both(&s.stiffen, &ps.stiffen, 3)],
-        vec!["bend edge 2".into(), both(&s.bend, &ps.bend, 3)],
-        vec!["hold".into(), both(&s.hold, &ps.hold, 3)],
-        vec![
-            "release edge 2".into(),
-            both(&s.release_bend, &ps.release_bend, 3),
-        ],
-        vec![
-            "release edge 1".into(),
-            both(&s.release_stiffen, &ps.release_stiffen, 3),
-        ],
-        vec!["cycle".into(), both(&s.period, &ps.period, 3)],
-        vec!["p1".into(), both(&s.p1, &ps.p1, 4)],
-        vec!["p2".into(), both(&s.p2, &ps.p2, 4)],
-        vec!["level speed".into(), both(&p.speed, &q.speed, 2)],
-        vec![
-            "level stride".into(),
-            both(&p.level_stride, &q.level_stride, 1),
-        ],
-        vec![
-            "rolls up to (sweep)".into(),
-            format!("{} (paper schedule {})", slope(p), slope(q)),
-        ],
-    ];
-    if search.goal == Goal::Slope {
-        if let (Some(a), Some(b)) = (&p.max_slope, &q.max_slope) {
-            rows.push(vec!["max slope (bisection)".into(), both(a, b, 2)]);
-        }
+    let mut rows: Vec<Vec<String>> = [
+        ("stiffen edge 1", "stiffen", 3),
+        ("bend edge 2", "bend", 3),
+        ("hold", "hold", 3),
+        ("release edge 2", "release_bend", 3),
+        ("release edge 1", "release_stiffen", 3),
+        ("cycle", "period", 3),
+        ("p1", "p1", 4),
+        ("p2", "p2", 4),
+    ]
+    .iter()
+    .map(|&(label, name, d)| vec![label.into(), both(s, ps, name, d)])
+    .collect();
+    rows.push(vec!["level speed".into(), both(p, q, "speed", 2)]);
+    rows.push(vec!["level stride".into(), both(p, q, "level_stride", 1)]);
+    rows.push(vec![
+        "rolls up to (sweep)".into(),
+        format!("{} (paper schedule {})", slope(p), slope(q)),
+    ]);
+    if search.goal == Goal::Slope && p.get("max_slope").is_some() && q.get("max_slope").is_some() {
+        rows.push(vec![
+            "max slope (bisection)".into(),
+            both(p, q, "max_slope", 2),
+        ]);
     }
     rows.push(vec![
         "evaluations".into(),
         format!(
             "{} ({} failed), {} cycle(s) each, {:.0} s",
-            opt.evaluations, opt.failed_evaluations, opt.cycles, opt.elapsed_s
+            opt.evaluations,
+            opt.get_extra("failed_evaluations")
+                .map_or(0, |v| v.as_u64().unwrap_or(0)),
+            search.limits.cycles,
+            opt.elapsed_s
         ),
     ]);
     rows.push(vec!["active limits".into(), opt.active_limits.join(", ")]);
     rows.push(vec!["parameters".into(), opt.params_source.clone()]);
     let mut warnings = opt.warnings.clone();
-    warnings.push(discrepancy(&opt.paper));
+    warnings.push(discrepancy(&search.paper_predicted, &search.sweeps.1));
     let what = match search.goal {
         Goal::Speed => "fastest level roll within the limits",
         Goal::Slope => "steepest slope that still rolls within the limits",
@@ -439,21 +438,13 @@ mod tests {
             turn_deg: -120.0,
             rolled,
         };
-        let perf = Performance {
-            objective: crate::optimise::Quantity::new(1.0, "mm/s"),
-            speed: crate::optimise::Quantity::new(21.2, "mm/s"),
-            level_stride: crate::optimise::Quantity::new(106.2, "mm"),
-            rolled: true,
-            max_slope: None,
-            stride_at_max_slope: None,
-            sweep_max_slope: Some(crate::optimise::Quantity::new(12.0, "deg")),
-            sweep: vec![
-                pt(0.0, 106.2, true),
-                pt(8.0, 23.1, true),
-                pt(13.0, -5.0, false),
-            ],
-        };
-        let s = discrepancy(&perf);
+        let perf = Named::new().with("sweep_max_slope", Quantity::new(12.0, "deg"));
+        let sweep = [
+            pt(0.0, 106.2, true),
+            pt(8.0, 23.1, true),
+            pt(13.0, -5.0, false),
+        ];
+        let s = discrepancy(&perf, &sweep);
         for needle in [
             "106.2 mm",
             "23.1 mm on 8°",

@@ -172,15 +172,17 @@ impl Robot for Snake {
             optimum,
             search,
             summary: |opt| {
-                let s = &opt.predicted.speed;
+                let (d, p) = (&opt.schedule, &opt.predicted);
+                let s = p.get("speed");
                 format!(
                     "{:.3} Hz, {:.2} psi, lag {:.2} rad: {:.1}{} mm/s, drift {:.3} rad",
-                    opt.schedule.frequency.value,
-                    opt.schedule.pressure.value,
-                    opt.schedule.phase_lag.value,
-                    s.value,
-                    s.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
-                    opt.predicted.heading_drift.value
+                    d.value("frequency"),
+                    d.value("pressure"),
+                    d.value("phase_lag"),
+                    p.value("speed"),
+                    s.and_then(|s| s.stderr)
+                        .map_or(String::new(), |e| format!(" ± {e:.1}")),
+                    p.value("heading_drift")
                 )
             },
             draw: report_optimum::optimum_report,

@@ -9,10 +9,12 @@
 //! each of 5 phase lags, in parallel); the speed's standard error comes from the fit's covariance
 //! ([`crate::fit::propagate`]).
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::optimise::{search, Problem, Quantity};
+use crate::optimise::search::{self, Point, Space, Var};
+use crate::optimise::{Named, OptResult, Problem, Quantity};
 use crate::robots::snake::model::{Gait, Snake, PSI};
 
 /// The search box (SI) and the run.
@@ -94,57 +96,18 @@ impl Limits {
     }
 }
 
-/// The optimiser's answer, as written to JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SnakeOptimum {
-    /// Problem name.
-    pub name: String,
-    /// Model name.
-    pub model: String,
-    /// What was maximised.
-    pub objective: String,
-    /// The best gait: `frequency` Hz, `pressure` psi, `phase_lag` rad.
-    pub schedule: SnakeSchedule,
-    /// Predicted performance: `speed` mm/s (± from the fit), `heading_drift` rad,
-    /// `body_lengths_per_s`.
-    pub predicted: SnakePredicted,
-    /// Limits the optimum presses against.
-    pub active_limits: Vec<String>,
-    /// Where the parameters came from.
-    pub params_source: String,
-    /// Model evaluations used.
-    pub evaluations: usize,
-    /// What the reader should doubt.
-    pub warnings: Vec<String>,
-    /// SHA-256 of the problem file and sorofit's version.
-    pub provenance: crate::optimise::OptProvenance,
-    /// Wall time.
-    pub elapsed_s: f64,
+impl Limits {
+    /// The box searched, SI, in the grid's order: frequency, pressure, phase lag.
+    fn space(&self) -> Space {
+        Space::new(vec![
+            Var::new("frequency", self.frequency),
+            Var::new("pressure", self.pressure),
+            Var::new("phase_lag", self.phase_lag),
+        ])
+    }
 }
 
-/// The gait variables, with units.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SnakeSchedule {
-    /// Undulation frequency.
-    pub frequency: Quantity,
-    /// Valve pressure.
-    pub pressure: Quantity,
-    /// Phase lag between neighbouring segments.
-    pub phase_lag: Quantity,
-}
-
-/// Predicted performance of the best gait.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SnakePredicted {
-    /// Mean CoM speed over the run.
-    pub speed: Quantity,
-    /// |heading| at the end of the run.
-    pub heading_drift: Quantity,
-    /// Speed in body lengths (N·l2 + 2·N·l1) per second.
-    pub body_lengths_per_s: Quantity,
-}
-
-/// What the report needs besides the JSON.
+/// What the report draws besides the JSON, computed here so that the report only draws.
 #[derive(Debug, Clone)]
 pub struct SnakeSearch {
     /// The model searched.
@@ -156,6 +119,10 @@ pub struct SnakeSearch {
     /// Frequencies (Hz), pressures (Pa), speeds (m/s, NaN where the heading drifts too far) at
     /// the best phase lag: `map[if][ip]`.
     pub map: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+    /// Frequencies (Hz) of the line through the optimum: 31 across the frequency range.
+    pub line: Vec<f64>,
+    /// Mean speed (mm/s) along `line` at the optimum's pressure and phase lag.
+    pub at_optimum: Vec<f64>,
 }
 
 /// Finds the fastest straight gait for `problem`.
@@ -165,39 +132,40 @@ pub struct SnakeSearch {
 pub fn optimise(
     problem: &Problem,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(SnakeOptimum, SnakeSearch)> {
+) -> Result<(OptResult, SnakeSearch)> {
     let start = std::time::Instant::now();
     let limits = Limits::from_problem(problem)?;
     let model = Snake::from_params(&problem.params)?;
-    let run = |x: [f64; 3]| -> Result<(f64, f64)> {
-        let gait = Gait::new(x[1], x[0], x[2])?;
+    let space = limits.space();
+    let gait_at =
+        |x: &Point| Gait::new(x.get("pressure")?, x.get("frequency")?, x.get("phase_lag")?);
+    let run = |x: &Point| -> Result<(f64, f64)> {
+        let gait = gait_at(x)?;
         let r = model.simulate(&gait, limits.duration, limits.duration)?;
         let drift = r.heading.last().copied().unwrap_or(0.0).abs();
         Ok((r.mean_speed, drift))
     };
-    let objective = |x: [f64; 3]| -> Result<(f64, f64)> {
+    let objective = |x: &Point| -> Result<(f64, f64)> {
         let (v, drift) = run(x)?;
         Ok((v, (drift - limits.heading_drift_max).max(0.0)))
     };
-    let lo = [limits.frequency.0, limits.pressure.0, limits.phase_lag.0];
-    let hi = [limits.frequency.1, limits.pressure.1, limits.phase_lag.1];
     let found =
-        search::maximise(lo, hi, [20, 20, 5], &objective, progress).map_err(|e| Error::Config {
+        search::maximise(&space, [20, 20, 5], &objective, progress).map_err(|e| Error::Config {
             path: problem.path.clone(),
             key: "limits.heading_drift_max".into(),
             message: e.to_string(),
         })?;
-    let x = found.x;
-    let best = Gait::new(x[1], x[0], x[2])?;
+    let x = &found.x;
+    let best = gait_at(x)?;
     let (speed, drift) = run(x)?;
     let (params_source, stderr, warnings) =
         problem.propagate(&|q| Snake::from_params(q)?.mean_speed(&best, limits.duration))?;
     let mut active = Vec::new();
     let near = |a: f64, b: f64, span: f64| (a - b).abs() <= 1e-3 * span.max(1e-12);
-    for (i, name) in ["frequency", "pressure", "phase_lag"].iter().enumerate() {
-        let span = hi[i] - lo[i];
-        if span > 0.0 && (near(x[i], lo[i], span) || near(x[i], hi[i], span)) {
-            active.push(name.to_string());
+    for v in space.vars() {
+        let (span, xi) = (v.hi - v.lo, x.get(v.name)?);
+        if span > 0.0 && (near(xi, v.lo, span) || near(xi, v.hi, span)) {
+            active.push(v.name.to_string());
         }
     }
     if drift >= limits.heading_drift_max * (1.0 - 1e-3) {
@@ -205,34 +173,45 @@ pub fn optimise(
     }
     let p = &problem.params;
     let length = p.get("n_links")? * (p.get("l2")? + 2.0 * p.get("l1")?);
-    let out = SnakeOptimum {
-        name: problem.name.clone(),
-        model: problem.model.to_string(),
-        objective: problem.objective.clone(),
-        schedule: SnakeSchedule {
-            frequency: Quantity::new(x[0], "Hz"),
-            pressure: Quantity::new(x[1] / PSI, "psi"),
-            phase_lag: Quantity::new(x[2], "rad"),
-        },
-        predicted: SnakePredicted {
-            speed: Quantity {
-                value: speed * 1e3,
-                unit: "mm/s".into(),
-                stderr: stderr.map(|s| s * 1e3),
-            },
-            heading_drift: Quantity::new(drift, "rad"),
-            body_lengths_per_s: Quantity::new(speed / length, "1/s"),
-        },
-        active_limits: active,
-        params_source,
-        evaluations: found.evaluations,
-        warnings,
-        provenance: crate::optimise::OptProvenance {
-            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
-            config_sha256: problem.sha256.clone(),
-        },
-        elapsed_s: start.elapsed().as_secs_f64(),
-    };
+    let mut out = OptResult::new(
+        problem,
+        Named::new()
+            .with("frequency", Quantity::new(x.get("frequency")?, "Hz"))
+            .with("pressure", Quantity::new(x.get("pressure")? / PSI, "psi"))
+            .with("phase_lag", Quantity::new(x.get("phase_lag")?, "rad")),
+        Named::new()
+            .with(
+                "speed",
+                Quantity {
+                    value: speed * 1e3,
+                    unit: "mm/s".into(),
+                    stderr: stderr.map(|s| s * 1e3),
+                },
+            )
+            .with("heading_drift", Quantity::new(drift, "rad"))
+            .with("body_lengths_per_s", Quantity::new(speed / length, "1/s")),
+    );
+    out.active_limits = active;
+    out.params_source = params_source;
+    out.evaluations = found.evaluations;
+    out.warnings = warnings;
+    out.elapsed_s = start.elapsed().as_secs_f64();
+    // The curve the report draws: speed against frequency through the optimum.
+    let (flo, fhi) = limits.frequency;
+    let line: Vec<f64> = (0..=30)
+        .map(|i| flo + (fhi - flo) * f64::from(i) / 30.0)
+        .collect();
+    let at_optimum = line
+        .par_iter()
+        .map(|f| {
+            model
+                .mean_speed(
+                    &Gait::new(best.pressure, *f, best.phase_lag)?,
+                    limits.duration,
+                )
+                .map(|v| v * 1e3)
+        })
+        .collect::<Result<Vec<f64>>>()?;
     let map = found.slice01();
     Ok((
         out,
@@ -241,6 +220,8 @@ pub fn optimise(
             limits,
             best,
             map: (found.axes[0].clone(), found.axes[1].clone(), map),
+            line,
+            at_optimum,
         },
     ))
 }

@@ -1,15 +1,17 @@
 //! The rolling optimiser's search box and budget: the `[limits]` table of a problem, read,
 //! checked against what the model accepts and converted to SI.
 
-use super::{Vars, PHASES};
+use super::{Vars, PHASES, VARIABLES};
 use crate::error::{Error, Result};
+use crate::optimise::search::{Space, Var};
 use crate::optimise::Problem;
 use crate::robots::rolling::model::schedule::DEFAULT_LIMIT;
 
 /// The search box (SI) and the search's budget.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
-    /// Lower bounds of the variables (five durations in s, p1 and p2 in Pa).
+    /// Lower bounds of the variables, in the order of [`VARIABLES`] (five durations in s, p1 and
+    /// p2 in Pa); [`Limits::space`] names them.
     pub lo: [f64; 7],
     /// Upper bounds.
     pub hi: [f64; 7],
@@ -148,12 +150,23 @@ impl Limits {
         Ok(l)
     }
 
+    /// The box as named variables ([`VARIABLES`]).
+    pub fn space(&self) -> Space {
+        Space::new(
+            VARIABLES
+                .iter()
+                .zip(self.lo.iter().zip(self.hi))
+                .map(|(name, (&lo, hi))| Var::new(name, (lo, hi)))
+                .collect(),
+        )
+    }
+
     /// Clamps `v` into the box.
-    pub fn clamp(&self, v: Vars) -> Vars {
-        let mut x = v.to_array();
-        for (i, xi) in x.iter_mut().enumerate() {
-            *xi = xi.clamp(self.lo[i], self.hi[i]);
-        }
-        Vars::from_array(x)
+    ///
+    /// # Errors
+    /// Never for variables of [`Vars`] (the box names them all).
+    pub fn clamp(&self, v: Vars) -> Result<Vars> {
+        let space = self.space();
+        Vars::from_point(&space.clamp(&v.point(&space)?))
     }
 }

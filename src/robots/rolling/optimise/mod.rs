@@ -62,8 +62,8 @@ mod search;
 mod sweep;
 
 use crate::error::{Error, Result};
-use crate::optimise::OptProvenance;
-use crate::optimise::{Problem, Quantity};
+use crate::optimise::search::{Point, Space};
+use crate::optimise::{After, Named, OptResult, Problem, Quantity};
 use crate::robots::rolling::model::schedule::{Phase, Schedule};
 use crate::robots::rolling::model::simulate::{contact, Prepared, Setup};
 use crate::robots::rolling::model::Rolling;
@@ -71,15 +71,19 @@ use crate::robots::rolling::model::Rolling;
 use evaluate::evaluate_prepared;
 pub use evaluate::{bisect_max, evaluate, Evaluation};
 pub use limits::Limits;
-pub use output::{
-    schedule_csv, schedule_csv_name, PaperReported, Performance, RollingOptimum, RollingSearch,
-    ScheduleOut,
-};
+use output::{performance, schedule_named};
+pub use output::{schedule_csv, schedule_csv_name, RollingSearch};
 pub use search::{search, Found};
 pub use sweep::{slope_sweep, sweep_max_slope, SweepPoint};
 
 /// Names of the five phase durations, in schedule order.
 pub const PHASES: [&str; 5] = ["stiffen", "bend", "hold", "release_bend", "release_stiffen"];
+
+/// The seven search variables, as the box and the JSON name them: the phase durations, then
+/// the pressures of edges 1 and 2.
+pub const VARIABLES: [&str; 7] = [
+    PHASES[0], PHASES[1], PHASES[2], PHASES[3], PHASES[4], "p1", "p2",
+];
 
 /// The paper's reported numbers (§4.2): level stride (m), stride on 8° (m), maximum slope (rad).
 pub const PAPER_REPORTED: (f64, f64, f64) = (0.106, 0.065, 8.0 * std::f64::consts::PI / 180.0);
@@ -127,17 +131,34 @@ impl Vars {
         self.durations.iter().sum()
     }
 
-    fn to_array(self) -> [f64; 7] {
-        let d = self.durations;
-        [d[0], d[1], d[2], d[3], d[4], self.p1, self.p2]
+    /// These variables as a point of `space` (a box over [`VARIABLES`]).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the box lacks one of them.
+    pub fn point(&self, space: &Space) -> Result<Point> {
+        let mut x = space.lower();
+        for (name, d) in PHASES.iter().zip(self.durations) {
+            x.set(name, d)?;
+        }
+        x.set("p1", self.p1)?;
+        x.set("p2", self.p2)?;
+        Ok(x)
     }
 
-    fn from_array(x: [f64; 7]) -> Vars {
-        Vars {
-            durations: [x[0], x[1], x[2], x[3], x[4]],
-            p1: x[5],
-            p2: x[6],
+    /// The variables at `x`, read by name.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when `x` lacks one of them.
+    pub fn from_point(x: &Point) -> Result<Vars> {
+        let mut durations = [0.0; 5];
+        for (d, name) in durations.iter_mut().zip(PHASES) {
+            *d = x.get(name)?;
         }
+        Ok(Vars {
+            durations,
+            p1: x.get("p1")?,
+            p2: x.get("p2")?,
+        })
     }
 }
 
@@ -158,7 +179,7 @@ pub enum Goal {
 pub fn optimise(
     problem: &Problem,
     progress: &(dyn Fn(u64) + Sync),
-) -> Result<(RollingOptimum, RollingSearch)> {
+) -> Result<(OptResult, RollingSearch)> {
     let started = std::time::Instant::now();
     let goal = match problem.objective.as_str() {
         "speed" => Goal::Speed,
@@ -197,15 +218,13 @@ pub fn optimise(
     let tracks = (track_best?, track_paper?);
 
     let mut active = Vec::new();
-    let x = best.to_array();
-    let names = [
-        PHASES[0], PHASES[1], PHASES[2], PHASES[3], PHASES[4], "p1", "p2",
-    ];
-    for (i, name) in names.iter().enumerate() {
-        let span = limits.hi[i] - limits.lo[i];
-        let near = |b: f64| (x[i] - b).abs() <= 1e-3 * span;
-        if span > 0.0 && (near(limits.lo[i]) || near(limits.hi[i])) {
-            active.push((*name).to_string());
+    let space = limits.space();
+    let x = best.point(&space)?;
+    for v in space.vars() {
+        let (span, xi) = (v.hi - v.lo, x.get(v.name)?);
+        let near = |b: f64| (xi - b).abs() <= 1e-3 * span;
+        if span > 0.0 && (near(v.lo) || near(v.hi)) {
+            active.push(v.name.to_string());
         }
     }
     let mut warnings = Vec::new();
@@ -271,32 +290,37 @@ pub fn optimise(
         warnings.push("the search found nothing better than the paper schedule".into());
     }
     let (r_level, r_8, r_max) = PAPER_REPORTED;
-    let out = RollingOptimum {
-        name: problem.name.clone(),
-        model: problem.model.to_string(),
-        objective: problem.objective.clone(),
-        schedule: ScheduleOut::new(&best),
-        schedule_csv: schedule_csv_name(&problem.name),
-        predicted: Performance::new(goal, &found.eval, sweep_best),
-        paper_schedule: ScheduleOut::new(&paper_vars),
-        paper: Performance::new(goal, &paper_eval, sweep_paper),
-        paper_reported: PaperReported {
-            level_stride: Quantity::new(r_level * 1e3, "mm"),
-            stride_8deg: Quantity::new(r_8 * 1e3, "mm"),
-            max_slope: Quantity::new(r_max.to_degrees(), "deg"),
-        },
-        cycles: limits.cycles,
-        active_limits: active,
-        params_source,
-        evaluations: found.evaluations,
-        failed_evaluations: found.failed,
-        warnings,
-        provenance: OptProvenance {
-            sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
-            config_sha256: problem.sha256.clone(),
-        },
-        elapsed_s: started.elapsed().as_secs_f64(),
-    };
+    let paper_schedule = schedule_named(&paper_vars);
+    let paper = performance(goal, &paper_eval, &sweep_paper)?;
+    let mut out = OptResult::new(
+        problem,
+        schedule_named(&best),
+        performance(goal, &found.eval, &sweep_best)?,
+    );
+    let json = |v: &Named| serde_json::to_value(v).map_err(|e| Error::Invalid(e.to_string()));
+    out.extra(
+        After::Schedule,
+        "schedule_csv",
+        schedule_csv_name(&problem.name).into(),
+    );
+    out.extra(After::Predicted, "paper_schedule", json(&paper_schedule)?);
+    out.extra(After::Predicted, "paper", json(&paper)?);
+    let reported = Named::new()
+        .with("level_stride", Quantity::new(r_level * 1e3, "mm"))
+        .with("stride_8deg", Quantity::new(r_8 * 1e3, "mm"))
+        .with("max_slope", Quantity::new(r_max.to_degrees(), "deg"));
+    out.extra(After::Predicted, "paper_reported", json(&reported)?);
+    out.extra(After::Predicted, "cycles", limits.cycles.into());
+    out.extra(
+        After::Evaluations,
+        "failed_evaluations",
+        found.failed.into(),
+    );
+    out.active_limits = active;
+    out.params_source = params_source;
+    out.evaluations = found.evaluations;
+    out.warnings = warnings;
+    out.elapsed_s = started.elapsed().as_secs_f64();
     Ok((
         out,
         RollingSearch {
@@ -306,6 +330,9 @@ pub fn optimise(
             best,
             optimum: best_prep,
             paper: paper_prep,
+            paper_schedule,
+            paper_predicted: paper,
+            sweeps: (sweep_best, sweep_paper),
             tracks,
             design: found.design,
         },

@@ -1,12 +1,12 @@
 //! What the rolling optimiser writes: the JSON answer with units, what the report needs besides
 //! it, and the best schedule as a CSV that `--schedule` reads back exactly.
 
-use serde::{Deserialize, Serialize};
+use serde_json::Value;
 
 use super::sweep::{sweep_max_slope, SweepPoint};
-use super::{Evaluation, Goal, Limits, Vars};
-use crate::optimise::OptProvenance;
-use crate::optimise::Quantity;
+use super::{Evaluation, Goal, Limits, Vars, PHASES};
+use crate::error::{Error, Result};
+use crate::optimise::{Named, Quantity};
 use crate::robots::rolling::model::schedule::{RampShape, Schedule};
 use crate::robots::rolling::model::simulate::{Prepared, Trajectory};
 use crate::robots::rolling::model::Rolling;
@@ -38,140 +38,53 @@ pub fn schedule_csv(s: &Schedule, comment: &str) -> String {
     out
 }
 
-/// The schedule variables with units, as written to JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ScheduleOut {
-    /// Phase 1: stiffen edge 1.
-    pub stiffen: Quantity,
-    /// Phase 2: bend edge 2.
-    pub bend: Quantity,
-    /// Phase 3: hold.
-    pub hold: Quantity,
-    /// Phase 4: release edge 2.
-    pub release_bend: Quantity,
-    /// Phase 5: release edge 1.
-    pub release_stiffen: Quantity,
-    /// Pressure of edge 1.
-    pub p1: Quantity,
-    /// Pressure of edge 2.
-    pub p2: Quantity,
-    /// Cycle duration.
-    pub period: Quantity,
-}
-
-impl ScheduleOut {
-    pub(super) fn new(v: &Vars) -> Self {
-        let s = |x: f64| Quantity::new(x, "s");
-        let mpa = |x: f64| Quantity::new(x / 1e6, "MPa");
-        let d = v.durations;
-        ScheduleOut {
-            stiffen: s(d[0]),
-            bend: s(d[1]),
-            hold: s(d[2]),
-            release_bend: s(d[3]),
-            release_stiffen: s(d[4]),
-            p1: mpa(v.p1),
-            p2: mpa(v.p2),
-            period: s(v.period()),
-        }
+/// The schedule variables with units, named as the JSON writes them: the five durations, the
+/// two pressures and the cycle's duration.
+pub(super) fn schedule_named(v: &Vars) -> Named {
+    let s = |x: f64| Quantity::new(x, "s");
+    let mpa = |x: f64| Quantity::new(x / 1e6, "MPa");
+    let mut n = Named::new();
+    for (name, d) in PHASES.iter().zip(v.durations) {
+        n = n.with(name, s(d));
     }
+    n.with("p1", mpa(v.p1))
+        .with("p2", mpa(v.p2))
+        .with("period", s(v.period()))
 }
 
-/// A schedule's simulated performance with units, as written to JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Performance {
-    /// The objective's value (mm/s or °).
-    pub objective: Quantity,
-    /// Mean level speed (0 or negative when it does not roll).
-    pub speed: Quantity,
-    /// First cycle's level stride.
-    pub level_stride: Quantity,
-    /// Whether every cycle rolled on level ground.
-    pub rolled: bool,
-    /// Largest slope that rolls, by bisection (objective `slope` only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_slope: Option<Quantity>,
-    /// Stride on that slope.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stride_at_max_slope: Option<Quantity>,
-    /// Largest slope of the sweep up to which every slope rolled.
-    pub sweep_max_slope: Option<Quantity>,
-    /// The slope sweep.
-    pub sweep: Vec<SweepPoint>,
-}
-
-impl Performance {
-    pub(super) fn new(goal: Goal, e: &Evaluation, sweep: Vec<SweepPoint>) -> Self {
-        Performance {
-            objective: Quantity::new(
-                e.value,
-                match goal {
-                    Goal::Speed => "mm/s",
-                    Goal::Slope => "deg",
-                },
-            ),
-            speed: Quantity::new(e.speed * 1e3, "mm/s"),
-            level_stride: Quantity::new(e.stride * 1e3, "mm"),
-            rolled: e.rolled,
-            max_slope: e.max_slope.map(|s| Quantity::new(s.to_degrees(), "deg")),
-            stride_at_max_slope: e.stride_at_max_slope.map(|s| Quantity::new(s * 1e3, "mm")),
-            sweep_max_slope: sweep_max_slope(&sweep).map(|s| Quantity::new(s, "deg")),
-            sweep,
-        }
+/// A schedule's simulated performance with units, named as the JSON writes them: the
+/// objective's value (mm/s or °), mean level speed (0 or negative when it does not roll), first
+/// cycle's level stride, whether every cycle rolled, for `slope` the largest slope that rolls by
+/// bisection and the stride there, the largest slope of the sweep up to which every slope rolled
+/// (null when level fails) and the sweep.
+///
+/// # Errors
+/// Serialisation errors.
+pub(super) fn performance(goal: Goal, e: &Evaluation, sweep: &[SweepPoint]) -> Result<Named> {
+    let unit = match goal {
+        Goal::Speed => "mm/s",
+        Goal::Slope => "deg",
+    };
+    let mut n = Named::new()
+        .with("objective", Quantity::new(e.value, unit))
+        .with("speed", Quantity::new(e.speed * 1e3, "mm/s"))
+        .with("level_stride", Quantity::new(e.stride * 1e3, "mm"))
+        .with_json("rolled", Value::Bool(e.rolled));
+    if let Some(s) = e.max_slope {
+        n = n.with("max_slope", Quantity::new(s.to_degrees(), "deg"));
     }
+    if let Some(s) = e.stride_at_max_slope {
+        n = n.with("stride_at_max_slope", Quantity::new(s * 1e3, "mm"));
+    }
+    n = match sweep_max_slope(sweep) {
+        Some(s) => n.with("sweep_max_slope", Quantity::new(s, "deg")),
+        None => n.with_json("sweep_max_slope", Value::Null),
+    };
+    let sweep = serde_json::to_value(sweep).map_err(|e| Error::Invalid(e.to_string()))?;
+    Ok(n.with_json("sweep", sweep))
 }
 
-/// The paper's reported numbers, with units, for comparison in the JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PaperReported {
-    /// Level stride per 5-s cycle (simulation).
-    pub level_stride: Quantity,
-    /// Stride on 8°.
-    pub stride_8deg: Quantity,
-    /// Maximum slope (9° fails).
-    pub max_slope: Quantity,
-}
-
-/// The optimiser's answer, as written to JSON.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RollingOptimum {
-    /// Problem name.
-    pub name: String,
-    /// Model name.
-    pub model: String,
-    /// What was maximised (`speed` or `slope`).
-    pub objective: String,
-    /// The best schedule found.
-    pub schedule: ScheduleOut,
-    /// File name (beside this JSON) of the best schedule in `--schedule` format.
-    pub schedule_csv: String,
-    /// The best schedule's performance.
-    pub predicted: Performance,
-    /// The paper schedule, for comparison.
-    pub paper_schedule: ScheduleOut,
-    /// The paper schedule's performance in this model.
-    pub paper: Performance,
-    /// What the paper reports for its schedule.
-    pub paper_reported: PaperReported,
-    /// Cycles simulated per evaluation.
-    pub cycles: usize,
-    /// Variables at a bound of the box.
-    pub active_limits: Vec<String>,
-    /// Where the parameters came from.
-    pub params_source: String,
-    /// Simulations run by the search.
-    pub evaluations: usize,
-    /// Of those, evaluations that failed and were scored infeasible.
-    pub failed_evaluations: usize,
-    /// What the reader should doubt.
-    pub warnings: Vec<String>,
-    /// SHA-256 of the problem file and sorofit's version.
-    pub provenance: OptProvenance,
-    /// Wall time.
-    pub elapsed_s: f64,
-}
-
-/// What the report needs besides the JSON.
+/// What the report draws besides the JSON, computed by the optimisation.
 #[derive(Debug, Clone)]
 pub struct RollingSearch {
     /// The model.
@@ -186,6 +99,12 @@ pub struct RollingSearch {
     pub optimum: Prepared,
     /// The paper schedule, prepared.
     pub paper: Prepared,
+    /// The paper schedule's variables, named as in the JSON.
+    pub paper_schedule: Named,
+    /// The paper schedule's performance in this model, named as in the JSON.
+    pub paper_predicted: Named,
+    /// The slope sweeps of the optimum and of the paper schedule.
+    pub sweeps: (Vec<SweepPoint>, Vec<SweepPoint>),
     /// Level runs of the optimum and of the paper schedule, sampled at 120 Hz.
     pub tracks: (Trajectory, Trajectory),
     /// The design points with their objective values.

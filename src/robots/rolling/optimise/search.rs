@@ -58,17 +58,12 @@ impl Evaluator<'_> {
 const WORST: f64 = 1e6;
 
 /// Latin-hypercube design of `n` points in the box (seeded; fixed variables stay at `lo`).
-fn design(limits: &Limits, n: usize) -> Vec<Vars> {
+fn design(limits: &Limits, n: usize) -> Result<Vec<Vars>> {
     let mut rng = StdRng::seed_from_u64(limits.seed);
-    latin_hypercube(n, 7, Draws::OffsetsFirst, &mut rng)
+    let space = limits.space();
+    latin_hypercube(n, space.vars().len(), Draws::OffsetsFirst, &mut rng)
         .into_iter()
-        .map(|u| {
-            let mut x = [0.0; 7];
-            for (i, xi) in x.iter_mut().enumerate() {
-                *xi = limits.lo[i] + (limits.hi[i] - limits.lo[i]) * u[i];
-            }
-            Vars::from_array(x)
-        })
+        .map(|u| Vars::from_point(&space.at_unit(&u)))
         .collect()
 }
 
@@ -93,9 +88,9 @@ pub fn search(
         progress,
         done: AtomicU64::new(0),
     };
-    let mut points = design(limits, limits.design_points);
+    let mut points = design(limits, limits.design_points)?;
     if let Some(s) = start {
-        points.insert(0, limits.clamp(s));
+        points.insert(0, limits.clamp(s)?);
     }
     let scored: Vec<(Vars, Option<Evaluation>)> =
         points.par_iter().map(|v| (*v, ev.eval(v))).collect();
@@ -104,7 +99,7 @@ pub fn search(
         .filter_map(|(v, e)| e.map(|e| (*v, e)))
         .collect();
     ranked.sort_by(|a, b| b.1.value.total_cmp(&a.1.value));
-    let free: Vec<usize> = (0..7).filter(|&i| limits.hi[i] > limits.lo[i]).collect();
+    let free = limits.space().free();
     let starts: Vec<(Vars, Evaluation)> =
         ranked.iter().take(limits.refine_starts).copied().collect();
     let refined = if free.is_empty() || limits.refine_evaluations == 0 {
@@ -141,17 +136,20 @@ pub fn search(
 /// One Nelder–Mead chain from `x0` (already evaluated as `e0`) in box-normalised coordinates
 /// over the free variables; returns the best point it evaluated.
 fn refine(ev: &Evaluator, free: &[usize], x0: Vars, e0: Evaluation) -> Result<(Vars, Evaluation)> {
-    let l = ev.limits;
+    let space = ev.limits.space();
+    let vars = space.vars();
+    let base = x0.point(&space)?;
     let best = Mutex::new((x0, e0));
-    let at = |u: &[f64]| {
-        let mut x = x0.to_array();
+    let at = |u: &[f64]| -> Result<Vars> {
+        let mut x = base.clone();
         for (k, &i) in free.iter().enumerate() {
-            x[i] = l.lo[i] + (l.hi[i] - l.lo[i]) * u[k];
+            let v = vars[i];
+            x.set(v.name, v.lo + (v.hi - v.lo) * u[k])?;
         }
-        Vars::from_array(x)
+        Vars::from_point(&x)
     };
     let cost = |u: &[f64]| -> Result<f64> {
-        let v = at(u);
+        let v = at(u)?;
         let e = ev.run(&v)?;
         if let Ok(mut b) = best.lock() {
             if e.value > b.1.value {
@@ -160,11 +158,12 @@ fn refine(ev: &Evaluator, free: &[usize], x0: Vars, e0: Evaluation) -> Result<(V
         }
         Ok(-e.value)
     };
-    let x = x0.to_array();
+    let x = base.values();
     let u0: Vec<f64> = free
         .iter()
-        .map(|&i| (x[i] - l.lo[i]) / (l.hi[i] - l.lo[i]))
+        .map(|&i| (x[i] - vars[i].lo) / (vars[i].hi - vars[i].lo))
         .collect();
+    let l = ev.limits;
     let options = Options {
         // Steps of 15 % of each range: the objective is rough on smaller scales (the roll-over
         // is sensitive), and the budget allows only a few simplex moves.
@@ -191,20 +190,21 @@ mod tests {
     #[test]
     fn design_is_a_latin_hypercube_inside_the_box() {
         let l = Limits::default();
-        let pts = design(&l, 10);
+        let space = l.space();
+        let pts = design(&l, 10).unwrap();
         assert_eq!(pts.len(), 10);
-        for i in 0..7 {
+        for v in space.vars() {
             let mut strata: Vec<usize> = pts
                 .iter()
-                .map(|v| {
-                    let x = v.to_array()[i];
-                    assert!(x >= l.lo[i] && x <= l.hi[i]);
-                    ((x - l.lo[i]) / (l.hi[i] - l.lo[i]) * 10.0).floor() as usize
+                .map(|p| {
+                    let x = p.point(&space).unwrap().get(v.name).unwrap();
+                    assert!(x >= v.lo && x <= v.hi);
+                    ((x - v.lo) / (v.hi - v.lo) * 10.0).floor() as usize
                 })
                 .collect();
             strata.sort_unstable();
-            assert_eq!(strata, (0..10).collect::<Vec<_>>(), "variable {i}");
+            assert_eq!(strata, (0..10).collect::<Vec<_>>(), "variable {}", v.name);
         }
-        assert_eq!(design(&l, 10), pts, "seeded");
+        assert_eq!(design(&l, 10).unwrap(), pts, "seeded");
     }
 }
