@@ -3,10 +3,9 @@
 //! slope sweep with the paper's reported points and the slope discrepancy stated in numbers, and
 //! the answer's table.
 //!
-//! Snapshots are placed from the simulated pose: a profile node ρ (construction frame, relative
-//! to the shape's CoM) is at `r_g + R(−φ)·ρ` mirrored in x — the inverse of the mirror
-//! [`crate::robots::rolling::model::simulate`] applies — so each drawn shape rests on the ground line
-//! exactly where the rolling stage put it. Each snapshot gets its own panel, centred on its CoM,
+//! Everything drawn was computed by the optimisation ([`RollingSearch`]): the snapshots placed
+//! from the simulated pose ([`crate::robots::rolling::optimise::world_profile`]), the tracks,
+//! the sampled pressures and the sweeps. Each snapshot gets its own panel, centred on its CoM,
 //! so shapes that barely move between boundaries do not overlap; the CoM track shows the travel.
 
 use std::path::Path;
@@ -15,60 +14,26 @@ use crate::error::Result;
 use crate::optimise::{Named, OptResult, Problem, Quantity};
 use crate::report::parts::{chart, optimum_page, series, write_svg, H, W};
 use crate::report::{chart_svg, Chart, SeriesKind};
-use crate::robots::rolling::model::simulate::{Prepared, Trajectory};
-use crate::robots::rolling::model::{mass_properties, Point};
-use crate::robots::rolling::optimise::{Goal, RollingSearch, SweepPoint, PAPER_REPORTED};
+use crate::robots::rolling::model::Point;
+use crate::robots::rolling::optimise::{Goal, RollingSearch, Snapshot, SweepPoint, PAPER_REPORTED};
 
 /// Panel pitch of the snapshot figure (mm): wide enough for a 200-mm triangle lying on an edge.
 const PANEL_W: f64 = 320.0;
 /// Row pitch of the snapshot figure (mm).
 const PANEL_H: f64 = 300.0;
 
-/// The profile (mm, report frame: rolling towards +x, y up from the ground) at the trajectory
-/// sample nearest `t`, from the one-cycle deformation table of `prep`, and its CoM (mm).
-pub(crate) fn world_profile(prep: &Prepared, run: &Trajectory, t: f64) -> (Vec<Point>, Point) {
-    let nearest = |ts: &[f64]| {
-        ts.iter()
-            .enumerate()
-            .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
-            .map_or(0, |(k, _)| k)
-    };
-    let k = nearest(&prep.table.t);
-    let j = nearest(&run.t);
-    let Some(nodes) = prep.table.nodes.get(k) else {
-        return (Vec::new(), [0.0, 0.0]);
-    };
-    let (g, _) = mass_properties(nodes);
-    let (x, y, phi) = (run.x[j], run.y[j], run.phi[j]);
-    let (s, c) = phi.sin_cos();
-    let world = nodes
-        .iter()
-        .map(|n| {
-            let (rx, ry) = (n[0] - g[0], n[1] - g[1]);
-            // The run's pose is (−x, y, −φ) in the construction-frame world; mirror back.
-            [
-                (x - (c * rx + s * ry)) * 1e3,
-                (y + (-s * rx + c * ry)) * 1e3,
-            ]
-        })
-        .collect();
-    (world, [x * 1e3, y * 1e3])
-}
-
-fn snapshots(prep: &Prepared, run: &Trajectory, which: &str) -> Result<String> {
-    let times = prep.schedule.boundaries();
+fn snapshots(shots: &[Snapshot], which: &str) -> Result<String> {
     let mut c = chart(
         &format!("Shapes at the phase boundaries: {which} (to scale, one panel each)"),
         "x − CoM x + panel offset [mm]",
         "height [mm]",
     );
     c.equal_aspect = true;
-    for (k, &t) in times.iter().enumerate() {
+    for (k, shot) in shots.iter().enumerate() {
+        let (t, com, p) = (shot.t, shot.com, shot.pressures);
         let (ox, oy) = ((k % 3) as f64 * PANEL_W, -((k / 3) as f64) * PANEL_H);
-        let (nodes, com) = world_profile(prep, run, t);
         let shift = |p: &Point| [p[0] - com[0] + ox, p[1] + oy];
-        let pts: Vec<Point> = nodes.iter().map(shift).collect();
-        let p = prep.schedule.pressures(t);
+        let pts: Vec<Point> = shot.profile.iter().map(shift).collect();
         c.series.push(series(
             "",
             7,
@@ -171,21 +136,15 @@ fn pressure_chart(search: &RollingSearch) -> Chart {
         "time [s]",
         "pressure [MPa]",
     );
-    for (prep, what, dashed) in [
-        (&search.optimum, "optimum", false),
-        (&search.paper, "paper", true),
-    ] {
-        let period = prep.period();
-        let t: Vec<f64> = (0..=400).map(|k| period * f64::from(k) / 400.0).collect();
+    let (best, paper) = &search.pressures;
+    for (curve, what, dashed) in [(best, "optimum", false), (paper, "paper", true)] {
         for (e, name) in [(0, "p1 (edge 1, stiffened)"), (1, "p2 (edge 2, bent)")] {
             c.series.push(series(
                 format!("{what} {name}"),
                 e,
                 SeriesKind::Line {
-                    x: t.clone(),
-                    y: t.iter()
-                        .map(|&t| prep.schedule.pressures(t)[e] / 1e6)
-                        .collect(),
+                    x: curve.t.clone(),
+                    y: curve.mpa[e].clone(),
                     dashed,
                 },
             ));
@@ -325,13 +284,13 @@ pub fn optimum_report(
     write_svg(
         dir,
         "snapshots_optimum.svg",
-        &snapshots(&search.optimum, &search.tracks.0, "optimum")?,
+        &snapshots(&search.snapshots.0, "optimum")?,
         &mut figures,
     )?;
     write_svg(
         dir,
         "snapshots_paper.svg",
-        &snapshots(&search.paper, &search.tracks.1, "paper schedule")?,
+        &snapshots(&search.snapshots.1, "paper schedule")?,
         &mut figures,
     )?;
 
@@ -396,39 +355,6 @@ pub fn optimum_report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robots::rolling::model::schedule::Schedule;
-    use crate::robots::rolling::model::simulate::{contact, Setup};
-    use crate::robots::rolling::model::{Rolling, NODES_PER_EDGE};
-
-    /// The placed profile rests on the ground: at t = 0 edge 2 (nodes K..2K and the next corner)
-    /// lies on y ≈ 0 and nothing is below it by more than the penetration; after the roll
-    /// (t = 5 s) the undeformed triangle rests on an edge again, and the CoM is L/(2√3) = 57.7 mm
-    /// above the ground with the x the run reports.
-    #[test]
-    fn snapshots_rest_on_the_ground() {
-        let model = Rolling::paper().unwrap();
-        let sched = Schedule::paper();
-        let prep = Prepared::with_table_dt(&model, &sched, 1, 0.02).unwrap();
-        let run = prep.run(&contact(&model), &Setup::default()).unwrap();
-        let (p0, g0) = world_profile(&prep, &run, 0.0);
-        let k = NODES_PER_EDGE;
-        for n in &p0[k..=2 * k] {
-            assert!(n[1].abs() < 1.0, "{n:?}");
-        }
-        let h = 200.0 / (2.0 * 3f64.sqrt());
-        for (t, g) in [(0.0, g0), (5.0, world_profile(&prep, &run, 5.0).1)] {
-            let (p, _) = world_profile(&prep, &run, t);
-            let min = p.iter().map(|n| n[1]).fold(f64::INFINITY, f64::min);
-            assert!(min > -1.0 && min < 1.0, "t = {t}: lowest node {min} mm");
-            assert!((g[1] - h).abs() < 1.0, "t = {t}: CoM height {}", g[1]);
-            let (cx, _) = mass_properties(&p);
-            assert!((cx[0] - g[0]).abs() < 1e-6, "CoM of the placed profile");
-            let on_ground = p.iter().filter(|n| n[1] < 1.0).count();
-            assert!(on_ground > k / 2, "t = {t}: an edge lies on the ground");
-        }
-        // A forward roll: the robot moved +x by about a stride.
-        assert!(g0[0].abs() < 1.0);
-    }
 
     #[test]
     fn discrepancy_sentence_carries_the_numbers() {

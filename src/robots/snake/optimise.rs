@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::optimise::search::{self, Point, Space, Var};
 use crate::optimise::{Named, OptResult, Problem, Quantity};
-use crate::robots::snake::model::{Gait, Snake, PSI};
+use crate::robots::snake::model::{Gait, Snake, SnakeRun, PSI};
 
 /// The search box (SI) and the run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -110,8 +110,6 @@ impl Limits {
 /// What the report draws besides the JSON, computed here so that the report only draws.
 #[derive(Debug, Clone)]
 pub struct SnakeSearch {
-    /// The model searched.
-    pub model: Snake,
     /// The limits.
     pub limits: Limits,
     /// The best gait.
@@ -123,6 +121,8 @@ pub struct SnakeSearch {
     pub line: Vec<f64>,
     /// Mean speed (mm/s) along `line` at the optimum's pressure and phase lag.
     pub at_optimum: Vec<f64>,
+    /// The best gait's first 12 s sampled every 3 s, as the fit report's body figure runs it.
+    pub body: SnakeRun,
 }
 
 /// Finds the fastest straight gait for `problem`.
@@ -212,16 +212,17 @@ pub fn optimise(
                 .map(|v| v * 1e3)
         })
         .collect::<Result<Vec<f64>>>()?;
+    let body = model.simulate(&best, 12.0, 3.0)?;
     let map = found.slice01();
     Ok((
         out,
         SnakeSearch {
-            model,
             limits,
             best,
             map: (found.axes[0].clone(), found.axes[1].clone(), map),
             line,
             at_optimum,
+            body,
         },
     ))
 }

@@ -12,7 +12,7 @@ use crate::fit::{FitOutcome, Objective};
 use crate::report::parts::{chart, finish_fit_report, residual_chart, series, write_svg, H, W};
 use crate::report::{chart_svg, SeriesKind};
 use crate::robots::snake::fit::SnakeObjective;
-use crate::robots::snake::model::{Gait, Snake, PSI};
+use crate::robots::snake::model::{Gait, Snake, SnakeRun, PSI};
 
 /// Writes the fit report of a snake experiment into `dir`.
 ///
@@ -218,7 +218,11 @@ pub fn fit_report(
 
 /// The body (link centres joined tail to head) at five instants over the first 12 s, to scale.
 pub(super) fn body_chart(model: &Snake, gait: &Gait) -> Result<String> {
-    let run = model.simulate(gait, 12.0, 3.0)?;
+    body_figure(&model.simulate(gait, 12.0, 3.0)?, gait)
+}
+
+/// [`body_chart`] of a run already simulated (12 s, sampled every 3 s).
+pub(super) fn body_figure(run: &SnakeRun, gait: &Gait) -> Result<String> {
     let mut c = chart(
         &format!(
             "Body every 3 s at {:.2} psi, {:.3} Hz (fitted parameters)",

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::report_fit::body_chart;
+use super::report_fit::body_figure;
 use crate::error::Result;
 use crate::optimise::{OptResult, Problem};
 use crate::report::optimum::{grid_optimum_report, SpeedLine, SpeedMap};
@@ -18,7 +18,7 @@ use crate::robots::snake::optimise::SnakeSearch;
 /// optimum, the body at the optimum, and the answer's table.
 ///
 /// # Errors
-/// Model errors while drawing the body, [`crate::Error::Io`] for the files.
+/// Chart errors, [`crate::Error::Io`] for the files.
 pub fn optimum_report(
     problem: &Problem,
     opt: &OptResult,
@@ -74,7 +74,7 @@ pub fn optimum_report(
         opt,
         speed_map,
         line,
-        &|dir, figures| write_svg(dir, "body.svg", &body_chart(&search.model, best)?, figures),
+        &|dir, figures| write_svg(dir, "body.svg", &body_figure(&search.body, best)?, figures),
         ("fastest straight gait within the limits", &rows),
         dir,
     )

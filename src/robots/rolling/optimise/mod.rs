@@ -59,6 +59,7 @@ mod evaluate;
 mod limits;
 mod output;
 mod search;
+mod snapshots;
 mod sweep;
 
 use crate::error::{Error, Result};
@@ -74,6 +75,7 @@ pub use limits::Limits;
 use output::{performance, schedule_named};
 pub use output::{schedule_csv, schedule_csv_name, RollingSearch};
 pub use search::{search, Found};
+pub use snapshots::{pressure_curve, snapshots, world_profile, PressureCurve, Snapshot};
 pub use sweep::{slope_sweep, sweep_max_slope, SweepPoint};
 
 /// Names of the five phase durations, in schedule order.
@@ -321,6 +323,11 @@ pub fn optimise(
     out.evaluations = found.evaluations;
     out.warnings = warnings;
     out.elapsed_s = started.elapsed().as_secs_f64();
+    let shots = (
+        snapshots(&best_prep, &tracks.0),
+        snapshots(&paper_prep, &tracks.1),
+    );
+    let pressures = (pressure_curve(&best_prep), pressure_curve(&paper_prep));
     Ok((
         out,
         RollingSearch {
@@ -328,8 +335,8 @@ pub fn optimise(
             limits,
             goal,
             best,
-            optimum: best_prep,
-            paper: paper_prep,
+            snapshots: shots,
+            pressures,
             paper_schedule,
             paper_predicted: paper,
             sweeps: (sweep_best, sweep_paper),

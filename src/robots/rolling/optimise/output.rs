@@ -3,12 +3,13 @@
 
 use serde_json::Value;
 
+use super::snapshots::{PressureCurve, Snapshot};
 use super::sweep::{sweep_max_slope, SweepPoint};
 use super::{Evaluation, Goal, Limits, Vars, PHASES};
 use crate::error::{Error, Result};
 use crate::optimise::{Named, Quantity};
 use crate::robots::rolling::model::schedule::{RampShape, Schedule};
-use crate::robots::rolling::model::simulate::{Prepared, Trajectory};
+use crate::robots::rolling::model::simulate::Trajectory;
 use crate::robots::rolling::model::Rolling;
 
 /// The file name of problem `name`'s best schedule, written beside its JSON.
@@ -95,10 +96,10 @@ pub struct RollingSearch {
     pub goal: Goal,
     /// The best schedule's variables.
     pub best: Vars,
-    /// The best schedule, prepared (`limits.cycles` cycles).
-    pub optimum: Prepared,
-    /// The paper schedule, prepared.
-    pub paper: Prepared,
+    /// The shapes at the phase boundaries: optimum, paper schedule.
+    pub snapshots: (Vec<Snapshot>, Vec<Snapshot>),
+    /// The pressures over one cycle: optimum, paper schedule.
+    pub pressures: (PressureCurve, PressureCurve),
     /// The paper schedule's variables, named as in the JSON.
     pub paper_schedule: Named,
     /// The paper schedule's performance in this model, named as in the JSON.
