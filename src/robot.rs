@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use crate::data::Kind;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
-use crate::fit::{FitOutcome, FitResult, Objective};
+use crate::fit::{Block, FitOutcome, FitResult, Objective};
 use crate::optimise::Problem;
 use crate::params::{Catalogue, ParamSet, ParamSpec};
 
@@ -380,35 +380,44 @@ impl Registry {
 }
 
 /// The weighted least-squares route ([`crate::fit::run`]) for a robot whose objective is
-/// residuals: fits `objective` to `exp` and keeps what `draw` needs for the report. A robot
-/// with a [`crate::fit::Objective`] returns this from [`Robot::fit`].
+/// residuals: fits `objective` to `exp`, then computes with `figures` everything its report
+/// shows that the model gives (curves, bands, predictions, simulations), and keeps it for
+/// `draw`. A robot with a [`crate::fit::Objective`] returns this from [`Robot::fit`].
+///
+/// `draw` is handed the objective's data blocks (the measured points) and the figures, not the
+/// objective, so a report only draws: whatever it shows of the model was computed here, right
+/// after the fit.
 ///
 /// # Errors
-/// The fit's errors.
-pub fn least_squares<'a, O: Objective + 'a>(
+/// The fit's errors, and those of `figures`.
+pub fn least_squares<'a, O: Objective + 'a, F: 'a>(
     exp: &'a Experiment,
     objective: O,
     progress: &(dyn Fn(usize) + Sync),
-    draw: fn(&Experiment, &O, &FitOutcome, &Path) -> Result<()>,
+    figures: fn(&Experiment, &O, &FitOutcome) -> Result<F>,
+    draw: fn(&Experiment, &[Block], &FitOutcome, &F, &Path) -> Result<()>,
 ) -> Result<Box<dyn Fitted + 'a>> {
     let outcome = crate::fit::run(exp, &objective, progress)?;
+    let figures = figures(exp, &objective, &outcome)?;
     Ok(Box::new(LeastSquares {
         exp,
         objective,
         outcome,
+        figures,
         draw,
     }))
 }
 
 /// A finished least-squares fit ([`least_squares`]).
-struct LeastSquares<'a, O> {
+struct LeastSquares<'a, O, F> {
     exp: &'a Experiment,
     objective: O,
     outcome: FitOutcome,
-    draw: fn(&Experiment, &O, &FitOutcome, &Path) -> Result<()>,
+    figures: F,
+    draw: fn(&Experiment, &[Block], &FitOutcome, &F, &Path) -> Result<()>,
 }
 
-impl<O> Fitted for LeastSquares<'_, O> {
+impl<O: Objective, F> Fitted for LeastSquares<'_, O, F> {
     fn result(&self) -> &FitResult {
         &self.outcome.result
     }
@@ -416,7 +425,13 @@ impl<O> Fitted for LeastSquares<'_, O> {
         serde_json::to_value(&self.outcome.result).map_err(|e| Error::Invalid(e.to_string()))
     }
     fn report(&self, dir: &Path) -> Result<()> {
-        (self.draw)(self.exp, &self.objective, &self.outcome, dir)
+        (self.draw)(
+            self.exp,
+            self.objective.blocks(),
+            &self.outcome,
+            &self.figures,
+            dir,
+        )
     }
 }
 

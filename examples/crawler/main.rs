@@ -9,6 +9,7 @@
 //! cargo run --release --example crawler -- all --fits examples/crawler/fits --reports examples/crawler/reports
 //! ```
 
+mod figures;
 mod fit;
 mod model;
 mod report;

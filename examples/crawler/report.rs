@@ -2,24 +2,23 @@
 //! ([`sorofit::report`]: charts, heatmaps, tables) and registered in the report folder's index
 //! through a `summary.json` ([`Summary`]), as the built-in robots' are.
 //!
-//! Fit: speed against frequency per pressure with the fitted curve and its pointwise 95 % band
-//! (delta method, [`sorofit::fit::propagate`]), the pull test, normalised residuals and the
-//! parameter table. Optimum: the speed map over pressure and frequency and the answer's table.
+//! Fit: speed against frequency per pressure with the fitted curve and its pointwise 95 % band,
+//! the pull test, normalised residuals and the parameter table, drawn from what the fit stage
+//! computed ([`crate::figures`]). Optimum: the speed map over pressure and frequency and the
+//! answer's table.
 
 use std::path::Path;
 
 use sorofit::data::Data;
 use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
-use sorofit::fit::{self, FitOutcome, FitResult, Objective};
+use sorofit::fit::{Block, FitOutcome, FitResult};
 use sorofit::optimise::Problem;
-use sorofit::params::ParamSet;
 use sorofit::report::{
     chart_svg, heatmap_svg, table_svg, Chart, Heatmap, Series, SeriesKind, Summary, Table,
 };
 
-use crate::fit::CrawlerObjective;
-use crate::model::{Crawler, Drive};
+use crate::figures::{BlockFigure, Figures};
 use crate::robot::{CrawlerOptimum, Search};
 
 /// Figure size (pixels), as the built-in reports'.
@@ -56,67 +55,36 @@ fn write(dir: &Path, name: &str, svg: &str, figures: &mut Vec<String>) -> Result
     Ok(())
 }
 
-/// Student-t 97.5 % quantile for the fit's residual degrees of freedom.
-fn t975(result: &FitResult) -> f64 {
-    let dof = result.n_data.saturating_sub(result.n_free).max(1) as f64;
-    statrs::distribution::StudentsT::new(0.0, 1.0, dof)
-        .map(|t| statrs::distribution::ContinuousCDF::inverse_cdf(&t, 0.975))
-        .unwrap_or(1.96)
-}
-
-/// `f` at `xs` and its pointwise 95 % half-width from the fit's covariance.
-fn band(
-    params: &ParamSet,
-    cov: Option<&(Vec<String>, nalgebra::DMatrix<f64>)>,
-    t: f64,
-    xs: &[f64],
-    f: &(dyn Fn(&ParamSet, f64) -> Result<f64> + Sync),
-) -> Result<(Vec<f64>, Vec<f64>)> {
-    xs.iter()
-        .map(|&x| match cov {
-            Some((names, c)) => fit::propagate(params, names, c, &|q| f(q, x)),
-            None => f(params, x).map(|v| (v, 0.0)),
-        })
-        .map(|r| r.map(|(v, se)| (v, t * se)))
-        .collect::<Result<Vec<_>>>()
-        .map(|v| v.into_iter().unzip())
-}
-
-/// Writes the fit report of a crawler experiment into `dir`.
+/// Writes the fit report of a crawler experiment into `dir`: `blocks` are the fitted data, `fig`
+/// what the fit stage computed of the model.
 ///
 /// # Errors
-/// Model errors while drawing curves, [`Error::Io`] for the files.
+/// Chart errors, [`Error::Io`] for the files.
 pub fn fit_report(
     exp: &Experiment,
-    obj: &CrawlerObjective,
+    blocks: &[Block],
     outcome: &FitOutcome,
+    fig: &Figures,
     dir: &Path,
 ) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
-    let (result, params) = (&outcome.result, &outcome.params);
-    let cov = result.covariance_si(params);
-    let t = t975(result);
+    let result = &outcome.result;
     let mut figures = Vec::new();
-    for (bi, b) in obj.blocks().iter().enumerate() {
-        match &b.dataset.data {
-            Data::SpeedSweep(sw) => {
+    for (bi, (b, bf)) in blocks.iter().zip(&fig.blocks).enumerate() {
+        match (&b.dataset.data, bf) {
+            (
+                Data::SpeedSweep(sw),
+                BlockFigure::SpeedSweep {
+                    curves,
+                    friction_loss,
+                },
+            ) => {
                 let mut c = chart(
                     "Speed against drive frequency, one curve per pressure",
                     "frequency [Hz]",
                     "speed [mm/s]",
                 );
-                let mut pressures = sw.amplitude.clone();
-                pressures.sort_by(f64::total_cmp);
-                pressures.dedup();
-                let (fmin, fmax) = sw
-                    .frequency
-                    .iter()
-                    .fold((f64::INFINITY, 0.0f64), |(a, b), f| (a.min(*f), b.max(*f)));
-                let xs: Vec<f64> = (0..=60)
-                    .map(|i| fmin + (fmax - fmin) * f64::from(i) / 60.0)
-                    .collect();
-                let duty = b.spec.get("duty").unwrap_or(0.5);
-                for (pi, p) in pressures.iter().enumerate() {
+                for (pi, (p, curve)) in curves.iter().enumerate() {
                     let sel: Vec<usize> = (0..sw.amplitude.len())
                         .filter(|&i| sw.amplitude[i] == *p)
                         .collect();
@@ -132,38 +100,43 @@ pub fn fit_report(
                                 .map(|sd| sel.iter().map(|&i| sd[i] * 1e3).collect()),
                         },
                     ));
-                    let (m, hw) = band(params, cov.as_ref(), t, &xs, &|q, f| {
-                        Ok(Crawler::from_params(q)?.steady_speed(&Drive::new(*p, f, duty)?))
-                    })?;
+                    let (m, hw) = (&curve.y, &curve.half_width);
                     c.series.push(series(
                         "",
                         pi,
                         SeriesKind::Band {
-                            x: xs.clone(),
-                            lo: m.iter().zip(&hw).map(|(m, h)| (m - h) * 1e3).collect(),
-                            hi: m.iter().zip(&hw).map(|(m, h)| (m + h) * 1e3).collect(),
+                            x: curve.x.clone(),
+                            lo: m.iter().zip(hw).map(|(m, h)| (m - h) * 1e3).collect(),
+                            hi: m.iter().zip(hw).map(|(m, h)| (m + h) * 1e3).collect(),
                         },
                     ));
                     c.series.push(series(
                         format!("fit ± 95 %, {:.0} kPa", p / 1e3),
                         pi,
                         SeriesKind::Line {
-                            x: xs.clone(),
+                            x: curve.x.clone(),
                             y: m.iter().map(|m| m * 1e3).collect(),
                             dashed: false,
                         },
                     ));
                 }
-                let model = Crawler::from_params(params)?;
                 c.note = Some(format!(
                     "Closed form v = f·max(0, Δe − (F_f + F_h)/k); the feet's friction takes \
                      {:.2} mm out of every cycle.",
-                    model.friction_loss() * 1e3
+                    friction_loss * 1e3
                 ));
                 let svg = chart_svg(&c, W, H)?;
                 write(dir, &format!("speed_sweep_{bi}.svg"), &svg, &mut figures)?;
             }
-            Data::ForceSpan(fs) => {
+            (
+                Data::ForceSpan(fs),
+                BlockFigure::ForceSpan {
+                    k,
+                    rest_span,
+                    span,
+                    force,
+                },
+            ) => {
                 let mut c = chart("Pull test: force against span", "span [mm]", "force [mN]");
                 c.series.push(series(
                     "measured",
@@ -174,27 +147,16 @@ pub fn fit_report(
                         yerr: None,
                     },
                 ));
-                let (lo, hi) = fs
-                    .span
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
-                        (a.min(*s), b.max(*s))
-                    });
-                let xs = [lo, hi];
-                let model = Crawler::from_params(params)?;
                 c.series.push(series(
                     format!(
                         "fit: k = {:.1} N/m, rest span = {:.2} mm",
-                        model.k,
-                        model.rest_span * 1e3
+                        k,
+                        rest_span * 1e3
                     ),
                     1,
                     SeriesKind::Line {
-                        x: xs.iter().map(|s| s * 1e3).collect(),
-                        y: xs
-                            .iter()
-                            .map(|s| model.k * (s - model.rest_span) * 1e3)
-                            .collect(),
+                        x: span.iter().map(|s| s * 1e3).collect(),
+                        y: force.iter().map(|f| f * 1e3).collect(),
                         dashed: false,
                     },
                 ));
@@ -207,7 +169,7 @@ pub fn fit_report(
     write(
         dir,
         "residuals.svg",
-        &chart_svg(&residual_chart(obj, outcome)?, W, H)?,
+        &chart_svg(&residual_chart(blocks, &fig.predictions, outcome), W, H)?,
         &mut figures,
     )?;
     let table = param_table(exp, result);
@@ -230,17 +192,14 @@ pub fn fit_report(
 }
 
 /// Normalised residuals `(model − data)/σ` of every block against the data point's index.
-fn residual_chart(obj: &CrawlerObjective, outcome: &FitOutcome) -> Result<Chart> {
-    let pred = obj
-        .predictions(&outcome.params)
-        .map_err(|e| Error::Invalid(e.0))?;
+fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], outcome: &FitOutcome) -> Chart {
     let mut c = chart(
         "Normalised residuals (model − data) / σ",
         "data point",
         "residual [σ]",
     );
     let mut offset = 0usize;
-    for (bi, (b, pr)) in obj.blocks().iter().zip(&pred).enumerate() {
+    for (bi, (b, pr)) in blocks.iter().zip(pred).enumerate() {
         let scale = outcome.block_sigma.get(bi).copied().unwrap_or(1.0);
         let r: Vec<f64> = pr
             .iter()
@@ -260,7 +219,7 @@ fn residual_chart(obj: &CrawlerObjective, outcome: &FitOutcome) -> Result<Chart>
             },
         ));
     }
-    Ok(c)
+    c
 }
 
 /// The parameter table: name, value, unit, 95 % interval and whether it was fitted.

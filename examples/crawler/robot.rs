@@ -20,6 +20,7 @@ use sorofit::robot::{
     self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
 };
 
+use crate::figures;
 use crate::fit::CrawlerObjective;
 use crate::model::{self, Drive};
 use crate::report;
@@ -104,7 +105,13 @@ impl Robot for Crawler {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Box<dyn Fitted + 'a>> {
         let objective = CrawlerObjective::new(exp)?;
-        robot::least_squares(exp, objective, progress, report::fit_report)
+        robot::least_squares(
+            exp,
+            objective,
+            progress,
+            figures::figures,
+            report::fit_report,
+        )
     }
 
     fn fit_cost(&self, _: &Experiment) -> u32 {

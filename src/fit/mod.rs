@@ -93,7 +93,7 @@ use profile::{confound_profiles, f_threshold, profile_interval};
 use warnings::Findings;
 use weighted::{initial_scales, unweighted, Counted};
 
-pub use delta::propagate;
+pub use delta::{band, propagate, t975};
 pub use result::{
     BlockResult, DatasetProvenance, FitOutcome, FitResult, NamedMatrix, ParamResult,
     ProfileInterval, Provenance,

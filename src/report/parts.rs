@@ -1,16 +1,13 @@
 //! Pieces every model's report is built from: chart and series constructors, the parameter
-//! table, the residual chart, confidence bands, and the index summary of a fit.
+//! table, the residual chart, and the index summary of a fit.
 
 use std::path::Path;
-
-use rayon::prelude::*;
 
 use super::{Chart, Series, SeriesKind, Summary, Table};
 use crate::error::Result;
 use crate::experiment::Experiment;
-use crate::fit::{self, Block, FitResult};
+use crate::fit::{Block, FitResult};
 use crate::io::write_atomic;
-use crate::params::ParamSet;
 
 pub(crate) const W: u32 = 760;
 pub(crate) const H: u32 = 480;
@@ -45,30 +42,6 @@ pub(crate) fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -
         color,
         kind,
     }
-}
-
-/// Student-t 97.5 % quantile for the fit's degrees of freedom (1.96 when unknown).
-pub(crate) fn t975(result: &FitResult) -> f64 {
-    let dof = result.n_data.saturating_sub(result.n_free);
-    crate::numeric::stats::t_quantile(0.975, dof.max(1) as f64).unwrap_or(1.96)
-}
-
-/// A prediction and its pointwise 95 % half-width along `xs`.
-pub(crate) fn band(
-    params: &ParamSet,
-    cov: Option<&(Vec<String>, nalgebra::DMatrix<f64>)>,
-    t: f64,
-    xs: &[f64],
-    f: &(dyn Fn(&ParamSet, f64) -> Result<f64> + Sync),
-) -> Result<(Vec<f64>, Vec<f64>)> {
-    let pts: Vec<(f64, f64)> = xs
-        .par_iter()
-        .map(|&x| match cov {
-            Some((names, c)) => fit::propagate(params, names, c, &|q| f(q, x)),
-            None => f(params, x).map(|v| (v, 0.0)),
-        })
-        .collect::<Result<_>>()?;
-    Ok(pts.into_iter().map(|(v, se)| (v, t * se)).unzip())
 }
 
 /// `v` to five significant digits, in scientific notation outside 1e-3..1e5.

@@ -1,6 +1,7 @@
 //! The dielectric-elastomer inchworm as a [`Robot`]: fitted by least squares to pull tests and
 //! speed sweeps, driven by a square wave of voltage, frequency and duty.
 
+pub mod figures;
 pub mod fit;
 pub mod model;
 pub mod optimise;
@@ -82,7 +83,13 @@ impl Robot for Inchworm {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Box<dyn Fitted + 'a>> {
         let objective = InchwormObjective::new(exp)?;
-        robot::least_squares(exp, objective, progress, report_fit::fit_report)
+        robot::least_squares(
+            exp,
+            objective,
+            progress,
+            figures::figures,
+            report_fit::fit_report,
+        )
     }
 
     fn fit_cost(&self, _: &Experiment) -> u32 {

@@ -1,46 +1,37 @@
 //! The inchworm's fit report: fit against data with confidence bands, residuals, the parameter
-//! table and foot positions over two periods.
-//!
-//! Confidence bands are pointwise 95 % bands of the model curve, ±t·se with se from the fit's
-//! covariance by the delta method ([`crate::fit::propagate`]); they show where the parameters'
-//! uncertainty leaves the prediction, not where new measurements will fall.
+//! table and foot positions over two periods. It only draws: the curves, bands, predictions and
+//! the feet come from the fit stage ([`figures`](super::figures), which says what the bands
+//! mean).
 
 use std::path::Path;
 
 use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
-use crate::fit::{FitOutcome, Objective};
-use crate::params::ParamSet;
-use crate::report::parts::{
-    band, chart, finish_fit_report, residual_chart, series, t975, write_svg, H, W,
-};
+use crate::fit::{Block, FitOutcome};
+use crate::report::parts::{chart, finish_fit_report, residual_chart, series, write_svg, H, W};
 use crate::report::{chart_svg, SeriesKind};
-use crate::robots::inchworm::fit::InchwormObjective;
-use crate::robots::inchworm::model::{Drive, Inchworm};
+use crate::robots::inchworm::figures::{BlockCurves, Feet, Figures};
 
-/// Writes the fit report of an inchworm experiment into `dir`.
+/// Writes the fit report of an inchworm experiment into `dir`: `blocks` are the fitted data,
+/// `fig` what the fit stage computed of the model.
 ///
 /// # Errors
-/// Model errors while drawing curves, [`crate::Error::Io`] for the files.
+/// Chart errors, [`crate::Error::Io`] for the files.
 pub fn fit_report(
     exp: &Experiment,
-    obj: &InchwormObjective,
+    blocks: &[Block],
     outcome: &FitOutcome,
+    fig: &Figures,
     dir: &Path,
 ) -> Result<()> {
     let result = &outcome.result;
     let params = &outcome.params;
-    let cov = result.covariance_si(params);
-    let t = t975(result);
     let mut figures = Vec::new();
-    let pred = obj
-        .predictions(params)
-        .map_err(|e| crate::Error::Invalid(e.to_string()))?;
 
-    for (bi, b) in obj.blocks().iter().enumerate() {
-        match &b.dataset.data {
-            Data::ForceSpan(fs) => {
+    for (bi, (b, curves)) in blocks.iter().zip(&fig.curves).enumerate() {
+        match (&b.dataset.data, curves) {
+            (Data::ForceSpan(fs), BlockCurves::ForceSpan(curve)) => {
                 let mut c = chart("Pull test: force against span", "span [mm]", "force [mN]");
                 let mut trials: Vec<&String> = fs.trial.iter().collect();
                 trials.sort();
@@ -62,25 +53,15 @@ pub fn fit_report(
                     c.series
                         .push(series(label, ti, SeriesKind::Points { x, y, yerr: None }));
                 }
-                let (lo, hi) = fs
-                    .span
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
-                        (a.min(*s), b.max(*s))
-                    });
-                let xs: Vec<f64> = (0..=40).map(|i| lo + (hi - lo) * i as f64 / 40.0).collect();
-                let (v, hw) = band(params, cov.as_ref(), t, &xs, &|q, s| {
-                    let m = Inchworm::from_params(q)?;
-                    Ok(m.k * (s - m.rest_span))
-                })?;
-                let xmm: Vec<f64> = xs.iter().map(|s| s * 1e3).collect();
+                let (v, hw) = (&curve.y, &curve.half_width);
+                let xmm: Vec<f64> = curve.x.iter().map(|s| s * 1e3).collect();
                 c.series.push(series(
                     "95 % band",
                     7,
                     SeriesKind::Band {
                         x: xmm.clone(),
-                        lo: v.iter().zip(&hw).map(|(v, h)| (v - h) * 1e3).collect(),
-                        hi: v.iter().zip(&hw).map(|(v, h)| (v + h) * 1e3).collect(),
+                        lo: v.iter().zip(hw).map(|(v, h)| (v - h) * 1e3).collect(),
+                        hi: v.iter().zip(hw).map(|(v, h)| (v + h) * 1e3).collect(),
                     },
                 ));
                 c.series.push(series(
@@ -103,7 +84,7 @@ pub fn fit_report(
                     &mut figures,
                 )?;
             }
-            Data::SpeedSweep(sw) => {
+            (Data::SpeedSweep(sw), BlockCurves::SpeedSweep(per_volt)) => {
                 let mut c = chart(
                     "Speed against drive frequency, one curve per voltage",
                     "frequency [Hz]",
@@ -115,15 +96,7 @@ pub fn fit_report(
                      40 Hz for 8 and 9 kV."
                         .into(),
                 );
-                let mut volts: Vec<f64> = sw.amplitude.clone();
-                volts.sort_by(f64::total_cmp);
-                volts.dedup();
-                let fmax = sw.frequency.iter().fold(0.0f64, |a, b| a.max(*b));
-                let fmin = sw.frequency.iter().fold(f64::INFINITY, |a, b| a.min(*b));
-                let xs: Vec<f64> = (0..=60)
-                    .map(|i| fmin + (fmax - fmin) * i as f64 / 60.0)
-                    .collect();
-                for (vi, v) in volts.iter().enumerate() {
+                for (vi, (v, curve)) in per_volt.iter().enumerate() {
                     let sel: Vec<usize> = (0..sw.amplitude.len())
                         .filter(|&i| sw.amplitude[i] == *v)
                         .collect();
@@ -140,24 +113,21 @@ pub fn fit_report(
                             yerr,
                         },
                     ));
-                    let duty = b.spec.get("duty").unwrap_or(0.5);
-                    let (m, hw) = band(params, cov.as_ref(), t, &xs, &|q, f| {
-                        Inchworm::from_params(q)?.steady_speed(&Drive::new(*v, f, duty)?)
-                    })?;
+                    let (m, hw) = (&curve.y, &curve.half_width);
                     c.series.push(series(
                         "",
                         vi,
                         SeriesKind::Band {
-                            x: xs.clone(),
-                            lo: m.iter().zip(&hw).map(|(m, h)| (m - h) * 1e3).collect(),
-                            hi: m.iter().zip(&hw).map(|(m, h)| (m + h) * 1e3).collect(),
+                            x: curve.x.clone(),
+                            lo: m.iter().zip(hw).map(|(m, h)| (m - h) * 1e3).collect(),
+                            hi: m.iter().zip(hw).map(|(m, h)| (m + h) * 1e3).collect(),
                         },
                     ));
                     c.series.push(series(
                         format!("fit ± 95 %, {:.1} kV", v / 1e3),
                         vi,
                         SeriesKind::Line {
-                            x: xs.clone(),
+                            x: curve.x.clone(),
                             y: m.iter().map(|m| m * 1e3).collect(),
                             dashed: false,
                         },
@@ -173,33 +143,19 @@ pub fn fit_report(
             _ => {}
         }
     }
-    let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
-    write_svg(
-        dir,
-        "feet.svg",
-        &feet_chart(params, 9e3, 16.0, 0.5)?,
-        &mut figures,
-    )?;
+    let resid = residual_chart(blocks, &fig.predictions, &outcome.block_sigma);
+    write_svg(dir, "feet.svg", &feet_chart(&fig.feet)?, &mut figures)?;
     finish_fit_report(exp, result, &resid, figures, dir)
 }
 
 /// Foot positions over two periods in the periodic steady state.
-fn feet_chart(params: &ParamSet, volts: f64, freq: f64, duty: f64) -> Result<String> {
-    let model = Inchworm::from_params(params)?;
-    let drive = Drive::new(volts, freq, duty)?;
-    let period = 1.0 / freq;
-    // Two periods after 40 of transient (2.5 s at 16 Hz): well into the periodic state.
-    let skip = 40.0 * period;
-    let run = model.simulate(&drive, skip + 2.0 * period, period / 200.0)?;
-    let keep: Vec<usize> = (0..run.t.len()).filter(|&i| run.t[i] >= skip).collect();
-    let t0 = keep.first().map_or(0.0, |&i| run.t[i]);
-    let x0 = keep.first().map_or(0.0, |&i| run.x_hind[i]);
-    let tt: Vec<f64> = keep.iter().map(|&i| (run.t[i] - t0) * 1e3).collect();
+fn feet_chart(feet: &Feet) -> Result<String> {
+    let tt: Vec<f64> = feet.t.iter().map(|t| t * 1e3).collect();
     let mut c = chart(
         &format!(
             "Foot positions over two periods at {:.1} kV, {:.1} Hz (fitted parameters)",
-            volts / 1e3,
-            freq
+            feet.volts / 1e3,
+            feet.frequency
         ),
         "time in the window [ms]",
         "position from the hind foot at the window start [mm]",
@@ -209,7 +165,7 @@ fn feet_chart(params: &ParamSet, volts: f64, freq: f64, duty: f64) -> Result<Str
         0,
         SeriesKind::Line {
             x: tt.clone(),
-            y: keep.iter().map(|&i| (run.x_front[i] - x0) * 1e3).collect(),
+            y: feet.front.iter().map(|x| x * 1e3).collect(),
             dashed: false,
         },
     ));
@@ -217,16 +173,16 @@ fn feet_chart(params: &ParamSet, volts: f64, freq: f64, duty: f64) -> Result<Str
         "hind feet",
         1,
         SeriesKind::Line {
-            x: tt.clone(),
-            y: keep.iter().map(|&i| (run.x_hind[i] - x0) * 1e3).collect(),
+            x: tt,
+            y: feet.hind.iter().map(|x| x * 1e3).collect(),
             dashed: false,
         },
     ));
     c.note = Some(format!(
         "Voltage on for the first {:.0} % of each {:.1} ms period; mean speed {:.1} mm/s.",
-        duty * 100.0,
-        period * 1e3,
-        run.mean_speed * 1e3
+        feet.duty * 100.0,
+        feet.period * 1e3,
+        feet.mean_speed * 1e3
     ));
     chart_svg(&c, W, H)
 }

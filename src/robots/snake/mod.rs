@@ -2,6 +2,7 @@
 //! (frame by frame, or by normalised Fréchet distances) and speed sweeps, driven by a square
 //! wave of valve pressure, frequency and phase lag.
 
+pub mod figures;
 pub mod fit;
 pub mod model;
 pub mod optimise;
@@ -83,7 +84,13 @@ impl Robot for Snake {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Box<dyn Fitted + 'a>> {
         let objective = SnakeObjective::new(exp)?;
-        robot::least_squares(exp, objective, progress, report_fit::fit_report)
+        robot::least_squares(
+            exp,
+            objective,
+            progress,
+            figures::figures,
+            report_fit::fit_report,
+        )
     }
 
     fn fit_cost(&self, exp: &Experiment) -> u32 {

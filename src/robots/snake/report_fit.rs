@@ -1,34 +1,31 @@
 //! The snake's fit report: measured and fitted CoM paths, the body at a few instants, speed
-//! against frequency with the sweep's data, residuals and the parameter table.
+//! against frequency with the sweep's data, residuals and the parameter table. It only draws:
+//! the fitted paths, speeds, curves and the body come from the fit stage
+//! ([`figures`](super::figures)).
 
 use std::path::Path;
 
-use rayon::prelude::*;
-
 use crate::data::Data;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::Experiment;
-use crate::fit::{FitOutcome, Objective};
+use crate::fit::{Block, FitOutcome};
 use crate::report::parts::{chart, finish_fit_report, residual_chart, series, write_svg, H, W};
 use crate::report::{chart_svg, SeriesKind};
-use crate::robots::snake::fit::SnakeObjective;
-use crate::robots::snake::model::{Gait, Snake, PSI};
+use crate::robots::snake::figures::{BlockFigure, Body, Figures};
+use crate::robots::snake::model::PSI;
 
-/// Writes the fit report of a snake experiment into `dir`.
+/// Writes the fit report of a snake experiment into `dir`: `blocks` are the fitted data, `fig`
+/// what the fit stage computed of the model.
 ///
 /// # Errors
-/// Model errors while drawing curves, [`Error::Io`] for the files.
+/// Chart errors, [`crate::Error::Io`] for the files.
 pub fn fit_report(
     exp: &Experiment,
-    obj: &SnakeObjective,
+    blocks: &[Block],
     outcome: &FitOutcome,
+    fig: &Figures,
     dir: &Path,
 ) -> Result<()> {
-    let params = &outcome.params;
-    let model = Snake::from_params(params)?;
-    let pred = obj
-        .predictions(params)
-        .map_err(|e| Error::Invalid(e.to_string()))?;
     let mut figures = Vec::new();
 
     let mut paths = chart(
@@ -36,35 +33,19 @@ pub fn fit_report(
         "x displacement [mm]",
         "y displacement [mm]",
     );
-    let mut first_gait: Option<Gait> = None;
     // (frequency, pressure, measured speed, fitted speed) of each track, m/s.
     let mut track_speeds: Vec<(f64, f64, f64, f64)> = Vec::new();
-    for (bi, b) in obj.blocks().iter().enumerate() {
-        match (&b.dataset.data, obj.track_gait(bi)) {
-            (Data::ComTrack(ct), Some(g)) => {
-                first_gait.get_or_insert(*g);
-                let Some((meas, sim)) = obj.track_paths(params, bi)? else {
-                    continue;
-                };
-                // Mean speed of the first trial: its displacement over its duration, as in the
-                // paper's protocol (and `Snake::mean_speed`).
-                let dur = ct
-                    .trials
-                    .first()
-                    .and_then(|t| Some(t.t.last()? - t.t.first()?))
-                    .unwrap_or(0.0);
-                let speed = |v: &[[f64; 2]]| match (v.first(), v.last()) {
-                    (Some(a), Some(b)) if dur > 0.0 => (b[0] - a[0]).hypot(b[1] - a[1]) / dur,
-                    _ => f64::NAN,
-                };
-                // Paths are in mm; speeds are kept in m/s like the rest.
+    for (bi, (b, bf)) in blocks.iter().zip(&fig.blocks).enumerate() {
+        match (&b.dataset.data, bf) {
+            (Data::ComTrack(_), BlockFigure::Track(tr)) => {
+                let (meas, sim) = (&tr.measured, &tr.fitted);
                 track_speeds.push((
-                    g.frequency,
-                    g.pressure,
-                    speed(&meas) * 1e-3,
-                    speed(&sim) * 1e-3,
+                    tr.frequency,
+                    tr.pressure,
+                    tr.measured_speed,
+                    tr.fitted_speed,
                 ));
-                let label = format!("{:.2} psi, {:.3} Hz", g.pressure / PSI, g.frequency);
+                let label = format!("{:.2} psi, {:.3} Hz", tr.pressure / PSI, tr.frequency);
                 let every = (meas.len() / 40).max(1);
                 paths.series.push(series(
                     format!("measured {label}"),
@@ -85,28 +66,16 @@ pub fn fit_report(
                     },
                 ));
             }
-            (Data::SpeedSweep(sw), _) => {
-                let duration = obj.sweep_duration(bi).unwrap_or(12.0);
+            (Data::SpeedSweep(sw), BlockFigure::Sweep(fitted)) => {
                 let mut c = chart(
-                    &format!("Mean CoM speed over {duration} s runs against frequency"),
+                    &format!(
+                        "Mean CoM speed over {} s runs against frequency",
+                        fitted.duration
+                    ),
                     "frequency [Hz]",
                     "speed [mm/s]",
                 );
-                let mut press: Vec<f64> = sw.amplitude.clone();
-                press.sort_by(f64::total_cmp);
-                press.dedup();
-                let lag = b
-                    .spec
-                    .get("phase_lag")
-                    .map_or_else(|| params.get("phase_lag"), Ok)?;
-                let (fmin, fmax) = sw
-                    .frequency
-                    .iter()
-                    .fold((f64::INFINITY, 0.0f64), |(a, b), f| (a.min(*f), b.max(*f)));
-                let fs: Vec<f64> = (0..=16)
-                    .map(|i| fmin + (fmax - fmin) * f64::from(i) / 16.0)
-                    .collect();
-                for (pi, p) in press.iter().enumerate() {
+                for (pi, (p, curve)) in fitted.speed.iter().enumerate() {
                     let sel: Vec<usize> = (0..sw.amplitude.len())
                         .filter(|&i| sw.amplitude[i] == *p)
                         .collect();
@@ -122,20 +91,12 @@ pub fn fit_report(
                                 .map(|sd| sel.iter().map(|&i| sd[i] * 1e3).collect()),
                         },
                     ));
-                    let curve = fs
-                        .par_iter()
-                        .map(|f| {
-                            model
-                                .mean_speed(&Gait::new(*p, *f, lag)?, duration)
-                                .map(|v| v * 1e3)
-                        })
-                        .collect::<Result<Vec<f64>>>()?;
                     c.series.push(series(
                         format!("fit, {:.2} psi", p / PSI),
                         pi,
                         SeriesKind::Line {
-                            x: fs.clone(),
-                            y: curve,
+                            x: fitted.frequency.clone(),
+                            y: curve.iter().map(|v| v * 1e3).collect(),
                             dashed: false,
                         },
                     ));
@@ -209,27 +170,26 @@ pub fn fit_report(
             &mut figures,
         )?;
     }
-    if let Some(g) = first_gait {
-        write_svg(dir, "body.svg", &body_chart(&model, &g)?, &mut figures)?;
+    if let Some(body) = &fig.body {
+        write_svg(dir, "body.svg", &body_chart(body)?, &mut figures)?;
     }
-    let resid = residual_chart(obj.blocks(), &pred, &outcome.block_sigma);
+    let resid = residual_chart(blocks, &fig.predictions, &outcome.block_sigma);
     finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }
 
-/// The body (link centres joined tail to head) at five instants over the first 12 s, to scale.
-pub(super) fn body_chart(model: &Snake, gait: &Gait) -> Result<String> {
-    let run = model.simulate(gait, 12.0, 3.0)?;
+/// The body (link centres joined tail to head) at the instants of `body`, to scale.
+pub(super) fn body_chart(body: &Body) -> Result<String> {
     let mut c = chart(
         &format!(
             "Body every 3 s at {:.2} psi, {:.3} Hz (fitted parameters)",
-            gait.pressure / PSI,
-            gait.frequency
+            body.pressure / PSI,
+            body.frequency
         ),
         "x [mm]",
         "y [mm]",
     );
     c.equal_aspect = true;
-    for (i, (t, links)) in run.t.iter().zip(&run.links).enumerate() {
+    for (i, (t, links)) in body.t.iter().zip(&body.links).enumerate() {
         c.series.push(series(
             format!("t = {t:.0} s"),
             i,

@@ -96,7 +96,7 @@ pub fn optimum_report(
     write_svg(
         dir,
         "body.svg",
-        &body_chart(&search.model, best)?,
+        &body_chart(&super::figures::body(&search.model, best)?)?,
         &mut figures,
     )?;
 
