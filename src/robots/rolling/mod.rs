@@ -5,6 +5,7 @@
 pub mod bending_fit;
 pub mod contact_fit;
 pub mod cubic;
+pub mod figures;
 pub mod model;
 pub mod optimise;
 pub mod report_fit;
@@ -26,6 +27,7 @@ use crate::robot::{
 };
 use bending_fit::BendingFit;
 use contact_fit::{ContactObjective, ContactOutcome};
+use figures::{BendingFigures, ContactFigures};
 use model::{schedule::Schedule, simulate};
 
 /// The rolling robot.
@@ -78,6 +80,7 @@ struct ContactFit<'a> {
     exp: &'a Experiment,
     objective: ContactObjective,
     outcome: ContactOutcome,
+    figures: ContactFigures,
 }
 
 impl Fitted for ContactFit<'_> {
@@ -88,7 +91,13 @@ impl Fitted for ContactFit<'_> {
         self.outcome.json()
     }
     fn report(&self, dir: &Path) -> Result<()> {
-        report_fit::contact_report(self.exp, &self.objective, &self.outcome, dir)
+        report_fit::contact_report(
+            self.exp,
+            &self.objective.tracks,
+            &self.outcome,
+            &self.figures,
+            dir,
+        )
     }
 }
 
@@ -96,6 +105,7 @@ impl Fitted for ContactFit<'_> {
 struct Bending<'a> {
     exp: &'a Experiment,
     fit: BendingFit,
+    figures: BendingFigures,
 }
 
 impl Fitted for Bending<'_> {
@@ -106,7 +116,7 @@ impl Fitted for Bending<'_> {
         self.fit.json()
     }
     fn report(&self, dir: &Path) -> Result<()> {
-        report_fit::bending_report(self.exp, &self.fit, dir)
+        report_fit::bending_report(self.exp, &self.fit, &self.figures, dir)
     }
 }
 
@@ -137,16 +147,17 @@ impl Robot for Rolling {
         if fits_contact(exp) {
             let objective = ContactObjective::new(exp)?;
             let outcome = contact_fit::fit(exp, &objective, progress)?;
+            let figures = figures::contact(&objective, &outcome)?;
             Ok(Box::new(ContactFit {
                 exp,
                 objective,
                 outcome,
+                figures,
             }))
         } else {
-            Ok(Box::new(Bending {
-                exp,
-                fit: bending_fit::fit(exp)?,
-            }))
+            let fit = bending_fit::fit(exp)?;
+            let figures = figures::bending(exp, &fit);
+            Ok(Box::new(Bending { exp, fit, figures }))
         }
     }
 

@@ -7,17 +7,19 @@
 //!   paths with the optimal Fréchet coupling drawn between them (its normalised distance in the
 //!   title), a stride/speed table per cycle, each free parameter's objective profile with its
 //!   indifference range, and the coupling distances along each track in place of residuals.
+//!
+//! Both only draw: what they show of the fitted models comes from the fit stage
+//! ([`figures`](super::figures)).
 
 use std::path::Path;
 
-use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
-use crate::metrics::frechet_coupling;
 use crate::report::parts::{chart, finish_fit_report, series, write_svg, H, W};
 use crate::report::{chart_svg, table_svg, Series, SeriesKind, Table};
 use crate::robots::rolling::bending_fit::BendingFit;
-use crate::robots::rolling::contact_fit::{ContactObjective, ContactOutcome};
+use crate::robots::rolling::contact_fit::{ContactOutcome, Track};
+use crate::robots::rolling::figures::{BendingFigures, ContactFigures};
 
 /// Open diamonds of half-size `(dx, dy)` (data units) at each point: one outline each, the
 /// first carrying the legend label. The chart draws every point series as filled dots, and the
@@ -49,8 +51,13 @@ fn diamonds(label: String, color: usize, pts: &[(f64, f64)], dx: f64, dy: f64) -
 ///
 /// # Errors
 /// [`crate::Error::Io`] for the files.
-pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<()> {
-    let (result, cubic, sets) = (&fit.result, &fit.cubic, &fit.sets);
+pub fn bending_report(
+    exp: &Experiment,
+    fit: &BendingFit,
+    fig: &BendingFigures,
+    dir: &Path,
+) -> Result<()> {
+    let (result, cubic) = (&fit.result, &fit.cubic);
     let mut figures = Vec::new();
     let mut c = chart(
         "Free bending: curvature against pressure",
@@ -62,14 +69,7 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
         "curvature [1/m]",
         "residual [kPa]",
     );
-    let (mut pmin, mut pmax, mut kmax): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    for ds in sets {
-        if let Data::FreeBending(fb) = &ds.data {
-            pmin = fb.pressure.iter().fold(pmin, |a, p| a.min(*p));
-            pmax = fb.pressure.iter().fold(pmax, |a, p| a.max(*p));
-            kmax = fb.curvature.iter().fold(kmax, |a, k| a.max(*k));
-        }
-    }
+    let ((pmin, pmax), kmax) = (fig.pressure, fig.kappa_max);
     // Diamonds about 1 % of the plot wide, square on screen (the plot is about 0.8 W × 0.7 H).
     let (xspan, yspan) = ((pmax - pmin).max(1e-9) / 1e3, kmax.max(1e-9));
     let dx = 0.007 * xspan;
@@ -109,29 +109,9 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
             },
         ));
     }
-    // The fit saw the fitted rows of every dataset in order: `below` follows them.
-    let mut below = cubic.below.iter();
-    let mut creep_pts = Vec::new();
-    let mut unloading = Vec::new();
-    for (i, ((ds, spec), fitted)) in sets.iter().zip(&exp.data).zip(&fit.fitted).enumerate() {
-        let Data::FreeBending(fb) = &ds.data else {
-            continue;
-        };
-        let (mut above, mut res) = (Vec::new(), Vec::new());
-        for j in 0..fb.pressure.len() {
-            let pt = (fb.pressure[j] / 1e3, fb.curvature[j]);
-            if !fitted.get(j).copied().unwrap_or(true) {
-                unloading.push(pt);
-            } else if below.next().copied().unwrap_or(false) {
-                creep_pts.push(pt);
-            } else {
-                above.push(pt);
-                res.push((
-                    fb.curvature[j],
-                    (cubic.pressure(fb.curvature[j]) - fb.pressure[j]) / 1e3,
-                ));
-            }
-        }
+    for set in &fig.sets {
+        let (i, spec) = (set.dataset, &exp.data[set.dataset]);
+        let (above, res) = (&set.above, &set.residuals);
         c.series.push(series(
             format!("measured: {}", spec.path_as_written),
             i,
@@ -151,6 +131,7 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
             },
         ));
     }
+    let (creep_pts, unloading) = (&fig.below, &fig.unloading);
     if !creep_pts.is_empty() {
         let creep = cubic.knee.as_ref().map_or(0.0, |k| k.creep_max);
         c.series.extend(diamonds(
@@ -167,7 +148,7 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
                 )
             },
             1,
-            &creep_pts,
+            creep_pts,
             dx,
             dy,
         ));
@@ -189,12 +170,7 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
             },
         ));
     }
-    // The inverse of the fitted law across the measured pressures: κ = 0 up to c0 (the knee),
-    // then f⁻¹(P) on the increasing branch (from κ_rest at P = 0 when c0 < 0).
-    let ps: Vec<f64> = (0..=240)
-        .map(|i| pmin.min(0.0) + (pmax - pmin.min(0.0)) * f64::from(i) / 240.0)
-        .collect();
-    let ks: Vec<f64> = ps.iter().map(|p| cubic.curvature(*p)).collect();
+    // The inverse of the fitted law: κ = 0 up to c0 (the knee), then f⁻¹(P).
     c.series.push(series(
         match cubic.kappa_rest {
             Some(r) => format!("fitted law κ = f⁻¹(P); rest curvature {r:.2} 1/m at 0 kPa"),
@@ -202,8 +178,8 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
         },
         7,
         SeriesKind::Line {
-            x: ps.iter().map(|p| p / 1e3).collect(),
-            y: ks,
+            x: fig.law_pressure.iter().map(|p| p / 1e3).collect(),
+            y: fig.law_curvature.clone(),
             dashed: false,
         },
     ));
@@ -253,18 +229,16 @@ pub fn bending_report(exp: &Experiment, fit: &BendingFit, dir: &Path) -> Result<
     finish_fit_report(exp, result, &resid, figures, dir)
 }
 
-/// Coupling segments drawn per track at most (the rest are thinned evenly; the longest is always
-/// drawn).
-const MAX_SEGMENTS: usize = 120;
-
-/// Writes the contact-fit report into `dir`.
+/// Writes the contact-fit report into `dir`: `tracks` are the measured tracks, `fig` what the fit
+/// stage computed beside the outcome.
 ///
 /// # Errors
-/// Chart and metric errors; [`crate::Error::Io`] for the files.
+/// Chart errors; [`crate::Error::Io`] for the files.
 pub fn contact_report(
     exp: &Experiment,
-    objective: &ContactObjective,
+    tracks: &[Track],
     outcome: &ContactOutcome,
+    fig: &ContactFigures,
     dir: &Path,
 ) -> Result<()> {
     let mut figures = Vec::new();
@@ -273,28 +247,14 @@ pub fn contact_report(
         "time [s]",
         "distance [mm]",
     );
-    for (k, ((track, cmp), tr)) in objective
-        .tracks
+    for (k, (((track, cmp), tr), cp)) in tracks
         .iter()
         .zip(&outcome.comparisons)
         .zip(&outcome.tracks)
+        .zip(&fig.couplings)
         .enumerate()
     {
-        let (d, pairs) = frechet_coupling(&cmp.path, &track.path)?;
-        let gap = |&(i, j): &(usize, usize)| {
-            let (a, b) = (cmp.path[i], track.path[j]);
-            (a[0] - b[0]).hypot(a[1] - b[1])
-        };
-        let longest = pairs
-            .iter()
-            .copied()
-            .max_by(|a, b| gap(a).total_cmp(&gap(b)))
-            .unwrap_or((0, 0));
-        let step = pairs.len().div_ceil(MAX_SEGMENTS).max(1);
-        let seg = |&(i, j): &(usize, usize)| {
-            let (a, b) = (cmp.path[i], track.path[j]);
-            ((a[0], a[1]), (b[0], b[1]))
-        };
+        let step = cp.step;
         let what = if tr.slope_deg == 0.0 {
             "level ground".to_string()
         } else {
@@ -312,7 +272,7 @@ pub fn contact_report(
             format!("coupling (1 pair in {step})"),
             7,
             SeriesKind::Segments {
-                pairs: pairs.iter().step_by(step).map(seg).collect(),
+                pairs: cp.segments.clone(),
             },
         ));
         c.series.push(series(
@@ -337,17 +297,17 @@ pub fn contact_report(
             "longest coupling pair",
             3,
             SeriesKind::Segments {
-                pairs: vec![seg(&longest)],
+                pairs: vec![cp.longest],
             },
         ));
-        let j = longest.1;
+        let (x, y) = cp.longest.1;
         c.series.push(series(
             "",
             3,
             SeriesKind::Marker {
-                x: track.path[j][0],
-                y: track.path[j][1],
-                text: format!("{d:.2} mm at t = {:.2} s", track.t[j]),
+                x,
+                y,
+                text: format!("{:.2} mm at t = {:.2} s", cp.distance, cp.longest_t),
             },
         ));
         c.note = Some(format!(
@@ -370,25 +330,18 @@ pub fn contact_report(
             &chart_svg(&c, W, H)?,
             &mut figures,
         )?;
-        let mut by_sample = vec![f64::NAN; track.path.len()];
-        for p in &pairs {
-            let g = gap(p);
-            if by_sample[p.1].is_nan() || g < by_sample[p.1] {
-                by_sample[p.1] = g;
-            }
-        }
         resid.series.push(series(
             track.spec.path_as_written.clone(),
             k,
             SeriesKind::Points {
                 x: track.t.clone(),
-                y: by_sample,
+                y: cp.gap.clone(),
                 yerr: None,
             },
         ));
     }
 
-    let period = objective.period();
+    let period = fig.period;
     let mut rows = Vec::new();
     for tr in &outcome.tracks {
         for (c, (m, s)) in tr
@@ -443,15 +396,15 @@ pub fn contact_report(
     write_svg(dir, "strides.svg", &table_svg(&table), &mut figures)?;
 
     let s = &outcome.summary;
-    for (prof, axis) in outcome.profiles.iter().zip(&objective.axes) {
+    for (prof, &log) in outcome.profiles.iter().zip(&fig.log_axes) {
         let unit = outcome
             .result
             .param(&prof.name)
             .map(|p| p.unit)
             .unwrap_or_default();
-        let tx = |v: f64| if axis.log { v.log10() } else { v };
+        let tx = |v: f64| if log { v.log10() } else { v };
         let x: Vec<f64> = prof.values.iter().map(|v| tx(*v)).collect();
-        let label = if axis.log {
+        let label = if log {
             format!("log₁₀ {} [{unit}]", prof.name)
         } else {
             format!("{} [{unit}]", prof.name)
