@@ -394,11 +394,11 @@ pub fn least_squares<'a, O: Objective + 'a, F: 'a>(
     exp: &'a Experiment,
     objective: O,
     progress: &(dyn Fn(usize) + Sync),
-    figures: fn(&Experiment, &O, &FitOutcome) -> Result<F>,
+    figures: fn(&O, &FitOutcome) -> Result<F>,
     draw: fn(&Experiment, &[Block], &FitOutcome, &F, &Path) -> Result<()>,
 ) -> Result<Box<dyn Fitted + 'a>> {
     let outcome = crate::fit::run(exp, &objective, progress)?;
-    let figures = figures(exp, &objective, &outcome)?;
+    let figures = figures(&objective, &outcome)?;
     Ok(Box::new(LeastSquares {
         exp,
         objective,

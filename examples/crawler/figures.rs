@@ -5,7 +5,6 @@
 
 use sorofit::data::Data;
 use sorofit::error::{Error, Result};
-use sorofit::experiment::Experiment;
 use sorofit::fit::{band, FitOutcome, FitResult, Objective};
 
 use crate::fit::CrawlerObjective;
@@ -69,7 +68,7 @@ fn t975(result: &FitResult) -> f64 {
 ///
 /// # Errors
 /// Model errors at the fitted parameters or along a curve.
-pub fn figures(_: &Experiment, obj: &CrawlerObjective, outcome: &FitOutcome) -> Result<Figures> {
+pub fn figures(obj: &CrawlerObjective, outcome: &FitOutcome) -> Result<Figures> {
     let (result, params) = (&outcome.result, &outcome.params);
     let cov = result.covariance_si(params);
     let t = t975(result);

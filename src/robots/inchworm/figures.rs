@@ -9,7 +9,6 @@
 
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
 use crate::fit::{band, t975, FitOutcome, Objective};
 use crate::robots::inchworm::fit::InchwormObjective;
 use crate::robots::inchworm::model::{Drive, Inchworm};
@@ -75,7 +74,7 @@ const FEET_DRIVE: (f64, f64, f64) = (9e3, 16.0, 0.5);
 ///
 /// # Errors
 /// Model errors at the fitted parameters or along a curve.
-pub fn figures(_: &Experiment, obj: &InchwormObjective, outcome: &FitOutcome) -> Result<Figures> {
+pub fn figures(obj: &InchwormObjective, outcome: &FitOutcome) -> Result<Figures> {
     let params = &outcome.params;
     let cov = outcome.result.covariance_si(params);
     let t = t975(&outcome.result);

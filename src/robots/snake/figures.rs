@@ -7,7 +7,6 @@ use rayon::prelude::*;
 
 use crate::data::Data;
 use crate::error::{Error, Result};
-use crate::experiment::Experiment;
 use crate::fit::{FitOutcome, Objective};
 use crate::robots::snake::fit::SnakeObjective;
 use crate::robots::snake::model::{Gait, Snake};
@@ -79,7 +78,7 @@ pub struct Figures {
 ///
 /// # Errors
 /// Model errors at the fitted parameters.
-pub fn figures(_: &Experiment, obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
+pub fn figures(obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
     let params = &outcome.params;
     let model = Snake::from_params(params)?;
     let predictions = obj
