@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::optimise::search::{self, Point, Space, Var};
 use crate::optimise::{Named, OptResult, Problem, Quantity};
-use crate::robots::snake::model::{Gait, Snake, SnakeRun, PSI};
+use crate::robots::snake::model::{Gait, Snake, PSI};
 
 /// The search box (SI) and the run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -121,8 +121,8 @@ pub struct SnakeSearch {
     pub line: Vec<f64>,
     /// Mean speed (mm/s) along `line` at the optimum's pressure and phase lag.
     pub at_optimum: Vec<f64>,
-    /// The best gait's first 12 s sampled every 3 s, as the fit report's body figure runs it.
-    pub body: SnakeRun,
+    /// The best gait's body over its first 12 s, every 3 s, as the fit report draws it.
+    pub body: crate::robots::snake::figures::Body,
 }
 
 /// Finds the fastest straight gait for `problem`.
@@ -212,7 +212,7 @@ pub fn optimise(
                 .map(|v| v * 1e3)
         })
         .collect::<Result<Vec<f64>>>()?;
-    let body = model.simulate(&best, 12.0, 3.0)?;
+    let body = crate::robots::snake::figures::body(&model, &best)?;
     let map = found.slice01();
     Ok((
         out,

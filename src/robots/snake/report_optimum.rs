@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::report_fit::body_figure;
+use super::report_fit::body_chart;
 use crate::error::Result;
 use crate::optimise::{OptResult, Problem};
 use crate::report::optimum::{grid_optimum_report, SpeedLine, SpeedMap};
@@ -74,7 +74,7 @@ pub fn optimum_report(
         opt,
         speed_map,
         line,
-        &|dir, figures| write_svg(dir, "body.svg", &body_figure(&search.body, best)?, figures),
+        &|dir, figures| write_svg(dir, "body.svg", &body_chart(&search.body)?, figures),
         ("fastest straight gait within the limits", &rows),
         dir,
     )
