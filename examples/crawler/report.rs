@@ -14,46 +14,11 @@ use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
 use sorofit::fit::{Block, FitOutcome, FitResult};
 use sorofit::optimise::Problem;
-use sorofit::report::{
-    chart_svg, heatmap_svg, table_svg, Chart, Heatmap, Series, SeriesKind, Summary, Table,
-};
+use sorofit::report::parts::{chart, residual_chart, series, write_svg, H, W};
+use sorofit::report::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind, Summary, Table};
 
 use crate::figures::{BlockFigure, Figures};
 use crate::robot::{CrawlerOptimum, Search};
-
-/// Figure size (pixels), as the built-in reports'.
-const W: u32 = 760;
-const H: u32 = 480;
-
-/// An empty chart with its title and axis labels.
-fn chart(title: &str, x: &str, y: &str) -> Chart {
-    Chart {
-        title: title.into(),
-        x_label: x.into(),
-        y_label: y.into(),
-        series: Vec::new(),
-        x_range: None,
-        y_range: None,
-        equal_aspect: false,
-        note: None,
-    }
-}
-
-/// A series.
-fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Series {
-    Series {
-        label: label.into(),
-        color,
-        kind,
-    }
-}
-
-/// Writes `svg` as `name` into `dir` and lists it among the figures.
-fn write(dir: &Path, name: &str, svg: &str, figures: &mut Vec<String>) -> Result<()> {
-    sorofit::io::write_atomic(&dir.join(name), svg.as_bytes())?;
-    figures.push(name.into());
-    Ok(())
-}
 
 /// Writes the fit report of a crawler experiment into `dir`: `blocks` are the fitted data, `fig`
 /// what the fit stage computed of the model.
@@ -126,7 +91,7 @@ pub fn fit_report(
                     friction_loss * 1e3
                 ));
                 let svg = chart_svg(&c, W, H)?;
-                write(dir, &format!("speed_sweep_{bi}.svg"), &svg, &mut figures)?;
+                write_svg(dir, &format!("speed_sweep_{bi}.svg"), &svg, &mut figures)?;
             }
             (
                 Data::ForceSpan(fs),
@@ -161,19 +126,23 @@ pub fn fit_report(
                     },
                 ));
                 let svg = chart_svg(&c, W, H)?;
-                write(dir, &format!("force_span_{bi}.svg"), &svg, &mut figures)?;
+                write_svg(dir, &format!("force_span_{bi}.svg"), &svg, &mut figures)?;
             }
             _ => {}
         }
     }
-    write(
+    write_svg(
         dir,
         "residuals.svg",
-        &chart_svg(&residual_chart(blocks, &fig.predictions, outcome), W, H)?,
+        &chart_svg(
+            &residual_chart(blocks, &fig.predictions, &outcome.block_sigma),
+            W,
+            H,
+        )?,
         &mut figures,
     )?;
     let table = param_table(exp, result);
-    write(dir, "params.svg", &table_svg(&table), &mut figures)?;
+    write_svg(dir, "params.svg", &table_svg(&table), &mut figures)?;
     Summary {
         name: exp.name.clone(),
         model: exp.model.to_string(),
@@ -189,37 +158,6 @@ pub fn fit_report(
         warnings: result.warnings.clone(),
     }
     .write(dir)
-}
-
-/// Normalised residuals `(model − data)/σ` of every block against the data point's index.
-fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], outcome: &FitOutcome) -> Chart {
-    let mut c = chart(
-        "Normalised residuals (model − data) / σ",
-        "data point",
-        "residual [σ]",
-    );
-    let mut offset = 0usize;
-    for (bi, (b, pr)) in blocks.iter().zip(pred).enumerate() {
-        let scale = outcome.block_sigma.get(bi).copied().unwrap_or(1.0);
-        let r: Vec<f64> = pr
-            .iter()
-            .zip(&b.observed)
-            .zip(&b.point_sigma)
-            .map(|((p, o), s)| (p - o) / (s * scale))
-            .collect();
-        let x = (0..r.len()).map(|i| (offset + i + 1) as f64).collect();
-        offset += r.len();
-        c.series.push(series(
-            format!("{} ({})", b.spec.path_as_written, b.spec.kind),
-            bi,
-            SeriesKind::Points {
-                x,
-                y: r,
-                yerr: None,
-            },
-        ));
-    }
-    c
 }
 
 /// The parameter table: name, value, unit, 95 % interval and whether it was fitted.
@@ -286,7 +224,7 @@ pub fn optimum_report(
             format!("optimum {:.2} mm/s", opt.predicted.speed.value),
         )),
     };
-    write(dir, "speed_map.svg", &heatmap_svg(&hm, W, H)?, &mut figures)?;
+    write_svg(dir, "speed_map.svg", &heatmap_svg(&hm, W, H)?, &mut figures)?;
     let s = &opt.schedule;
     let v = &opt.predicted.speed;
     let rows = vec![
@@ -323,7 +261,7 @@ pub fn optimum_report(
         rows,
         notes: opt.warnings.clone(),
     };
-    write(dir, "optimum.svg", &table_svg(&table), &mut figures)?;
+    write_svg(dir, "optimum.svg", &table_svg(&table), &mut figures)?;
     Summary {
         name: problem.name.clone(),
         model: problem.model.to_string(),

@@ -28,7 +28,7 @@ mod chart;
 mod heatmap;
 mod html;
 pub(crate) mod optimum;
-pub(crate) mod parts;
+pub mod parts;
 mod summary;
 mod table;
 

@@ -9,21 +9,23 @@ use crate::experiment::Experiment;
 use crate::fit::{Block, FitResult};
 use crate::io::write_atomic;
 
-pub(crate) const W: u32 = 760;
-pub(crate) const H: u32 = 480;
+/// Figure width (pixels) of every report's charts.
+pub const W: u32 = 760;
+/// Figure height (pixels).
+pub const H: u32 = 480;
 
-pub(crate) fn write_svg(
-    dir: &Path,
-    name: &str,
-    svg: &str,
-    figures: &mut Vec<String>,
-) -> Result<()> {
+/// Writes `svg` as `name` into `dir` (atomically) and lists it among the page's `figures`.
+///
+/// # Errors
+/// [`crate::Error::Io`].
+pub fn write_svg(dir: &Path, name: &str, svg: &str, figures: &mut Vec<String>) -> Result<()> {
     write_atomic(&dir.join(name), svg.as_bytes())?;
     figures.push(name.to_string());
     Ok(())
 }
 
-pub(crate) fn chart(title: &str, x: &str, y: &str) -> Chart {
+/// An empty chart with its title and axis labels.
+pub fn chart(title: &str, x: &str, y: &str) -> Chart {
     Chart {
         title: title.to_string(),
         x_label: x.to_string(),
@@ -36,7 +38,8 @@ pub(crate) fn chart(title: &str, x: &str, y: &str) -> Chart {
     }
 }
 
-pub(crate) fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Series {
+/// A series of `kind`, labelled, in palette colour `color`.
+pub fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Series {
     Series {
         label: label.into(),
         color,
@@ -45,7 +48,7 @@ pub(crate) fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -
 }
 
 /// `v` to five significant digits, in scientific notation outside 1e-3..1e5.
-pub(crate) fn sig(v: f64) -> String {
+pub fn sig(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 || !a.is_finite() {
         format!("{v}")
@@ -113,7 +116,7 @@ fn param_table(result: &FitResult) -> Table {
 
 /// The optimum's marker on a speed-against-frequency chart: speed (± its standard error) at the
 /// optimum's frequency, labelled with `decimals` digits of frequency.
-pub(crate) fn optimum_marker(
+pub fn optimum_marker(
     speed: &crate::optimise::Quantity,
     frequency: f64,
     decimals: usize,
@@ -138,7 +141,7 @@ pub(crate) fn optimum_marker(
 ///
 /// # Errors
 /// [`crate::Error::Io`].
-pub(crate) fn optimum_page(
+pub fn optimum_page(
     problem: &crate::optimise::Problem,
     what: &str,
     rows: Vec<Vec<String>>,
@@ -166,7 +169,7 @@ pub(crate) fn optimum_page(
 }
 
 /// Normalised residuals `(model − data)/σ` of every block against the data point's index.
-pub(crate) fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &[f64]) -> Chart {
+pub fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &[f64]) -> Chart {
     let mut c = chart(
         "Normalised residuals (model − data) / σ",
         "data point",
@@ -200,7 +203,7 @@ pub(crate) fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &
 ///
 /// # Errors
 /// Chart errors; [`crate::Error::Io`].
-pub(crate) fn finish_fit_report(
+pub fn finish_fit_report(
     exp: &Experiment,
     result: &FitResult,
     residuals: &Chart,
