@@ -465,14 +465,13 @@ fn print_fit(r: &FitResult) -> anyhow::Result<()> {
             let se = p
                 .stderr
                 .map_or("   n/a".to_string(), |s| format!("{s:.4e}"));
-            let ci = p
-                .ci95
-                .map_or("n/a".to_string(), |[a, b]| format!("[{a:.5e}, {b:.5e}]"));
-            say!(
-                "  {name:<14} {:>12.5e} ± {se} {:<7} 95% {ci}",
-                p.value,
-                p.unit
-            );
+            // A cost-based fit has no confidence interval but an indifference range.
+            let ci = match (p.ci95, r.indifference(name)) {
+                (Some([a, b]), _) => format!("95% [{a:.5e}, {b:.5e}]"),
+                (None, Some([a, b])) => format!("indifference [{a:.5e}, {b:.5e}]"),
+                (None, None) => "95% n/a".to_string(),
+            };
+            say!("  {name:<14} {:>12.5e} ± {se} {:<7} {ci}", p.value, p.unit);
         }
     }
     for w in &r.warnings {

@@ -159,6 +159,16 @@ impl FitResult {
             .and_then(|v| serde_json::from_value(v.clone()).ok())
     }
 
+    /// The indifference range `[lower, upper]` (reporting unit) a cost-based fit (the rolling
+    /// robot's Fréchet contact fit) gives `name` instead of a confidence interval: where its
+    /// profile stays within the noise floor of the optimum.
+    pub fn indifference(&self, name: &str) -> Option<[f64; 2]> {
+        self.params
+            .get(name)
+            .and_then(|v| v.get("indifference"))
+            .and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
     /// Reads a fit JSON file.
     ///
     /// # Errors

@@ -65,8 +65,9 @@ pub struct ObjectiveSummary {
 
 /// A finished contact fit: the JSON-able result and what the report needs.
 pub struct ContactOutcome {
-    /// The result (the common fit JSON; `objective`, `tracks` and per-parameter `indifference`,
-    /// `poorly_determined` are added when written, see [`ContactOutcome::json`]).
+    /// The result, the common fit JSON: each free parameter carries its `indifference` range,
+    /// `coverage`, `poorly_determined` and `profile`; `objective` and `tracks` are added when
+    /// written ([`ContactOutcome::json`]).
     pub result: FitResult,
     /// Fitted parameters.
     pub params: ParamSet,
@@ -89,22 +90,6 @@ impl ContactOutcome {
     pub fn json(&self) -> Result<serde_json::Value> {
         let ser = |e: serde_json::Error| Error::Invalid(e.to_string());
         let mut v = serde_json::to_value(&self.result).map_err(ser)?;
-        if let Some(params) = v.get_mut("params").and_then(|p| p.as_object_mut()) {
-            for prof in &self.profiles {
-                if let Some(p) = params.get_mut(&prof.name).and_then(|p| p.as_object_mut()) {
-                    p.insert("indifference".into(), serde_json::json!(prof.indifference));
-                    p.insert("coverage".into(), serde_json::json!(prof.coverage));
-                    p.insert(
-                        "poorly_determined".into(),
-                        serde_json::json!(prof.poorly_determined),
-                    );
-                    p.insert(
-                        "profile".into(),
-                        serde_json::json!({ "values": prof.values, "objective_pct": prof.objective }),
-                    );
-                }
-            }
-        }
         if let Some(obj) = v.as_object_mut() {
             obj.insert(
                 "objective".into(),

@@ -122,7 +122,23 @@ pub fn fit(
         ));
     }
 
-    let params = param_results(exp, &fitted)?;
+    let mut params = param_results(exp, &fitted)?;
+    // Each profile's indifference range goes into the common result beside the parameter, as
+    // a least-squares fit's profile interval does, so every route's result holds its intervals.
+    for prof in &profiles {
+        if let Some(p) = params.get_mut(&prof.name).and_then(|p| p.as_object_mut()) {
+            p.insert("indifference".into(), serde_json::json!(prof.indifference));
+            p.insert("coverage".into(), serde_json::json!(prof.coverage));
+            p.insert(
+                "poorly_determined".into(),
+                serde_json::json!(prof.poorly_determined),
+            );
+            p.insert(
+                "profile".into(),
+                serde_json::json!({ "values": prof.values, "objective_pct": prof.objective }),
+            );
+        }
+    }
     let tracks = track_results(objective, &comparisons, &floor);
     let n_tracks = tracks.len();
     let summary = objective_summary(f_best, &floor, threshold, starts.len());
