@@ -20,18 +20,18 @@ fn a_small_search_beats_a_slow_start_within_the_box() {
         durations: [1.0, 1.0, 1.0, 1.0, 2.0],
         ..Vars::paper()
     };
-    let mut limits = Limits {
-        design_points: 0,
-        refine_starts: 1,
-        refine_evaluations: 6,
-        ..Limits::default()
-    };
-    for i in 0..4 {
-        (limits.lo[i], limits.hi[i]) = (1.0, 1.0);
+    let mut limits = Limits::default();
+    (
+        limits.design_points,
+        limits.refine_starts,
+        limits.refine_evaluations,
+    ) = (0, 1, 6);
+    for phase in ["stiffen", "bend", "hold", "release_bend"] {
+        limits.set_range(phase, (1.0, 1.0)).unwrap();
     }
-    (limits.lo[4], limits.hi[4]) = (0.5, 2.0);
-    (limits.lo[5], limits.hi[5]) = (0.06e6, 0.06e6);
-    (limits.lo[6], limits.hi[6]) = (0.2e6, 0.2e6);
+    limits.set_range("release_stiffen", (0.5, 2.0)).unwrap();
+    limits.set_range("p1", (0.06e6, 0.06e6)).unwrap();
+    limits.set_range("p2", (0.2e6, 0.2e6)).unwrap();
     let found = search(&model, &limits, Goal::Speed, Some(start), &|_| {}).unwrap();
     let start_value = found.design[0].1;
     // Independent expectation for the start: the paper's ≈ 106-mm stride over 6 s ≈ 17.7 mm/s.
@@ -80,8 +80,9 @@ fn pressure_limits_above_the_valves_are_refused() {
             .unwrap(),
     )
     .unwrap();
-    assert_eq!((l.lo[2], l.hi[2]), (0.4, 0.4));
-    assert_eq!(l.hi[5], DEFAULT_LIMIT);
+    assert_eq!(l.range("hold").unwrap(), (0.4, 0.4));
+    assert_eq!(l.range("p1").unwrap().1, DEFAULT_LIMIT);
+    assert!(l.range("p3").is_err());
 }
 
 fn stride_printed(stdout: &str) -> f64 {

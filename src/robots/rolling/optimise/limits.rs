@@ -10,11 +10,10 @@ use crate::robots::rolling::model::schedule::DEFAULT_LIMIT;
 /// The search box (SI) and the search's budget.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
-    /// Lower bounds of the variables, in the order of [`VARIABLES`] (five durations in s, p1 and
-    /// p2 in Pa); [`Limits::space`] names them.
-    pub lo: [f64; 7],
-    /// Upper bounds.
-    pub hi: [f64; 7],
+    /// The range of each variable (five durations in s, p1 and p2 in Pa), kept in the order of
+    /// [`VARIABLES`] and read and set only by name ([`Limits::range`], [`Limits::set_range`],
+    /// [`Limits::space`]).
+    ranges: [(f64, f64); 7],
     /// Cycles simulated per evaluation.
     pub cycles: usize,
     /// Upper end of the slope bisection (rad).
@@ -39,8 +38,15 @@ impl Default for Limits {
     /// The defaults of the module doc's table.
     fn default() -> Self {
         Limits {
-            lo: [0.3, 0.3, 0.3, 0.3, 0.3, 0.0, 0.0],
-            hi: [2.0, 2.0, 2.0, 2.0, 2.0, DEFAULT_LIMIT, DEFAULT_LIMIT],
+            ranges: [
+                (0.3, 2.0),
+                (0.3, 2.0),
+                (0.3, 2.0),
+                (0.3, 2.0),
+                (0.3, 2.0),
+                (0.0, DEFAULT_LIMIT),
+                (0.0, DEFAULT_LIMIT),
+            ],
             cycles: 1,
             slope_max: 16f64.to_radians(),
             slope_resolution: 0.25f64.to_radians(),
@@ -81,14 +87,14 @@ impl Limits {
             message: msg,
         };
         let mut l = Limits::default();
-        for (i, name) in PHASES.iter().enumerate() {
-            let r = p.range(name, (l.lo[i], l.hi[i]))?;
+        for name in PHASES {
+            let r = p.range(name, l.range(name)?)?;
             if !(r.0 >= 0.05 && r.1 <= 30.0) {
                 return Err(bad(name, format!("{r:?} s: expected within [0.05, 30] s")));
             }
-            (l.lo[i], l.hi[i]) = r;
+            l.set_range(name, r)?;
         }
-        for (i, name) in [(5, "p1"), (6, "p2")] {
+        for name in ["p1", "p2"] {
             let r = p.range(name, (0.0, DEFAULT_LIMIT / 1e6))?;
             if !(r.0 >= 0.0 && r.1 <= DEFAULT_LIMIT / 1e6) {
                 return Err(bad(
@@ -99,7 +105,7 @@ impl Limits {
                     ),
                 ));
             }
-            (l.lo[i], l.hi[i]) = (r.0 * 1e6, r.1 * 1e6);
+            l.set_range(name, (r.0 * 1e6, r.1 * 1e6))?;
         }
         let count = |key: &str, default: usize, max: usize| -> Result<usize> {
             match p.limit(key, None)? {
@@ -150,13 +156,40 @@ impl Limits {
         Ok(l)
     }
 
+    /// The position of variable `name` in [`VARIABLES`].
+    fn index(name: &str) -> Result<usize> {
+        VARIABLES.iter().position(|v| *v == name).ok_or_else(|| {
+            Error::Invalid(format!(
+                "the rolling schedule has no variable `{name}` (it has: {})",
+                VARIABLES.join(", ")
+            ))
+        })
+    }
+
+    /// The range `(min, max)` (SI) of variable `name`.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a name not in [`VARIABLES`].
+    pub fn range(&self, name: &str) -> Result<(f64, f64)> {
+        Ok(self.ranges[Self::index(name)?])
+    }
+
+    /// Sets the range `(min, max)` (SI) of variable `name`; `min = max` fixes it.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a name not in [`VARIABLES`].
+    pub fn set_range(&mut self, name: &str, range: (f64, f64)) -> Result<()> {
+        self.ranges[Self::index(name)?] = range;
+        Ok(())
+    }
+
     /// The box as named variables ([`VARIABLES`]).
     pub fn space(&self) -> Space {
         Space::new(
             VARIABLES
                 .iter()
-                .zip(self.lo.iter().zip(self.hi))
-                .map(|(name, (&lo, hi))| Var::new(name, (lo, hi)))
+                .zip(self.ranges)
+                .map(|(name, r)| Var::new(name, r))
                 .collect(),
         )
     }
