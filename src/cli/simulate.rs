@@ -39,9 +39,23 @@ pub fn simulate_flags(robots: &Registry) -> anyhow::Result<Vec<SimFlag>> {
     let mut flags: Vec<(SimFlag, &'static str, String)> = Vec::new();
     for robot in robots.iter() {
         let drive = robot.drive().iter().map(|d| -> Declared {
-            let meaning = match d.default {
-                Some(v) => format!("{} (default {v})", d.meaning),
-                None => d.meaning.to_string(),
+            // Its range (when bounded on both sides) and default, in the parentheses after what
+            // it is.
+            let num = |v: f64| {
+                let t = format!("{v:.4}");
+                t.trim_end_matches('0').trim_end_matches('.').to_string()
+            };
+            let notes: Vec<String> = (d.min.is_finite() && d.max.is_finite())
+                .then(|| format!("{} to {}", num(d.min), num(d.max)))
+                .into_iter()
+                .chain(d.default.map(|v| format!("default {}", num(v))))
+                .collect();
+            let meaning = match (notes.is_empty(), d.meaning.strip_suffix(')')) {
+                (true, _) => d.meaning.to_string(),
+                (false, Some(open)) if open.contains(" (") => {
+                    format!("{open}; {})", notes.join("; "))
+                }
+                (false, _) => format!("{} ({})", d.meaning, notes.join("; ")),
             };
             let value_name = if d.unit.is_empty() {
                 "VALUE".to_string()

@@ -517,7 +517,7 @@ fn help_says_where_outputs_go() {
         "--slope <DEG>",
         "[deg]",
         "--duty <VALUE>",
-        "(default 0.5)",
+        "(0 to 1; default 0.5)",
         "--cycles <N>",
     ] {
         assert!(out.contains(unit), "`{unit}` in:\n{out}");
