@@ -72,6 +72,16 @@ pub struct Setting {
     pub help: &'static str,
 }
 
+/// `--duration S`: the simulated time of a parametric gait, declared once so every robot that
+/// takes it shares one flag, one unit and one help text.
+pub const DURATION: Setting = Setting {
+    name: "duration",
+    kind: SettingKind::Number,
+    value_name: "S",
+    unit: "s",
+    help: "simulated time",
+};
+
 /// The values one `simulate` run was given, by flag name.
 #[derive(Debug, Clone, Default)]
 pub struct SimArgs {

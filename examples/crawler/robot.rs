@@ -18,7 +18,7 @@ use sorofit::optimise::search::{self, Point, Space, Var};
 use sorofit::optimise::{Problem, Quantity};
 use sorofit::params::{ParamSet, ParamSpec};
 use sorofit::robot::{
-    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
+    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SimArgs, SimReport,
 };
 
 use crate::figures;
@@ -59,14 +59,8 @@ const DRIVE: &[DriveVar] = &[
     },
 ];
 
-/// Its other simulation setting (the same flag as the inchworm's, so they share it).
-const SETTINGS: &[Setting] = &[Setting {
-    name: "duration",
-    kind: SettingKind::Number,
-    value_name: "S",
-    unit: "s",
-    help: "simulated time",
-}];
+/// Its other simulation setting, the duration every parametric-gait robot shares.
+const SETTINGS: &[Setting] = &[sorofit::robot::DURATION];
 
 /// The synthetic campaign: a pull test and a speed sweep at three pressures.
 pub mod campaign {

@@ -19,7 +19,7 @@ use crate::io::{self, csv::Rows};
 use crate::optimise::Problem;
 use crate::params::{ParamSet, ParamSpec};
 use crate::robot::{
-    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
+    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SimArgs, SimReport,
 };
 use fit::SnakeObjective;
 use model::PSI;
@@ -57,13 +57,7 @@ const DRIVE: &[DriveVar] = &[
 ];
 
 /// Its other simulation setting.
-const SETTINGS: &[Setting] = &[Setting {
-    name: "duration",
-    kind: SettingKind::Number,
-    value_name: "S",
-    unit: "s",
-    help: "simulated time",
-}];
+const SETTINGS: &[Setting] = &[robot::DURATION];
 
 impl Robot for SnakeRobot {
     fn name(&self) -> &'static str {
