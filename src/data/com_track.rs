@@ -7,12 +7,13 @@
 //! (nor any path to compare) can be had from one.
 
 use super::free_bending::TRIAL;
+use super::commands::{self, Commands};
 use super::table::{echo, ColKind, ColSpec, Table};
 use super::Column;
 use crate::error::Result;
 use crate::units::Dimension;
 
-const T: ColSpec = ColSpec {
+pub(super) const T: ColSpec = ColSpec {
     name: "t",
     kind: ColKind::Quantity(Dimension::Time),
 };
@@ -51,6 +52,9 @@ pub struct ComTrial {
     pub theta: Option<Vec<f64>>,
     /// 1-based file line of each sample.
     pub lines: Vec<usize>,
+    /// The commands logged beside the samples (command columns such as `p1 [kPa]`, see
+    /// [`Commands`]), times from the trial's first sample; `None` when the file has none.
+    pub commands: Option<Commands>,
 }
 
 impl ComTrack {
@@ -75,6 +79,8 @@ impl ComTrack {
         let mut trials: Vec<ComTrial> = Vec::new();
         // Index of the row that last extended each trial, to name the previous time on error.
         let mut last_row: Vec<usize> = Vec::new();
+        // Each trial's rows, to hand it its own commands.
+        let mut rows_of: Vec<Vec<usize>> = Vec::new();
         for (i, label) in labels.iter().enumerate() {
             let k = match trials.iter().position(|tr| &tr.label == label) {
                 Some(k) => k,
@@ -86,7 +92,9 @@ impl ComTrack {
                         y: Vec::new(),
                         theta: theta.as_ref().map(|_| Vec::new()),
                         lines: Vec::new(),
+                        commands: None,
                     });
+                    rows_of.push(Vec::new());
                     last_row.push(i);
                     trials.len() - 1
                 }
@@ -114,6 +122,7 @@ impl ComTrack {
                 }
             }
             last_row[k] = i;
+            rows_of[k].push(i);
             let tr = &mut trials[k];
             tr.t.push(t[i]);
             tr.x.push(x[i]);
@@ -138,6 +147,13 @@ impl ComTrack {
                      velocity can be had from one)"
                 ),
             ));
+        }
+        let channels = commands::channels(table, &["t", "x", "y", "theta", "trial"], false)?;
+        if !channels.is_empty() {
+            let all = Commands::assemble(table, t.clone(), table.lines(), channels)?;
+            for (tr, rows) in trials.iter_mut().zip(&rows_of) {
+                tr.commands = Some(all.subset(rows));
+            }
         }
         let mut columns = vec![
             table.column(&tf, &t),

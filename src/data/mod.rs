@@ -16,7 +16,7 @@
 //!
 //! | kind | required columns | optional |
 //! |---|---|---|
-//! | `com-track` | `t` (time), `x`, `y` (length) | `trial` (label), `theta` (angle) |
+//! | `com-track` | `t` (time), `x`, `y` (length) | `trial` (label), `theta` (angle), commands (`p1 [kPa]`, `v1 [kV]`: [`Commands`]) |
 //! | `force-span` | `span` (length), `force` (force) | `trial` |
 //! | `free-bending` | `pressure` (pressure), `curvature` (curvature) | `trial` |
 //! | `speed-sweep` | `frequency`, `speed` (velocity), one of `voltage` / `pressure` | `speed_std` (velocity), `n` (count) |
@@ -25,6 +25,7 @@
 //! parsed. Every error is an [`Error::Csv`] with a 1-based line and field (0 for the whole line).
 
 mod com_track;
+mod commands;
 mod force_span;
 mod free_bending;
 mod speed_sweep;
@@ -35,6 +36,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 pub use com_track::{ComTrack, ComTrial};
+pub use commands::{Channel, Commands, Interpolation};
 pub use force_span::ForceSpan;
 pub use free_bending::FreeBending;
 pub use speed_sweep::SpeedSweep;

@@ -104,6 +104,9 @@ pub(crate) struct Table {
     pub header_line: usize,
     header: Vec<HeaderCell>,
     pub rows: Vec<Row>,
+    /// Every `#` comment line, 1-based line and text after the `#`, for directives such as a
+    /// command schedule's `# interpolate: hold`.
+    pub comments: Vec<(usize, String)>,
 }
 
 /// The 1-based line of byte offset `at` in `bytes`.
@@ -303,12 +306,18 @@ impl Table {
                 "header only: expected at least one data row after the header".to_string(),
             ));
         }
+        let comments = text
+            .lines()
+            .enumerate()
+            .filter_map(|(i, l)| l.strip_prefix('#').map(|c| (i + 1, c.trim().to_string())))
+            .collect();
         Ok(Table {
             path: path.to_path_buf(),
             decimal_comma: opts.decimal_comma,
             header_line,
             header,
             rows,
+            comments,
         })
     }
 
@@ -457,27 +466,47 @@ impl Table {
     /// [`Error::Csv`] at the cell for an empty, non-numeric or non-finite cell, and for a count
     /// that is not a positive integer.
     pub fn numbers(&self, f: &Found) -> Result<Vec<f64>> {
+        self.values(f.index, f.spec.name, f.unit, matches!(f.spec.kind, ColKind::Count))
+    }
+
+    /// The values of field `index` (named `name` in messages) in SI by `unit`, one per row;
+    /// `count` requires positive integers.
+    ///
+    /// # Errors
+    /// As [`Table::numbers`].
+    pub fn values(
+        &self,
+        index: usize,
+        name: &str,
+        unit: Option<Unit>,
+        count: bool,
+    ) -> Result<Vec<f64>> {
         self.rows
             .iter()
             .map(|row| {
-                let cell = self.cell(row, f);
+                let cell = row.cells.get(index).unwrap_or("");
                 let here = |message: String| {
-                    self.err(
-                        row.line,
-                        f.index + 1,
-                        format!("column `{}`: {message}", f.spec.name),
-                    )
+                    self.err(row.line, index + 1, format!("column `{name}`: {message}"))
                 };
                 let v = parse_number(cell, self.decimal_comma).map_err(here)?;
-                if matches!(f.spec.kind, ColKind::Count) && !(v >= 1.0 && v.fract() == 0.0) {
+                if count && !(v >= 1.0 && v.fract() == 0.0) {
                     return Err(here(format!(
                         "`{}` is not a positive integer (the number of runs averaged)",
                         echo(cell)
                     )));
                 }
-                Ok(f.unit.map_or(v, |u| u.si(v)))
+                Ok(unit.map_or(v, |u| u.si(v)))
             })
             .collect()
+    }
+
+    /// Every header cell: 0-based field index, lower-case name, the cell as written and its unit
+    /// symbol, for columns found by pattern rather than by name (a schedule's `p1`, `v2`).
+    pub fn header(&self) -> impl Iterator<Item = (usize, &str, &str, Option<&str>)> {
+        self.header
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i, c.key.as_str(), c.raw.as_str(), c.unit.as_deref()))
     }
 
     /// The labels of a label column, one per row; all `""` when the column is absent.

@@ -31,7 +31,8 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use crate::data::{Amplitude, Data, Kind};
+use crate::data::{Amplitude, ComTrack, Data, Kind};
+use crate::experiment::DataSpec;
 use crate::error::{Error, Result};
 use crate::experiment::{Experiment, TrackObjective};
 use crate::fit::lsq::EvalError;
@@ -39,7 +40,7 @@ use crate::fit::sweep::{self, SweepDrive};
 use crate::fit::{load_datasets, Block, Objective, SigmaSource};
 use crate::metrics::{normalised_frechet, Normalise};
 use crate::params::ParamSet;
-use crate::robots::snake::model::{Gait, Snake, DIFFERENTIABLE, PSI};
+use crate::robots::snake::model::{Drive, Gait, Schedule, Snake, DIFFERENTIABLE, PSI};
 
 /// Simulation output interval for track residuals (s). The CoM moves at ≈ 20 mm/s and turns
 /// over seconds, so linear interpolation over 5 ms errs by micrometres, far below a tracker's
@@ -56,10 +57,12 @@ const SWEEP: SweepDrive = SweepDrive {
 /// What one block compares.
 #[derive(Debug, Clone)]
 enum Target {
-    /// Trials of one gait: for each, sample times from its start (s) and the measured
-    /// displacements from its first sample, interleaved x, y (m).
+    /// Trials of one nominal gait, or each driven by its logged commands (`gait` then `None`):
+    /// for each, its drive, sample times from its start (s) and the measured displacements from
+    /// its first sample, interleaved x, y (m).
     Track {
-        gait: Gait,
+        gait: Option<Gait>,
+        drives: Vec<Drive>,
         times: Vec<Vec<f64>>,
         measured: Vec<Vec<f64>>,
     },
@@ -92,9 +95,7 @@ impl SnakeObjective {
             let (block, target) = match &ds.data {
                 Data::ComTrack(ct) => {
                     spec.check_keys(&exp.path, &["pressure", "frequency", "phase_lag"])?;
-                    let p = spec.require(&exp.path, "pressure", "the gait's pressure [psi]")?;
-                    let f = spec.require(&exp.path, "frequency", "the gait's frequency [Hz]")?;
-                    let gait = Gait::new(p * PSI, f, lag)?;
+                    let (gait, drives) = track_drives(exp, spec, ct, lag)?;
                     ds.require_rows(3, "a CoM-track fit")?;
                     let mut times = Vec::new();
                     let mut measured = Vec::new();
@@ -133,6 +134,7 @@ impl SnakeObjective {
                     };
                     let target = Target::Track {
                         gait,
+                        drives,
                         times,
                         measured,
                     };
@@ -164,12 +166,18 @@ impl SnakeObjective {
 }
 
 impl SnakeObjective {
-    /// The gait of block `i` when it is a CoM track.
+    /// The nominal gait of block `i` when it is a CoM track driven by one (not by logged
+    /// commands).
     pub fn track_gait(&self, i: usize) -> Option<&Gait> {
         match self.targets.get(i) {
-            Some(Target::Track { gait, .. }) => Some(gait),
+            Some(Target::Track { gait, .. }) => gait.as_ref(),
             _ => None,
         }
+    }
+
+    /// Whether block `i` is a CoM track.
+    pub fn is_track(&self, i: usize) -> bool {
+        matches!(self.targets.get(i), Some(Target::Track { .. }))
     }
 
     /// The run duration (s) of block `i` when it is a speed sweep.
@@ -184,7 +192,7 @@ impl SnakeObjective {
 /// One simulation of the objective: a trial of a track (its gait, frame times and measured
 /// displacements) or a sweep point (its gait and duration).
 enum Job<'a> {
-    Trial(&'a Gait, &'a [f64], &'a [f64]),
+    Trial(&'a Drive, &'a [f64], &'a [f64]),
     Speed(&'a Gait, f64),
 }
 
@@ -196,13 +204,15 @@ impl SnakeObjective {
             .flat_map(|t| -> Vec<Job> {
                 match t {
                     Target::Track {
-                        gait,
+                        drives,
                         times,
                         measured,
-                    } => times
+                        ..
+                    } => drives
                         .iter()
+                        .zip(times)
                         .zip(measured)
-                        .map(|(ts, m)| Job::Trial(gait, ts, m))
+                        .map(|((d, ts), m)| Job::Trial(d, ts, m))
                         .collect(),
                     Target::Sweep { gaits, duration } => {
                         gaits.iter().map(|g| Job::Speed(g, *duration)).collect()
@@ -227,10 +237,10 @@ impl SnakeObjective {
         let rows: Vec<std::result::Result<Vec<Vec<f64>>, EvalError>> = jobs
             .par_iter()
             .map(|job| match job {
-                Job::Trial(gait, ts, _) => {
+                Job::Trial(drive, ts, _) => {
                     let end = ts.last().copied().unwrap_or(0.0);
                     let (_, sens) = model
-                        .simulate_with_sensitivities(gait, end.max(SIM_DT), SIM_DT, free)
+                        .simulate_with_sensitivities(*drive, end.max(SIM_DT), SIM_DT, free)
                         .map_err(err)?;
                     let mut rows = vec![vec![0.0; free.len()]; 2 * ts.len()];
                     for (coord, samples) in [&sens.x, &sens.y].into_iter().enumerate() {
@@ -247,7 +257,7 @@ impl SnakeObjective {
                     Ok(rows)
                 }
                 Job::Speed(gait, duration) => model
-                    .simulate_with_sensitivities(gait, *duration, *duration, free)
+                    .simulate_with_sensitivities(*gait, *duration, *duration, free)
                     .map(|(_, sens)| vec![sens.mean_speed])
                     .map_err(err),
             })
@@ -322,8 +332,8 @@ impl Objective for SnakeObjective {
         let results: Vec<std::result::Result<Vec<f64>, EvalError>> = jobs
             .par_iter()
             .map(|job| match job {
-                Job::Trial(gait, ts, m) => {
-                    let sim = aligned_path(&model, gait, ts, m)?;
+                Job::Trial(drive, ts, m) => {
+                    let sim = aligned_path(&model, drive, ts, m)?;
                     if self.frechet {
                         let pts = |v: &[f64]| v.chunks(2).map(|c| [c[0], c[1]]).collect::<Vec<_>>();
                         normalised_frechet(&pts(&sim), &pts(m), Normalise::Diagonal, None)
@@ -334,7 +344,7 @@ impl Objective for SnakeObjective {
                     }
                 }
                 Job::Speed(gait, duration) => model
-                    .mean_speed(gait, *duration)
+                    .mean_speed(*gait, *duration)
                     .map(|v| vec![v])
                     .map_err(|e| EvalError(e.to_string())),
             })
@@ -374,13 +384,13 @@ impl Objective for SnakeObjective {
 /// in closed form instead, at the cost of two of a track's hundreds of residuals.
 fn aligned_path(
     model: &Snake,
-    gait: &Gait,
+    drive: &Drive,
     ts: &[f64],
     m: &[f64],
 ) -> std::result::Result<Vec<f64>, EvalError> {
     let end = ts.last().copied().unwrap_or(0.0);
     let run = model
-        .simulate(gait, end.max(SIM_DT), SIM_DT)
+        .simulate(drive, end.max(SIM_DT), SIM_DT)
         .map_err(|e| EvalError(e.to_string()))?;
     let (x0, y0) = (run.x[0], run.y[0]);
     let mut sim: Vec<f64> = ts
@@ -403,6 +413,46 @@ fn aligned_path(
     Ok(sim)
 }
 
+/// The drive of every trial of a com-track: the logged commands when the file has command
+/// columns (then the experiment must not give a nominal gait, which would be ignored), else the
+/// square-wave gait of the entry's `pressure` (psi), `frequency` (Hz) and phase lag `lag`.
+///
+/// # Errors
+/// Errors naming the experiment entry for missing or contradicting keys; the
+/// schedule's errors for command columns the snake does not have.
+fn track_drives(
+    exp: &Experiment,
+    spec: &DataSpec,
+    ct: &ComTrack,
+    lag: f64,
+) -> Result<(Option<Gait>, Vec<Drive>)> {
+    let logged: Vec<_> = ct.trials.iter().filter_map(|t| t.commands.as_ref()).collect();
+    if logged.is_empty() {
+        let p = spec.require(&exp.path, "pressure", "the gait's pressure [psi]")?;
+        let f = spec.require(&exp.path, "frequency", "the gait's frequency [Hz]")?;
+        let gait = Gait::new(p * PSI, f, lag)?;
+        return Ok((Some(gait), vec![Drive::from(gait); ct.trials.len()]));
+    }
+    if let Some(key) = ["pressure", "frequency", "phase_lag"]
+        .into_iter()
+        .find(|k| spec.get(k).is_some())
+    {
+        return Err(Error::Invalid(format!(
+            "{}: data[{}].{key}: {} logs the commands each trial was sent, which the fit \
+             uses; a nominal gait would be ignored, so remove `{key}`",
+            exp.path.display(),
+            spec.index,
+            spec.path.display()
+        )));
+    }
+    let n_links = exp.params.get("n_links")? as usize;
+    let drives = logged
+        .into_iter()
+        .map(|c| Schedule::new(c, n_links).map(Drive::from))
+        .collect::<Result<_>>()?;
+    Ok((None, drives))
+}
+
 /// A trial's measured and fitted paths (mm), for plots.
 pub type TrackPaths = (Vec<[f64; 2]>, Vec<[f64; 2]>);
 
@@ -413,18 +463,20 @@ impl SnakeObjective {
     /// Model errors at `p`.
     pub fn track_paths(&self, p: &ParamSet, i: usize) -> Result<Option<TrackPaths>> {
         let Some(Target::Track {
-            gait,
+            drives,
             times,
             measured,
+            ..
         }) = self.targets.get(i)
         else {
             return Ok(None);
         };
-        let (Some(ts), Some(m)) = (times.first(), measured.first()) else {
+        let (Some(drive), Some(ts), Some(m)) = (drives.first(), times.first(), measured.first())
+        else {
             return Ok(None);
         };
         let model = Snake::from_params(p)?;
-        let sim = aligned_path(&model, gait, ts, m).map_err(|e| Error::Invalid(e.0))?;
+        let sim = aligned_path(&model, drive, ts, m).map_err(|e| Error::Invalid(e.0))?;
         let pts = |v: &[f64]| v.chunks(2).map(|c| [c[0] * 1e3, c[1] * 1e3]).collect();
         Ok(Some((pts(m), pts(&sim))))
     }

@@ -1,28 +1,73 @@
-//! The serpentine square-wave gait and the chambers' exact first-order lags under it.
+//! What drives the snake's valves: a parametric gait (square or sine wave) or a command
+//! schedule from the lab's log.
+//!
+//! Both are read piece by piece: the run is cut where any segment's command changes form (a
+//! valve switch, a schedule row, a ramp or sine crossing zero), and on each piece every
+//! segment's signed pressure is a constant, a linear ramp or a sinusoid. Those are the inputs
+//! whose first-order lag has a closed form, so the actuators (`actuators`) stay exact whatever
+//! drives them.
 
-use super::kinematics::Phys;
+use std::f64::consts::PI;
+use std::sync::Arc;
+
 use super::MAX_SAMPLES;
+use crate::data::{Channel, Commands, Interpolation};
 use crate::error::{Error, Result};
-use crate::numeric::dual::Real;
+use crate::units::Dimension;
 
-/// A serpentine square-wave gait: P_k(t) = pressure·sign(sin(2π·frequency·t + k·phase_lag)).
+/// The waveform of a parametric gait.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Wave {
+    /// P_k(t) = P0·sign(sin(2π·f·t + k·Δφ)): on/off valves (the paper's gait).
+    #[default]
+    Square,
+    /// P_k(t) = P0·sin(2π·f·t + k·Δφ): proportional valves driven by a sinusoidal duty cycle.
+    Sine,
+}
+
+impl Wave {
+    /// The wave's name as the CLI and problem files write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Wave::Square => "square",
+            Wave::Sine => "sine",
+        }
+    }
+
+    /// The wave named `s`.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for another name.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "square" => Ok(Wave::Square),
+            "sine" => Ok(Wave::Sine),
+            other => Err(Error::Invalid(format!(
+                "unknown wave `{other}`: expected `square` or `sine`"
+            ))),
+        }
+    }
+}
+
+/// A serpentine gait: segment k's pressure is P0·w(2π·frequency·t + k·phase_lag), w the wave.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gait {
-    /// Valve pressure P0 (Pa).
+    /// Valve pressure amplitude P0 (Pa).
     pub pressure: f64,
     /// Undulation frequency f (Hz).
     pub frequency: f64,
     /// Phase lag Δφ between neighbouring segments (rad).
     pub phase_lag: f64,
+    /// The waveform.
+    pub wave: Wave,
 }
 
 impl Gait {
-    /// A checked gait.
+    /// A checked square-wave gait.
     ///
     /// # Errors
     /// [`Error::Invalid`] unless 0 ≤ pressure, 0 < frequency and 0 ≤ phase_lag ≤ π, all finite.
     pub fn new(pressure: f64, frequency: f64, phase_lag: f64) -> Result<Self> {
-        let pi = std::f64::consts::PI;
         if !(pressure.is_finite() && pressure >= 0.0) {
             return Err(Error::Invalid(format!(
                 "gait: pressure must be ≥ 0 Pa (got {pressure})"
@@ -33,7 +78,7 @@ impl Gait {
                 "gait: frequency must be > 0 Hz (got {frequency})"
             )));
         }
-        if !(0.0..=pi).contains(&phase_lag) {
+        if !(0.0..=PI).contains(&phase_lag) {
             return Err(Error::Invalid(format!(
                 "gait: phase lag must lie in [0, π] rad (got {phase_lag})"
             )));
@@ -42,26 +87,35 @@ impl Gait {
             pressure,
             frequency,
             phase_lag,
+            wave: Wave::Square,
         })
+    }
+
+    /// The same gait with waveform `wave`.
+    pub fn with_wave(self, wave: Wave) -> Self {
+        Gait { wave, ..self }
+    }
+
+    /// The phase of segment `k` at time `t` (rad).
+    fn phase(&self, k: usize, t: f64) -> f64 {
+        2.0 * PI * self.frequency * t + k as f64 * self.phase_lag
     }
 
     /// The commanded pressure of segment `k` at time `t` (Pa, signed: + bends one way).
     pub fn command(&self, k: usize, t: f64) -> f64 {
-        let phase = 2.0 * std::f64::consts::PI * self.frequency * t + k as f64 * self.phase_lag;
-        let s = phase.sin();
-        if s > 0.0 {
-            self.pressure
-        } else if s < 0.0 {
-            -self.pressure
-        } else {
-            0.0
+        let s = self.phase(k, t).sin();
+        match self.wave {
+            Wave::Sine => self.pressure * s,
+            Wave::Square if s > 0.0 => self.pressure,
+            Wave::Square if s < 0.0 => -self.pressure,
+            Wave::Square => 0.0,
         }
     }
 
-    /// The valve switch times in (0, duration) of `n_seg` segments, sorted, without duplicates.
-    pub(super) fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
-        let pi = std::f64::consts::PI;
-        let omega = 2.0 * pi * self.frequency;
+    /// The zeros of every segment's wave in (0, duration) (valve switches of the square wave,
+    /// hand-overs between the chambers of the sine), sorted, without duplicates.
+    fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
+        let omega = 2.0 * PI * self.frequency;
         let per_seg = (2.0 * self.frequency * duration).ceil() + 2.0;
         if per_seg * n_seg as f64 > MAX_SAMPLES as f64 {
             return Err(Error::Invalid(format!(
@@ -73,191 +127,186 @@ impl Gait {
         for k in 0..n_seg {
             let shift = k as f64 * self.phase_lag;
             // Zeros of sin(ω t + shift): t = (jπ − shift)/ω.
-            let j0 = (shift / pi).floor() as i64;
-            let j1 = ((omega * duration + shift) / pi).ceil() as i64;
+            let j0 = (shift / PI).floor() as i64;
+            let j1 = ((omega * duration + shift) / PI).ceil() as i64;
             for j in j0..=j1 {
-                let t = (j as f64 * pi - shift) / omega;
+                let t = (j as f64 * PI - shift) / omega;
                 if t > 0.0 && t < duration {
                     out.push(t);
                 }
             }
         }
-        out.sort_by(f64::total_cmp);
-        out.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
-        Ok(out)
+        Ok(sorted(out))
     }
 }
 
-/// The chambers' torques u⁺, u⁻ (N·m) under the valve command, integrated exactly: the lag
-/// τ·u̇ = c − u is linear and c is constant between switches, so over a piece of length s
-/// u ends at c + (u₀ − c)·e^(−s/τ) and its integral is c·s + (u₀ − c)·τ·(1 − e^(−s/τ)). A step
-/// sees the mean torque over its span, switches inside it included, so nothing depends on where
-/// a switch falls against the step grid and the speeds are smooth in the frequency and phase lag.
-/// Over [`Dual`] the same closed form gives the torques' derivatives in ΔS, l2, τ_a and τ_vent.
-///
-/// [`Dual`]: crate::numeric::dual::Dual
-pub(super) struct Actuators<T = f64> {
-    pub(super) h: f64,
-    /// Interval ends: the valve switches, then the duration; and the current interval.
-    pub(super) bounds: Vec<f64>,
-    pub(super) piece: usize,
-    /// Commanded torques ΔS·l2·P, lag time constants and inflating? of the + and − chambers.
-    pub(super) cmd: [Vec<T>; 2],
-    pub(super) tau: [Vec<T>; 2],
-    pub(super) inflating: [Vec<bool>; 2],
-    pub(super) u: [Vec<T>; 2],
-    /// e^(−h/τ) and τ·(1 − e^(−h/τ)) for τ_a and τ_vent: a whole step within one interval.
-    pub(super) full: [(T, T); 2],
-    pub(super) gait: Gait,
-    pub(super) scale: T,
-    pub(super) tau_a: T,
-    pub(super) tau_vent: T,
+/// `times` sorted, with those within round-off of each other merged.
+fn sorted(mut times: Vec<f64>) -> Vec<f64> {
+    times.sort_by(f64::total_cmp);
+    times.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * b.abs().max(1.0));
+    times
 }
 
-impl<T: Real> Actuators<T> {
-    pub(super) fn new(
-        p: &Phys<T>,
-        nseg: usize,
-        gait: &Gait,
-        h: f64,
-        switches: Vec<f64>,
-        duration: f64,
-    ) -> Self {
-        let mut bounds = switches;
-        bounds.push(duration);
-        let full = |tau: T| {
-            let e = (T::cst(-h) / tau).exp();
-            (e, tau * (T::cst(1.0) - e))
-        };
-        let z = T::cst(0.0);
-        let mut a = Actuators {
-            h,
-            bounds,
-            piece: 0,
-            cmd: [vec![z; nseg], vec![z; nseg]],
-            tau: [vec![p.tau_vent; nseg], vec![p.tau_vent; nseg]],
-            inflating: [vec![false; nseg], vec![false; nseg]],
-            u: [vec![z; nseg], vec![z; nseg]],
-            full: [full(p.tau_a), full(p.tau_vent)],
-            gait: *gait,
-            scale: p.ds * p.l2,
-            tau_a: p.tau_a,
-            tau_vent: p.tau_vent,
-        };
-        a.set_command(0.0);
-        a
+/// A command schedule for the segments: channel k drives segment k (tail first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    commands: Commands,
+    /// The channels in segment order.
+    segments: Vec<Channel>,
+}
+
+impl Schedule {
+    /// The schedule of `commands` for a snake of `n_links` links: columns `p1` … `p{N−1}`
+    /// (pressure; `p1` drives the tail segment), held or ramped linearly.
+    ///
+    /// # Errors
+    /// As [`Commands::require`].
+    pub fn new(commands: &Commands, n_links: usize) -> Result<Self> {
+        let wanted: Vec<(String, Dimension)> = (1..n_links)
+            .map(|k| (format!("p{k}"), Dimension::Pressure))
+            .collect();
+        let both = [Interpolation::Hold, Interpolation::Linear];
+        let segments = commands
+            .require(&format!("snake ({n_links} links)"), &wanted, &both, "")?
+            .into_iter()
+            .cloned()
+            .collect();
+        Ok(Schedule {
+            commands: commands.clone(),
+            segments,
+        })
     }
 
-    /// The command of the current interval, read at its midpoint so round-off at a switch time
-    /// cannot pick the wrong side.
-    pub(super) fn set_command(&mut self, start: f64) {
-        let mid = 0.5 * (start + self.bounds[self.piece]);
-        for k in 0..self.cmd[0].len() {
-            let p = self.gait.command(k, mid);
-            for (side, sign) in [(0, 1.0), (1, -1.0)] {
-                let c = self.scale * (sign * p).max(0.0);
-                let on = c.re() > 0.0;
-                self.cmd[side][k] = c;
-                self.inflating[side][k] = on;
-                self.tau[side][k] = if on { self.tau_a } else { self.tau_vent };
+    /// The time of the schedule's last row (s).
+    pub fn end(&self) -> f64 {
+        self.commands.end()
+    }
+
+    /// The commanded pressure of segment `k` at time `t` (Pa, signed).
+    pub fn command(&self, k: usize, t: f64) -> f64 {
+        self.commands.at(&self.segments[k], t).0
+    }
+}
+
+/// What drives the valves.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Drive {
+    /// A parametric gait.
+    Gait(Gait),
+    /// A command schedule.
+    Schedule(Arc<Schedule>),
+}
+
+impl From<Gait> for Drive {
+    fn from(g: Gait) -> Self {
+        Drive::Gait(g)
+    }
+}
+
+impl From<&Gait> for Drive {
+    fn from(g: &Gait) -> Self {
+        Drive::Gait(*g)
+    }
+}
+
+impl From<&Drive> for Drive {
+    fn from(d: &Drive) -> Self {
+        d.clone()
+    }
+}
+
+impl From<Schedule> for Drive {
+    fn from(s: Schedule) -> Self {
+        Drive::Schedule(Arc::new(s))
+    }
+}
+
+/// A segment's signed pressure on one piece of the run (Pa).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Shape {
+    /// Constant.
+    Const(f64),
+    /// `value + rate·(t − at)`.
+    Ramp { at: f64, value: f64, rate: f64 },
+    /// `amplitude·sin(omega·t + phase)`.
+    Sine {
+        amplitude: f64,
+        omega: f64,
+        phase: f64,
+    },
+}
+
+impl Shape {
+    /// The value at time `t`.
+    pub(super) fn at(&self, t: f64) -> f64 {
+        match *self {
+            Shape::Const(c) => c,
+            Shape::Ramp { at, value, rate } => value + rate * (t - at),
+            Shape::Sine {
+                amplitude,
+                omega,
+                phase,
+            } => amplitude * (omega * t + phase).sin(),
+        }
+    }
+}
+
+impl Drive {
+    /// The command of segment `k` at time `t` (Pa, signed).
+    pub fn command(&self, k: usize, t: f64) -> f64 {
+        match self {
+            Drive::Gait(g) => g.command(k, t),
+            Drive::Schedule(s) => s.command(k, t),
+        }
+    }
+
+    /// The times in (0, duration) where some segment's command changes form, sorted, without
+    /// duplicates: the pieces between them each have one [`Shape`] per segment, and no
+    /// segment's command changes sign inside one.
+    pub(super) fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
+        match self {
+            Drive::Gait(g) => g.switch_times(n_seg, duration),
+            Drive::Schedule(s) => {
+                let mut out = Vec::new();
+                for c in s.segments.iter().take(n_seg) {
+                    out.extend(s.commands.breaks(c, duration));
+                    if out.len() > MAX_SAMPLES {
+                        return Err(Error::Invalid(format!(
+                            "schedule {}: more than {MAX_SAMPLES} command changes",
+                            s.commands.path.display()
+                        )));
+                    }
+                }
+                Ok(sorted(out))
             }
         }
     }
 
-    /// Advances over [t0, t0 + h] and writes each segment's mean net torque u⁺ − u⁻ there.
-    pub(super) fn advance(&mut self, t0: f64, mean: &mut [T]) {
-        let t1 = t0 + self.h;
-        // A switch within round-off of the step's end counts as on it.
-        let tiny = 1e-9 * self.h;
-        mean.iter_mut().for_each(|m| *m = T::cst(0.0));
-        let mut s0 = t0;
-        loop {
-            let end = self.bounds[self.piece];
-            let last = self.piece + 1 == self.bounds.len();
-            let to_end = last || end >= t1 - tiny;
-            let stop = if to_end { t1 } else { end };
-            let whole = s0 == t0 && to_end;
-            for (side, sign) in [(0, 1.0), (1, -1.0)] {
-                for (k, mk) in mean.iter_mut().enumerate() {
-                    let (c, tau, u0) = (self.cmd[side][k], self.tau[side][k], self.u[side][k]);
-                    let (span, e, int_factor) = if whole {
-                        let (e, f) = self.full[usize::from(!self.inflating[side][k])];
-                        (self.h, e, f)
-                    } else {
-                        let e = (T::cst(-(stop - s0)) / tau).exp();
-                        (stop - s0, e, tau * (T::cst(1.0) - e))
-                    };
-                    *mk += (c * span + (u0 - c) * int_factor) * sign;
-                    self.u[side][k] = c + (u0 - c) * e;
-                }
-            }
-            if to_end {
-                if !last && end <= t1 + tiny {
-                    self.piece += 1;
-                    self.set_command(end);
-                }
-                break;
-            }
-            s0 = end;
-            self.piece += 1;
-            self.set_command(end);
+    /// Segment `k`'s command on the piece holding time `mid` (read inside the piece, so
+    /// round-off at a switch time cannot pick the wrong side).
+    pub(super) fn shape(&self, k: usize, mid: f64) -> Shape {
+        match self {
+            Drive::Gait(g) if g.wave == Wave::Sine => Shape::Sine {
+                amplitude: g.pressure,
+                omega: 2.0 * PI * g.frequency,
+                phase: g.phase(k, 0.0),
+            },
+            Drive::Gait(g) => Shape::Const(g.command(k, mid)),
+            Drive::Schedule(s) => match s.commands.at(&s.segments[k], mid) {
+                (value, 0.0) => Shape::Const(value),
+                (value, rate) => Shape::Ramp {
+                    at: mid,
+                    value,
+                    rate,
+                },
+            },
         }
-        let inv = 1.0 / self.h;
-        mean.iter_mut().for_each(|m| *m = *m * inv);
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::kinematics::Phys;
-    use super::super::tests::default_snake;
-    use super::super::{Snake, PSI};
     use super::*;
-
-    #[test]
-    fn actuator_torques_are_integrated_exactly_across_switches() {
-        // Coarse steps with switches inside them give the same torque integral and end state
-        // as steps that divide every piece finely: the exponential solution is exact.
-        let s = Snake {
-            tau_vent: 0.3,
-            ..default_snake()
-        };
-        let g = s.gait(4.5 * PSI, 0.37).unwrap();
-        let duration = 3.0;
-        let run = |h: f64| {
-            let n = (duration / h).round() as usize;
-            let mut act = Actuators::new(
-                &Phys::of(&s),
-                4,
-                &g,
-                h,
-                g.switch_times(4, duration).unwrap(),
-                duration,
-            );
-            let (mut total, mut m) = (vec![0.0; 4], vec![0.0; 4]);
-            for i in 0..n {
-                act.advance(i as f64 * h, &mut m);
-                for k in 0..4 {
-                    total[k] += m[k] * h;
-                }
-            }
-            (total, act.u.clone())
-        };
-        let (coarse, uc) = run(0.1);
-        let (fine, uf) = run(1e-4);
-        let scale = s.ds * s.l2 * 4.5 * PSI;
-        for k in 0..4 {
-            assert!(
-                (coarse[k] - fine[k]).abs() < 1e-9 * scale,
-                "{coarse:?} vs {fine:?}"
-            );
-            for side in 0..2 {
-                assert!((uc[side][k] - uf[side][k]).abs() < 1e-9 * scale);
-            }
-        }
-        // And not trivially: the torques did work over the run.
-        assert!(coarse.iter().any(|x| x.abs() > 1e-3 * scale), "{coarse:?}");
-    }
 
     #[test]
     fn switch_times_by_hand() {
@@ -270,5 +319,11 @@ mod tests {
         }
         assert_eq!(g.command(0, 1.0), 1.0);
         assert_eq!(g.command(1, 1.5), -1.0);
+        let sine = g.with_wave(Wave::Sine);
+        assert!((sine.command(0, 1.0) - 1.0).abs() < 1e-15);
+        assert!((sine.command(1, 0.5) - (0.75 * PI).sin()).abs() < 1e-15);
+        assert_eq!(Drive::from(sine).switch_times(2, 4.0).unwrap(), t);
+        assert_eq!(Wave::parse("sine").unwrap(), Wave::Sine);
+        assert!(Wave::parse("triangle").is_err());
     }
 }

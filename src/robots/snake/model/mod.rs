@@ -171,6 +171,7 @@
 //! Paper errata (docs/models.md §2): eqs. 11 and 12 are identical, eq. 21 treats κ as an
 //! angle, m is 0.1 kg in the text but 0.25 kg in Table 2 (0.1 is used).
 
+mod actuators;
 mod gait;
 mod kinematics;
 mod qp;
@@ -178,7 +179,7 @@ mod sensitivity;
 mod simulate;
 mod step;
 
-pub use gait::Gait;
+pub use gait::{Drive, Gait, Schedule, Wave};
 pub use sensitivity::{Sensitivities, DIFFERENTIABLE};
 
 use crate::error::{Error, Result};

@@ -1,7 +1,8 @@
 //! Forward sensitivities of a run (module docs of [`super`], "Sensitivities"): the implicit
 //! derivative of each step on its final active set, advanced beside the run.
 
-use super::gait::{Actuators, Gait};
+use super::actuators::Actuators;
+use super::gait::Drive;
 use super::kinematics::{assemble_step, contact_rows, Kinematics, Phys, V2};
 use super::qp::Bound;
 use super::step::Stepper;
@@ -21,11 +22,12 @@ impl Snake {
     /// [`Error::Invalid`]: crate::error::Error::Invalid
     pub fn simulate_with_sensitivities(
         &self,
-        gait: &Gait,
+        drive: impl Into<Drive>,
         duration: f64,
         sample_dt: f64,
         names: &[&str],
     ) -> Result<(SnakeRun, Sensitivities)> {
+        let drive = drive.into();
         let mut sens = Sensitivities {
             names: names.iter().map(|n| n.to_string()).collect(),
             x: Vec::new(),
@@ -36,7 +38,7 @@ impl Snake {
         for chunk in names.chunks(LANES) {
             let phys = Phys::of(self).seeded(chunk)?;
             let mut tr = Trace::default();
-            let run = self.run(gait, duration, sample_dt, Some((phys, &mut tr)))?;
+            let run = self.run(&drive, duration, sample_dt, Some((phys, &mut tr)))?;
             let lanes = chunk.len();
             let split = |rows: &[[f64; LANES]]| -> Vec<Vec<f64>> {
                 rows.iter().map(|r| r[..lanes].to_vec()).collect()
@@ -70,7 +72,7 @@ impl Snake {
         }
         let run = match first {
             Some(run) => run,
-            None => self.simulate(gait, duration, sample_dt)?,
+            None => self.simulate(&drive, duration, sample_dt)?,
         };
         if sens.x.is_empty() {
             sens.x = vec![Vec::new(); run.t.len()];
@@ -160,7 +162,7 @@ impl Tangents {
         p: Phys<Dual>,
         switches: &[f64],
         s: &Snake,
-        gait: &Gait,
+        drive: &Drive,
         h: f64,
         duration: f64,
     ) -> Self {
@@ -177,7 +179,7 @@ impl Tangents {
         }
         let nc = mu.len();
         let zero = Dual::cst(0.0);
-        let act = Actuators::new(&p, n - 1, gait, h, switches.to_vec(), duration);
+        let act = Actuators::new(&p, n - 1, drive, h, switches.to_vec(), duration);
         Tangents {
             p,
             h,
@@ -373,7 +375,7 @@ impl Tangents {
 mod tests {
     use super::super::tests::{default_snake, HEADLINE};
     use super::super::PSI;
-    use super::super::SCHEMA;
+    use super::super::{Gait, SCHEMA};
     use super::*;
     use crate::params::ParamSet;
 

@@ -1,6 +1,7 @@
 //! A run of the time-stepping from rest, sampled on the scheme's own path.
 
-use super::gait::{Actuators, Gait};
+use super::actuators::Actuators;
+use super::gait::Drive;
 use super::kinematics::{Kinematics, Phys};
 use super::sensitivity::{Tangents, Trace};
 use super::step::Stepper;
@@ -17,15 +18,20 @@ impl Snake {
     /// [`Error::Invalid`] for a non-positive duration or sample interval, more than
     /// [`MAX_SAMPLES`] samples or more than [`MAX_STEPS`] steps; [`Error::Integration`] when a
     /// step fails (a singular mass matrix, a non-finite state).
-    pub fn simulate(&self, gait: &Gait, duration: f64, sample_dt: f64) -> Result<SnakeRun> {
-        self.run(gait, duration, sample_dt, None)
+    pub fn simulate(
+        &self,
+        drive: impl Into<Drive>,
+        duration: f64,
+        sample_dt: f64,
+    ) -> Result<SnakeRun> {
+        self.run(&drive.into(), duration, sample_dt, None)
     }
 
     /// The time-stepping loop of [`Snake::simulate`], with the sensitivities of the `tangent`
     /// parameters (seeded in `Phys<Dual>`) traced alongside when given.
     pub(super) fn run(
         &self,
-        gait: &Gait,
+        drive: &Drive,
         duration: f64,
         sample_dt: f64,
         tangent: Option<(Phys<Dual>, &mut Trace)>,
@@ -58,10 +64,10 @@ impl Snake {
 
         let n = self.n_links;
         let dof = n + 2;
-        let switches = gait.switch_times(n - 1, duration)?;
+        let switches = drive.switch_times(n - 1, duration)?;
         let mut tangent =
-            tangent.map(|(p, tr)| (Tangents::new(p, &switches, self, gait, h, duration), tr));
-        let mut act = Actuators::new(&Phys::of(self), n - 1, gait, h, switches, duration);
+            tangent.map(|(p, tr)| (Tangents::new(p, &switches, self, drive, h, duration), tr));
+        let mut act = Actuators::new(&Phys::of(self), n - 1, drive, h, switches, duration);
         let mut stepper = Stepper::new(self, h);
         let (mut q, mut v) = (vec![0.0; dof], vec![0.0; dof]);
         let (mut q0, mut v0) = (q.clone(), v.clone());
@@ -133,8 +139,8 @@ impl Snake {
     ///
     /// # Errors
     /// As [`Snake::simulate`].
-    pub fn mean_speed(&self, gait: &Gait, duration: f64) -> Result<f64> {
-        self.simulate(gait, duration, duration)
+    pub fn mean_speed(&self, drive: impl Into<Drive>, duration: f64) -> Result<f64> {
+        self.simulate(drive, duration, duration)
             .map(|r| r.mean_speed)
     }
 }

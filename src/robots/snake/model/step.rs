@@ -271,7 +271,8 @@ pub(super) fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::gait::Actuators;
+    use super::super::actuators::Actuators;
+    use super::super::gait::Drive;
     use super::super::kinematics::Kinematics;
     use super::super::qp::Bound;
     use super::super::tests::default_snake;
@@ -455,7 +456,7 @@ mod tests {
         // On a headline run some contacts stick while others slide in many steps; a stuck
         // contact's velocity is zero to rounding (no regularisation creep).
         let s = default_snake();
-        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let g = Drive::from(s.gait(4.5 * PSI, 0.25).unwrap());
         let n_steps = (12.0 / s.dt).round() as usize;
         let mut act = Actuators::new(
             &Phys::of(&s),
