@@ -54,6 +54,8 @@ pub enum SettingKind {
     Switch,
     /// A file path.
     File,
+    /// One of these words.
+    Choice(&'static [&'static str]),
 }
 
 /// A simulation setting that is not a drive variable (duration, ground slope, a schedule file,
@@ -82,6 +84,40 @@ pub const DURATION: Setting = Setting {
     help: "simulated time",
 };
 
+/// `--schedule FILE`: a command schedule (`t [s]` and one command column per actuator, with
+/// `# interpolate: hold` or `linear`; [`crate::data::Commands`]) instead of the parametric gait,
+/// declared once so every robot shares one flag and one help text.
+pub const SCHEDULE: Setting = Setting {
+    name: "schedule",
+    kind: SettingKind::File,
+    value_name: "SCHEDULE",
+    unit: "",
+    help: "command schedule CSV instead of the parametric gait: `t [s]` and one command column \
+           per actuator (inchworm `v1 [kV]`; snake `p1` … `p4 [kPa]`, tail first; rolling \
+           `p1`–`p3 [kPa]`), after a line `# interpolate: hold` or `# interpolate: linear` \
+           (rolling also reads its phase format `duration [s], p1 [MPa], …`)",
+};
+
+/// The drive variables `drive` given in `args`, which a `--schedule` replaces: an error naming
+/// them, since they would be ignored.
+///
+/// # Errors
+/// [`Error::Invalid`] when one is given beside a schedule.
+pub fn refuse_drive_with_schedule(drive: &[DriveVar], args: &SimArgs) -> Result<()> {
+    let given: Vec<String> = drive
+        .iter()
+        .filter(|d| args.number(d.name).is_some())
+        .map(|d| format!("--{}", d.name))
+        .collect();
+    if given.is_empty() {
+        return Ok(());
+    }
+    Err(Error::Invalid(format!(
+        "{} cannot be used with --schedule: the schedule gives the commands",
+        given.join(", ")
+    )))
+}
+
 /// The values one `simulate` run was given, by flag name.
 #[derive(Debug, Clone, Default)]
 pub struct SimArgs {
@@ -93,6 +129,8 @@ pub struct SimArgs {
     pub switches: Vec<&'static str>,
     /// File settings.
     pub files: BTreeMap<&'static str, PathBuf>,
+    /// Choice settings: the word given.
+    pub choices: BTreeMap<&'static str, String>,
     /// `--dt`: the output sample interval (s), when given.
     pub dt: Option<f64>,
 }
@@ -113,6 +151,10 @@ impl SimArgs {
     /// The file given as `--NAME`.
     pub fn file(&self, name: &str) -> Option<&Path> {
         self.files.get(name).map(PathBuf::as_path)
+    }
+    /// The word given as `--NAME`.
+    pub fn choice(&self, name: &str) -> Option<&str> {
+        self.choices.get(name).map(String::as_str)
     }
 }
 

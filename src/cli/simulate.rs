@@ -155,6 +155,9 @@ pub(super) fn parser(flags: &[SimFlag]) -> clap::Command {
                 SettingKind::File => arg
                     .value_name(f.value_name.clone())
                     .value_parser(clap::value_parser!(PathBuf)),
+                SettingKind::Choice(words) => arg
+                    .value_name(f.value_name.clone())
+                    .value_parser(clap::builder::PossibleValuesParser::new(words)),
             };
             c = c.arg(arg);
         }
@@ -187,6 +190,11 @@ pub(super) fn given_flags(m: &clap::ArgMatches, flags: &[SimFlag]) -> SimArgs {
                     given.files.insert(f.name, v.clone());
                 }
             }
+            SettingKind::Choice(_) => {
+                if let Some(v) = m.get_one::<String>(f.name) {
+                    given.choices.insert(f.name, v.clone());
+                }
+            }
         }
     }
     given
@@ -201,6 +209,7 @@ fn check_simulate_flags(a: &SimulateArgs, flags: &[SimFlag]) -> anyhow::Result<(
         SettingKind::Count => g.count(f.name).is_some(),
         SettingKind::Switch => g.switch(f.name),
         SettingKind::File => g.file(f.name).is_some(),
+        SettingKind::Choice(_) => g.choice(f.name).is_some(),
     };
     let model = a.model.as_str();
     let wrong: Vec<String> = flags

@@ -6,8 +6,8 @@
 //! path) assumes a parametrised curve; and a trial needs two samples at least, since no velocity
 //! (nor any path to compare) can be had from one.
 
-use super::free_bending::TRIAL;
 use super::commands::{self, Commands};
+use super::free_bending::TRIAL;
 use super::table::{echo, ColKind, ColSpec, Table};
 use super::Column;
 use crate::error::Result;

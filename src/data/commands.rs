@@ -330,14 +330,15 @@ impl Commands {
                 ),
             ));
         }
-        if let Some(extra) = self.channels.iter().find(|c| !names.contains(&c.name.as_str())) {
+        if let Some(extra) = self
+            .channels
+            .iter()
+            .find(|c| !names.contains(&c.name.as_str()))
+        {
             return Err(err(
                 self.header_line,
                 extra.field,
-                format!(
-                    "column `{}` commands no actuator: {expected}",
-                    extra.name
-                ),
+                format!("column `{}` commands no actuator: {expected}", extra.name),
             ));
         }
         wanted
@@ -393,7 +394,12 @@ impl Commands {
     /// The times in (0, `end`) where channel `c`'s command changes form: every row time, and on
     /// linear ramps the times it crosses zero (where a two-chamber actuator hands over).
     pub fn breaks(&self, c: &Channel, end: f64) -> Vec<f64> {
-        let mut out: Vec<f64> = self.t.iter().copied().filter(|&t| t > 0.0 && t < end).collect();
+        let mut out: Vec<f64> = self
+            .t
+            .iter()
+            .copied()
+            .filter(|&t| t > 0.0 && t < end)
+            .collect();
         if self.interpolation == Interpolation::Linear {
             for i in 0..self.t.len().saturating_sub(1) {
                 let (a, b) = (c.values[i], c.values[i + 1]);
@@ -443,7 +449,10 @@ mod tests {
         assert_eq!(hold.interpolation, Interpolation::Hold);
         assert_eq!(hold.directive_line, 1);
         let (p1, p2) = (&hold.channels[0], &hold.channels[1]);
-        assert_eq!((p1.name.as_str(), p1.unit.as_str(), p1.field), ("p1", "kPa", 2));
+        assert_eq!(
+            (p1.name.as_str(), p1.unit.as_str(), p1.field),
+            ("p1", "kPa", 2)
+        );
         assert_eq!(hold.at(p1, 1.999), (10e3, 0.0));
         assert_eq!(hold.at(p1, 2.0), (-20e3, 0.0));
         assert_eq!(hold.at(p1, 50.0), (-20e3, 0.0));
@@ -452,7 +461,10 @@ mod tests {
         let lin = read("#interpolate:LINEAR\nt [ms];p1 [kPa]\n0;10\n2000;-30\n").unwrap();
         let c = &lin.channels[0];
         let (v, s) = lin.at(c, 1.0);
-        assert!((v + 10e3).abs() < 1e-9 && (s + 20e3).abs() < 1e-9, "{v} {s}");
+        assert!(
+            (v + 10e3).abs() < 1e-9 && (s + 20e3).abs() < 1e-9,
+            "{v} {s}"
+        );
         assert_eq!(lin.at(c, 3.0), (-30e3, 0.0));
         // The ramp crosses zero a quarter of the way along.
         assert_eq!(lin.breaks(c, 10.0), vec![2.0, 0.5]);
@@ -495,12 +507,24 @@ mod tests {
         let got = c.require("snake", &[p("p2"), p("p1")], &both, "").unwrap();
         assert_eq!(got[0].name, "p2");
         let missing = c.require("snake", &[p("p1"), p("p2"), p("p3")], &both, "");
-        assert!(csv_at(&missing.unwrap_err()).2.contains("missing command column `p3`"));
+        assert!(csv_at(&missing.unwrap_err())
+            .2
+            .contains("missing command column `p3`"));
         let extra = c.require("snake", &[p("p1")], &both, "").unwrap_err();
         assert_eq!(csv_at(&extra).1, 3);
-        let volts = [("p1".to_string(), Dimension::Voltage), ("p2".to_string(), Dimension::Voltage)];
-        assert!(csv_at(&c.require("x", &volts, &both, "").unwrap_err()).2.contains("a voltage"));
-        let hold = c.require("inchworm", &[p("p1"), p("p2")], &[Interpolation::Hold], "because");
+        let volts = [
+            ("p1".to_string(), Dimension::Voltage),
+            ("p2".to_string(), Dimension::Voltage),
+        ];
+        assert!(csv_at(&c.require("x", &volts, &both, "").unwrap_err())
+            .2
+            .contains("a voltage"));
+        let hold = c.require(
+            "inchworm",
+            &[p("p1"), p("p2")],
+            &[Interpolation::Hold],
+            "because",
+        );
         let (line, _, msg) = csv_at(&hold.unwrap_err());
         assert_eq!(line, 1);
         assert!(msg.contains("`hold`") && msg.contains("because"), "{msg}");

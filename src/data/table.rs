@@ -466,7 +466,12 @@ impl Table {
     /// [`Error::Csv`] at the cell for an empty, non-numeric or non-finite cell, and for a count
     /// that is not a positive integer.
     pub fn numbers(&self, f: &Found) -> Result<Vec<f64>> {
-        self.values(f.index, f.spec.name, f.unit, matches!(f.spec.kind, ColKind::Count))
+        self.values(
+            f.index,
+            f.spec.name,
+            f.unit,
+            matches!(f.spec.kind, ColKind::Count),
+        )
     }
 
     /// The values of field `index` (named `name` in messages) in SI by `unit`, one per row;

@@ -12,4 +12,5 @@ mod determinism;
 mod inchworm_recovery;
 mod rolling_contact;
 mod rolling_optimise;
+mod schedules;
 mod snake_recovery;

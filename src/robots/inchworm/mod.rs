@@ -11,7 +11,7 @@ pub mod synth;
 
 use std::path::{Path, PathBuf};
 
-use crate::data::Kind;
+use crate::data::{Commands, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::io::{self, csv::Rows};
@@ -21,7 +21,7 @@ use crate::robot::{
     self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SimArgs, SimReport,
 };
 use fit::InchwormObjective;
-use model::Drive;
+use model::{Drive, VoltageSchedule};
 
 /// The inchworm robot.
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +56,7 @@ const DRIVE: &[DriveVar] = &[
 ];
 
 /// Its other simulation setting.
-const SETTINGS: &[Setting] = &[robot::DURATION];
+const SETTINGS: &[Setting] = &[robot::DURATION, robot::SCHEDULE];
 
 impl Robot for InchwormRobot {
     fn name(&self) -> &'static str {
@@ -100,20 +100,31 @@ impl Robot for InchwormRobot {
     }
 
     fn simulate(&self, params: &ParamSet, args: &SimArgs, out: &Path) -> Result<SimReport> {
-        let (Some(v), Some(f), Some(d)) = (
-            args.number("voltage"),
-            args.number("frequency"),
-            args.number("duration"),
-        ) else {
-            return Err(Error::Invalid(
-                "simulate inchworm needs --voltage KV --frequency HZ --duration S".into(),
-            ));
-        };
         let dt = args.dt.unwrap_or(1e-3);
-        robot::check_duration(d, dt, 4)?;
         let model = model::Inchworm::from_params(params)?;
-        let drive = Drive::new(v * 1e3, f, args.number("duty").unwrap_or(0.5))?;
-        let run = model.simulate(&drive, d, dt)?;
+        let run = if let Some(path) = args.file("schedule") {
+            robot::refuse_drive_with_schedule(DRIVE, args)?;
+            let schedule = VoltageSchedule::new(&Commands::read(path)?)?;
+            // The schedule's own length unless told otherwise (its last voltage holds).
+            let d = args.number("duration").unwrap_or(schedule.end());
+            robot::check_duration(d, dt, 4)?;
+            model.simulate_schedule(&schedule, d, dt)?
+        } else {
+            let (Some(v), Some(f), Some(d)) = (
+                args.number("voltage"),
+                args.number("frequency"),
+                args.number("duration"),
+            ) else {
+                return Err(Error::Invalid(
+                    "simulate inchworm needs --voltage KV --frequency HZ --duration S, or \
+                     --schedule FILE"
+                        .into(),
+                ));
+            };
+            robot::check_duration(d, dt, 4)?;
+            let drive = Drive::new(v * 1e3, f, args.number("duty").unwrap_or(0.5))?;
+            model.simulate(&drive, d, dt)?
+        };
         let (mf, mh) = (model.m_front, model.m_hind);
         io::write_with(out, io::Durability::Process, |w| {
             writeln!(w, "t [s],x_front [mm],x_hind [mm],voltage [kV],x_com [mm]")?;

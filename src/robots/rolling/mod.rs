@@ -43,14 +43,7 @@ const SETTINGS: &[Setting] = &[
         unit: "deg",
         help: "ground slope (x runs uphill; default 0)",
     },
-    Setting {
-        name: "schedule",
-        kind: SettingKind::File,
-        value_name: "SCHEDULE",
-        unit: "",
-        help: "pressure schedule CSV (`duration [s], p1 [MPa], p2 [MPa], p3 [MPa]`; default \
-               the paper's 5-s schedule)",
-    },
+    crate::robot::SCHEDULE,
     Setting {
         name: "ground-edge",
         kind: SettingKind::Count,

@@ -139,7 +139,7 @@ pub fn figures(obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
                     .map(|p| {
                         let curve = fs
                             .par_iter()
-                            .map(|f| model.mean_speed(&Gait::new(*p, *f, lag)?, duration))
+                            .map(|f| model.mean_speed(Gait::new(*p, *f, lag)?, duration))
                             .collect::<Result<Vec<f64>>>()?;
                         Ok((*p, curve))
                     })

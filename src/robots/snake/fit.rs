@@ -32,8 +32,8 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::data::{Amplitude, ComTrack, Data, Kind};
-use crate::experiment::DataSpec;
 use crate::error::{Error, Result};
+use crate::experiment::DataSpec;
 use crate::experiment::{Experiment, TrackObjective};
 use crate::fit::lsq::EvalError;
 use crate::fit::sweep::{self, SweepDrive};
@@ -426,7 +426,11 @@ fn track_drives(
     ct: &ComTrack,
     lag: f64,
 ) -> Result<(Option<Gait>, Vec<Drive>)> {
-    let logged: Vec<_> = ct.trials.iter().filter_map(|t| t.commands.as_ref()).collect();
+    let logged: Vec<_> = ct
+        .trials
+        .iter()
+        .filter_map(|t| t.commands.as_ref())
+        .collect();
     if logged.is_empty() {
         let p = spec.require(&exp.path, "pressure", "the gait's pressure [psi]")?;
         let f = spec.require(&exp.path, "frequency", "the gait's frequency [Hz]")?;

@@ -12,17 +12,17 @@ pub mod synth;
 
 use std::path::{Path, PathBuf};
 
-use crate::data::Kind;
+use crate::data::{Commands, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::{Experiment, TrackObjective};
 use crate::io::{self, csv::Rows};
 use crate::optimise::Problem;
 use crate::params::{ParamSet, ParamSpec};
 use crate::robot::{
-    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SimArgs, SimReport,
+    self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SettingKind, SimArgs, SimReport,
 };
 use fit::SnakeObjective;
-use model::PSI;
+use model::{Drive, Wave, PSI};
 
 /// The snake robot.
 #[derive(Debug, Clone, Copy)]
@@ -56,8 +56,18 @@ const DRIVE: &[DriveVar] = &[
     },
 ];
 
-/// Its other simulation setting.
-const SETTINGS: &[Setting] = &[robot::DURATION];
+/// Its other simulation settings.
+const SETTINGS: &[Setting] = &[
+    robot::DURATION,
+    Setting {
+        name: "wave",
+        kind: SettingKind::Choice(&["square", "sine"]),
+        value_name: "WAVE",
+        unit: "",
+        help: "the gait's waveform: on/off valves or a sinusoidal duty cycle (default square)",
+    },
+    robot::SCHEDULE,
+];
 
 impl Robot for SnakeRobot {
     fn name(&self) -> &'static str {
@@ -105,24 +115,46 @@ impl Robot for SnakeRobot {
     }
 
     fn simulate(&self, params: &ParamSet, args: &SimArgs, out: &Path) -> Result<SimReport> {
-        let (Some(p), Some(f), Some(d)) = (
-            args.number("pressure"),
-            args.number("frequency"),
-            args.number("duration"),
-        ) else {
-            return Err(Error::Invalid(
-                "simulate snake needs --pressure PSI --frequency HZ --duration S".into(),
-            ));
-        };
         let dt = args.dt.unwrap_or(1.0 / 30.0);
-        let mut params = params.clone();
-        if let Some(lag) = args.number("phase-lag") {
-            params.set_display("phase_lag", lag)?;
-        }
-        let model = model::Snake::from_params(&params)?;
+        let (model, drive, d) = match args.file("schedule") {
+            Some(path) => {
+                robot::refuse_drive_with_schedule(DRIVE, args)?;
+                if args.choice("wave").is_some() {
+                    return Err(Error::Invalid(
+                        "--wave cannot be used with --schedule: the schedule gives the commands"
+                            .into(),
+                    ));
+                }
+                let model = model::Snake::from_params(params)?;
+                let schedule = model::Schedule::new(&Commands::read(path)?, model.n_links())?;
+                // The schedule's own length unless told otherwise (its last command holds).
+                let d = args.number("duration").unwrap_or(schedule.end());
+                (model, Drive::from(schedule), d)
+            }
+            None => {
+                let (Some(p), Some(f), Some(d)) = (
+                    args.number("pressure"),
+                    args.number("frequency"),
+                    args.number("duration"),
+                ) else {
+                    return Err(Error::Invalid(
+                        "simulate snake needs --pressure PSI --frequency HZ --duration S, or \
+                         --schedule FILE"
+                            .into(),
+                    ));
+                };
+                let mut params = params.clone();
+                if let Some(lag) = args.number("phase-lag") {
+                    params.set_display("phase_lag", lag)?;
+                }
+                let model = model::Snake::from_params(&params)?;
+                let wave = args.choice("wave").map_or(Ok(Wave::Square), Wave::parse)?;
+                let gait = model.gait(p * PSI, f)?.with_wave(wave);
+                (model, Drive::from(gait), d)
+            }
+        };
         robot::check_duration(d, dt, 4 + 3 * model.n_links())?;
-        let gait = model.gait(p * PSI, f)?;
-        let run = model.simulate(&gait, d, dt)?;
+        let run = model.simulate(&drive, d, dt)?;
         io::write_with(out, io::Durability::Process, |w| {
             write!(w, "t [s],x [mm],y [mm],heading [rad]")?;
             for k in 0..model.n_links() {

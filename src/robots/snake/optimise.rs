@@ -141,7 +141,7 @@ pub fn optimise(
         |x: &Point| Gait::new(x.get("pressure")?, x.get("frequency")?, x.get("phase_lag")?);
     let run = |x: &Point| -> Result<(f64, f64)> {
         let gait = gait_at(x)?;
-        let r = model.simulate(&gait, limits.duration, limits.duration)?;
+        let r = model.simulate(gait, limits.duration, limits.duration)?;
         let drift = r.heading.last().copied().unwrap_or(0.0).abs();
         Ok((r.mean_speed, drift))
     };
@@ -159,7 +159,7 @@ pub fn optimise(
     let best = gait_at(x)?;
     let (speed, drift) = run(x)?;
     let (params_source, stderr, warnings) =
-        problem.propagate(&|q| Snake::from_params(q)?.mean_speed(&best, limits.duration))?;
+        problem.propagate(&|q| Snake::from_params(q)?.mean_speed(best, limits.duration))?;
     let mut active = Vec::new();
     let near = |a: f64, b: f64, span: f64| (a - b).abs() <= 1e-3 * span.max(1e-12);
     for v in space.vars() {
@@ -206,7 +206,7 @@ pub fn optimise(
         .map(|f| {
             model
                 .mean_speed(
-                    &Gait::new(best.pressure, *f, best.phase_lag)?,
+                    Gait::new(best.pressure, *f, best.phase_lag)?,
                     limits.duration,
                 )
                 .map(|v| v * 1e3)

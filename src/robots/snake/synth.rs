@@ -87,7 +87,7 @@ pub fn campaign(
         .par_iter()
         .map(|(p, f)| {
             model.simulate(
-                &Gait::new(*p, *f, lag)?,
+                Gait::new(*p, *f, lag)?,
                 campaign.duration,
                 1.0 / campaign.fps,
             )
@@ -98,7 +98,7 @@ pub fn campaign(
         .par_iter()
         .map(|f| {
             model.mean_speed(
-                &Gait::new(campaign.sweep_pressure, *f, lag)?,
+                Gait::new(campaign.sweep_pressure, *f, lag)?,
                 campaign.duration,
             )
         })

@@ -2,13 +2,13 @@
 //! voltage switch, with the transition the event implies applied directly.
 
 use super::segment::{push_front, Segment};
-use super::{Contact, Drive, Event, Foot, Inchworm, State, EVENTS_PER_PERIOD};
+use super::{Contact, Event, Foot, Inchworm, State, EVENTS_PER_PERIOD};
 use crate::error::{Error, Result};
 
 /// The event loop over one model run.
 pub(super) struct Engine<'a> {
     m: &'a Inchworm,
-    force_on: f64,
+    /// Drive periods (or schedule rows) per second, which scale the event budget.
     frequency: f64,
     /// The state at the end of the last segment.
     pub(super) st: State,
@@ -17,12 +17,12 @@ pub(super) struct Engine<'a> {
 }
 
 impl<'a> Engine<'a> {
-    /// At rest under `drive`: both feet stuck, `xH = 0`, span `rest_span`.
-    pub(super) fn new(m: &'a Inchworm, drive: &Drive) -> Self {
+    /// At rest: both feet stuck, `xH = 0`, span `rest_span`, under a drive that switches
+    /// `frequency` times a second (its budget of events per period).
+    pub(super) fn new(m: &'a Inchworm, frequency: f64) -> Self {
         Engine {
             m,
-            force_on: m.beta * drive.voltage * drive.voltage,
-            frequency: drive.frequency,
+            frequency,
             st: State {
                 t: 0.0,
                 xh: 0.0,
@@ -36,19 +36,19 @@ impl<'a> Engine<'a> {
         }
     }
 
-    /// Runs with the voltage `on` (or off) until `t_end`, handing every segment with its time
-    /// span to `observe` (`last` marks the end of the whole run).
+    /// Runs under `voltage` (V) until `t_end`, handing every segment with its time span to
+    /// `observe` (`last` marks the end of the whole run).
     pub(super) fn advance(
         &mut self,
         t_end: f64,
-        on: bool,
+        voltage: f64,
         last: bool,
-        observe: &mut impl FnMut(&Segment, f64, f64, bool),
+        observe: &mut (impl FnMut(&Segment, f64, f64, bool) + ?Sized),
     ) -> Result<()> {
-        let force = if on { self.force_on } else { 0.0 };
+        let force = self.m.beta * voltage * voltage;
         loop {
             self.resolve(force);
-            let seg = Segment::new(self.m, self.st, on, force);
+            let seg = Segment::new(self.m, self.st, voltage, force);
             let t0 = self.st.t;
             let horizon = t_end - t0;
             let event = if horizon > 0.0 {

@@ -92,7 +92,7 @@ mod segment;
 mod simulate;
 mod steady;
 
-pub use drive::Drive;
+pub use drive::{Drive, VoltageSchedule};
 pub use simulate::Run;
 
 use crate::error::{Error, Result};

@@ -13,8 +13,8 @@ type M5 = Mat<5>;
 #[derive(Debug, Clone)]
 pub(super) struct Segment {
     start: State,
-    /// Whether the voltage is on.
-    pub(super) on: bool,
+    /// The drive voltage over the segment (V).
+    pub(super) voltage: f64,
     mode: Mode,
 }
 
@@ -45,8 +45,8 @@ enum Mode {
 }
 
 impl Segment {
-    /// The motion from `st` with the voltage `on` and muscle force `force`.
-    pub(super) fn new(m: &Inchworm, st: State, on: bool, force: f64) -> Self {
+    /// The motion from `st` under `voltage` and its muscle force `force`.
+    pub(super) fn new(m: &Inchworm, st: State, voltage: f64, force: f64) -> Self {
         let (sf, sh) = (st.front.sign(), st.hind.sign());
         let (ff, fh) = (m.f_front(), m.f_hind());
         let c = m.body_damping;
@@ -122,7 +122,7 @@ impl Segment {
         };
         Segment {
             start: st,
-            on,
+            voltage,
             mode,
         }
     }
@@ -436,7 +436,7 @@ mod tests {
     /// Compares a segment's closed form with RK4 at several times (positions to 1e-9 of the
     /// rest span, velocities to 1e-9 of 1 m/s).
     fn check_segment(m: &Inchworm, st: State, force: f64) {
-        let seg = Segment::new(m, st, true, force);
+        let seg = Segment::new(m, st, 9e3, force);
         for t in [0.003, 0.011, 0.02] {
             let k = seg.at(t);
             let y = rk4(m, &st, force, t, 20_000);

@@ -3,7 +3,7 @@
 use super::engine::Engine;
 use super::segment::Segment;
 use super::steady::window;
-use super::{Drive, Inchworm};
+use super::{Drive, Inchworm, VoltageSchedule};
 use crate::error::{Error, Result};
 
 /// A sampled trajectory.
@@ -35,6 +35,72 @@ impl Inchworm {
     pub fn simulate(&self, drive: &Drive, duration: f64, sample_dt: f64) -> Result<Run> {
         self.check()?;
         drive.check()?;
+        let period = drive.period();
+        let mut starts = vec![0.0];
+        let mut run = self.sampled(duration, sample_dt, drive.frequency, |eng, sampler| {
+            let mut n = 0u64;
+            while eng.st.t < duration {
+                let on_end = ((n as f64 + drive.duty) * period).min(duration);
+                let off_end = ((n + 1) as f64 * period).min(duration);
+                eng.advance(on_end, drive.voltage, on_end >= duration, sampler)?;
+                if eng.st.t < duration {
+                    eng.advance(off_end, 0.0, off_end >= duration, sampler)?;
+                }
+                n += 1;
+                if off_end == (n as f64) * period {
+                    starts.push(eng.st.xh);
+                }
+            }
+            Ok(())
+        })?;
+        let (skip, end) = window(drive);
+        let whole = starts.len() - 1;
+        if whole > skip {
+            let end = end.min(whole);
+            run.mean_speed = (starts[end] - starts[skip]) / ((end - skip) as f64 * period);
+        }
+        Ok(run)
+    }
+
+    /// Simulates `duration` seconds from rest under a voltage `schedule`, sampled every
+    /// `sample_dt`; the mean speed is the hind foot's displacement over the run.
+    ///
+    /// # Errors
+    /// As [`Inchworm::simulate`].
+    pub fn simulate_schedule(
+        &self,
+        schedule: &VoltageSchedule,
+        duration: f64,
+        sample_dt: f64,
+    ) -> Result<Run> {
+        self.check()?;
+        // The event budget scales with how often the drive changes, at least once a second.
+        let rate = (schedule.t.len() as f64 / duration.max(1e-9)).max(1.0);
+        self.sampled(duration, sample_dt, rate, |eng, sampler| {
+            for (i, (&t, &v)) in schedule.t.iter().zip(&schedule.voltage).enumerate() {
+                let until = schedule
+                    .t
+                    .get(i + 1)
+                    .map_or(duration, |&next| next.min(duration));
+                if t >= duration {
+                    break;
+                }
+                eng.advance(until, v, until >= duration, sampler)?;
+            }
+            Ok(())
+        })
+    }
+
+    /// The sampled run of `drive_run`, which advances the engine under the drive to `duration`
+    /// (handing each segment to the sampler); the mean speed is the hind foot's displacement
+    /// over the duration.
+    fn sampled(
+        &self,
+        duration: f64,
+        sample_dt: f64,
+        frequency: f64,
+        drive_run: impl FnOnce(&mut Engine, &mut dyn FnMut(&Segment, f64, f64, bool)) -> Result<()>,
+    ) -> Result<Run> {
         if !(duration.is_finite() && duration > 0.0) {
             return Err(Error::Invalid(format!(
                 "duration must be finite and > 0 s, got {duration}"
@@ -66,35 +132,14 @@ impl Inchworm {
                 run.t.push(t);
                 run.x_front.push(s.xh + self.rest_span + s.u);
                 run.x_hind.push(s.xh);
-                run.voltage.push(if seg.on { drive.voltage } else { 0.0 });
+                run.voltage.push(seg.voltage);
                 next += 1;
             }
         };
-        let mut eng = Engine::new(self, drive);
-        let period = drive.period();
-        let mut starts = vec![0.0];
-        let mut n = 0u64;
-        while eng.st.t < duration {
-            let on_end = ((n as f64 + drive.duty) * period).min(duration);
-            let off_end = ((n + 1) as f64 * period).min(duration);
-            eng.advance(on_end, true, on_end >= duration, &mut sampler)?;
-            if eng.st.t < duration {
-                eng.advance(off_end, false, off_end >= duration, &mut sampler)?;
-            }
-            n += 1;
-            if off_end == (n as f64) * period {
-                starts.push(eng.st.xh);
-            }
-        }
+        let mut eng = Engine::new(self, frequency);
+        drive_run(&mut eng, &mut sampler)?;
         run.events = eng.events;
-        let (skip, end) = window(drive);
-        let whole = starts.len() - 1;
-        run.mean_speed = if whole > skip {
-            let end = end.min(whole);
-            (starts[end] - starts[skip]) / ((end - skip) as f64 * period)
-        } else {
-            eng.st.xh / duration
-        };
+        run.mean_speed = eng.st.xh / duration;
         Ok(run)
     }
 }
@@ -128,6 +173,35 @@ mod tests {
         // Still moving just before the stop.
         let j = (t_stop / 1e-3).floor() as usize - 1;
         assert!(run.x_front[j + 1] - run.x_front[j] > 1e-7);
+    }
+
+    #[test]
+    fn a_schedule_of_the_square_wave_is_the_square_wave() {
+        // The held voltages of a 16-Hz square wave, switch times as the drive computes them,
+        // give the drive's run to the bit; the mean speed is then the whole run's.
+        let m = model();
+        let d = Drive::new(9e3, 16.0, 0.3).unwrap();
+        let period = d.period();
+        let mut sch = VoltageSchedule {
+            t: Vec::new(),
+            voltage: Vec::new(),
+        };
+        for n in 0..32 {
+            sch.t
+                .extend([n as f64 * period, (n as f64 + d.duty) * period]);
+            sch.voltage.extend([9e3, 0.0]);
+        }
+        let (a, b) = (
+            m.simulate(&d, 2.0, 1e-3).unwrap(),
+            m.simulate_schedule(&sch, 2.0, 1e-3).unwrap(),
+        );
+        assert_eq!(
+            (&a.x_front, &a.x_hind, &a.voltage),
+            (&b.x_front, &b.x_hind, &b.voltage)
+        );
+        assert_eq!(a.events, b.events);
+        assert!(a.events > 10 && b.mean_speed > 0.0);
+        assert_eq!(b.mean_speed, b.x_hind[b.x_hind.len() - 1] / 2.0);
     }
 
     #[test]

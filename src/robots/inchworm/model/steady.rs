@@ -24,13 +24,18 @@ impl Inchworm {
         drive.check()?;
         let (skip, end) = window(drive);
         let period = drive.period();
-        let mut eng = Engine::new(self, drive);
+        let mut eng = Engine::new(self, drive.frequency);
         let mut none = |_: &Segment, _: f64, _: f64, _: bool| {};
         let mut prev = eng.st;
         let mut total = 0.0;
         for n in 0..end {
-            eng.advance((n as f64 + drive.duty) * period, true, false, &mut none)?;
-            eng.advance((n + 1) as f64 * period, false, false, &mut none)?;
+            eng.advance(
+                (n as f64 + drive.duty) * period,
+                drive.voltage,
+                false,
+                &mut none,
+            )?;
+            eng.advance((n + 1) as f64 * period, 0.0, false, &mut none)?;
             let advance = eng.st.xh - prev.xh;
             if n >= skip {
                 total += advance;

@@ -11,7 +11,11 @@
 //! given ramp time (capped at the phase's duration). Cosine ramps over each whole phase
 //! reproduce the paper's level stride; 0.3-s ramps tip the robot early (docs/models.md §3.3).
 //!
-//! # File format (`--schedule FILE`)
+//! # File formats (`--schedule FILE`)
+//! A command schedule shared with the other robots ([`crate::data::Commands`]: `t [s]`, `p1`,
+//! `p2`, `p3` pressures, `# interpolate: linear`) is read as phases that ramp linearly from row
+//! to row ([`Schedule::from_commands`]). The rolling robot's own phase format:
+//!
 //! Comma-separated text, one phase per line, after one header line. `#` starts a comment line;
 //! blank lines are ignored.
 //!
@@ -31,6 +35,7 @@
 
 use std::path::Path;
 
+use crate::data::{Commands, Interpolation};
 use crate::error::{Error, Result};
 use crate::units::{parse_unit, split_header, Dimension};
 
@@ -199,7 +204,94 @@ impl Schedule {
     /// any defect in it.
     pub fn read(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, &e))?;
+        // A `t` column marks the command-schedule format shared by every robot.
+        let header = text
+            .lines()
+            .find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+        let timed = header.is_some_and(|h| {
+            h.split([',', ';', '\t'])
+                .any(|c| split_header(c).0.eq_ignore_ascii_case("t"))
+        });
+        if timed {
+            return Self::from_commands(&Commands::read(path)?);
+        }
         Self::parse(path, &text, DEFAULT_LIMIT)
+    }
+
+    /// The schedule of a command schedule (`t [s]`, `p1`–`p3` pressures, `# interpolate:
+    /// linear`): each row after the first ends a phase that ramps linearly from the previous
+    /// row's pressures to its own. The first row must be at 0 on every edge (the robot starts
+    /// unpressurised), and held steps are refused: a step of pressure would move the
+    /// quasi-static shape in no time, which the rolling stage cannot follow.
+    ///
+    /// # Errors
+    /// [`Error::Csv`] naming the line and field for missing or extra columns, a hold
+    /// directive, a first row that is not 0, a pressure outside [0, [`DEFAULT_LIMIT`]] or a
+    /// schedule of one row.
+    pub fn from_commands(c: &Commands) -> Result<Self> {
+        let wanted: Vec<(String, Dimension)> = (1..=3)
+            .map(|k| (format!("p{k}"), Dimension::Pressure))
+            .collect();
+        let edges = c.require(
+            "rolling robot",
+            &wanted,
+            &[Interpolation::Linear],
+            "a held step of pressure would move its quasi-static shape in no time, which the \
+             rolling stage cannot follow; write the ramps as rows",
+        )?;
+        let err = |line: usize, field: usize, message: String| Error::Csv {
+            path: c.path.clone(),
+            line,
+            column: field,
+            message,
+        };
+        if c.t.len() < 2 {
+            return Err(err(
+                c.lines[0],
+                0,
+                "one row: a rolling schedule needs a second row to ramp to".to_string(),
+            ));
+        }
+        for e in &edges {
+            if e.values[0] != 0.0 {
+                return Err(err(
+                    c.lines[0],
+                    e.field,
+                    format!(
+                        "`{}` starts at {} Pa: the rolling robot starts unpressurised, so the \
+                         first row must be 0 on every edge (ramp up in the next rows)",
+                        e.name, e.values[0]
+                    ),
+                ));
+            }
+            if let Some(i) = e
+                .values
+                .iter()
+                .position(|v| !(0.0..=DEFAULT_LIMIT).contains(v))
+            {
+                return Err(err(
+                    c.lines[i],
+                    e.field,
+                    format!(
+                        "`{}` = {} MPa: expected 0 to {} MPa (the actuators' rating)",
+                        e.name,
+                        e.values[i] / 1e6,
+                        DEFAULT_LIMIT / 1e6
+                    ),
+                ));
+            }
+        }
+        let phases = (1..c.t.len())
+            .map(|i| Phase {
+                duration: c.t[i] - c.t[i - 1],
+                targets: [0, 1, 2].map(|k| edges[k].values[i]),
+                ramp: Ramp {
+                    shape: RampShape::Linear,
+                    time: None,
+                },
+            })
+            .collect();
+        Self::new(phases)
     }
 
     /// Parses schedule text read from `path` (used in error messages), pressures limited to

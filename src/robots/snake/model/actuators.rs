@@ -9,8 +9,16 @@ use crate::numeric::dual::Real;
 #[derive(Debug, Clone, Copy)]
 enum Cmd<T> {
     Const(T),
-    Ramp { at: f64, value: T, rate: T },
-    Sine { amplitude: T, omega: f64, phase: f64 },
+    Ramp {
+        at: f64,
+        value: T,
+        rate: T,
+    },
+    Sine {
+        amplitude: T,
+        omega: f64,
+        phase: f64,
+    },
 }
 
 /// The chambers' torques u⁺, u⁻ (N·m) under the valve command, integrated exactly: the lag
@@ -139,8 +147,7 @@ impl<T: Real> Actuators<T> {
                         let e = (T::cst(-(stop - s0)) / tau).exp();
                         (stop - s0, e, tau * (T::cst(1.0) - e))
                     };
-                    let (integral, u1) =
-                        lag(self.cmd[side][k], tau, u0, s0, span, e, int_factor);
+                    let (integral, u1) = lag(self.cmd[side][k], tau, u0, s0, span, e, int_factor);
                     *mk += integral * sign;
                     self.u[side][k] = u1;
                 }
@@ -268,9 +275,10 @@ mod tests {
     #[test]
     fn closed_forms_match_a_numerical_solution() {
         let (tau, u0, s0, span) = (0.7, 0.3, 1.2, 0.9);
-        let e = (-span / tau as f64).exp();
+        let e = (-span / tau).exp();
         let f = tau * (1.0 - e);
-        let cases: [(Cmd<f64>, Box<dyn Fn(f64) -> f64>); 3] = [
+        type Input = Box<dyn Fn(f64) -> f64>;
+        let cases: [(Cmd<f64>, Input); 3] = [
             (Cmd::Const(1.5), Box::new(|_| 1.5)),
             (
                 Cmd::Ramp {

@@ -443,7 +443,7 @@ mod tests {
 
     /// The mean speed of a 12-s run at `psi` psi and `f` Hz.
     pub(super) fn speed(s: &Snake, psi: f64, f: f64) -> f64 {
-        s.mean_speed(&s.gait(psi * PSI, f).unwrap(), 12.0).unwrap()
+        s.mean_speed(s.gait(psi * PSI, f).unwrap(), 12.0).unwrap()
     }
 
     /// The exact-Coulomb reference speeds (mm/s) of the headline gaits.
@@ -470,13 +470,13 @@ mod tests {
         assert!(Snake::from_params(&p).is_err());
         let s = default_snake();
         let g = s.gait(PSI, 0.25).unwrap();
-        assert!(s.simulate(&g, 0.0, 0.1).is_err());
-        assert!(s.simulate(&g, 1.0, -0.1).is_err());
+        assert!(s.simulate(g, 0.0, 0.1).is_err());
+        assert!(s.simulate(g, 1.0, -0.1).is_err());
         let tiny = Snake {
             dt: 1e-9,
             ..s.clone()
         };
-        assert!(tiny.simulate(&g, 100.0, 1.0).is_err());
+        assert!(tiny.simulate(g, 100.0, 1.0).is_err());
         let mut p = ParamSet::from_schema("snake", SCHEMA).unwrap();
         assert!(p.set("dt", 0.0).is_err() || Snake::from_params(&p).is_err());
     }

@@ -184,7 +184,7 @@ mod tests {
             let (mut st, mut worst) = (StepStats::default(), 0.0f64);
             for ((psi, f), r) in HEADLINE.iter().zip(REFERENCE) {
                 let run = sd
-                    .simulate(&sd.gait(psi * PSI, *f).unwrap(), 12.0, 12.0)
+                    .simulate(sd.gait(psi * PSI, *f).unwrap(), 12.0, 12.0)
                     .unwrap();
                 let v = run.mean_speed * 1e3;
                 line += &format!(" {v:.3} |");
@@ -281,7 +281,7 @@ mod tests {
     fn run_is_sampled_and_moves_headward() {
         let s = default_snake();
         let run = s
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
+            .simulate(s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.1)
             .unwrap();
         assert_eq!(run.t.len(), 21);
         assert!((run.t[20] - 2.0).abs() < 1e-15 && (run.t[7] - 0.7).abs() < 1e-12);
@@ -295,18 +295,101 @@ mod tests {
         // Off-grid samples lie on the scheme's own piecewise-linear path: sampling every
         // 0.0123 s changes nothing at the shared times.
         let odd = s
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.0123)
+            .simulate(s.gait(4.5 * PSI, 0.25).unwrap(), 2.0, 0.0123)
             .unwrap();
         let last = odd.x.len() - 1;
         assert!((odd.x[last] - run.x[20]).abs() < 1e-15 && odd.t[last] == 2.0);
         let long = s
-            .simulate(&s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
+            .simulate(s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 12.0)
             .unwrap();
         assert!(
             long.x[1] - long.x[0] > 0.2,
             "headward: {}",
             long.x[1] - long.x[0]
         );
+    }
+
+    /// A schedule of `values(t)` (Pa per segment) at `rows` times, as read from a file.
+    fn schedule(
+        how: crate::data::Interpolation,
+        rows: &[f64],
+        values: impl Fn(usize, f64) -> f64,
+    ) -> super::super::Schedule {
+        use crate::data::{Channel, Commands};
+        use crate::units::Dimension;
+        let commands = Commands {
+            path: "test.csv".into(),
+            interpolation: how,
+            directive_line: 1,
+            header_line: 2,
+            t: rows.to_vec(),
+            lines: (3..3 + rows.len()).collect(),
+            channels: (0..4)
+                .map(|k| Channel {
+                    name: format!("p{}", k + 1),
+                    dimension: Dimension::Pressure,
+                    unit: "Pa".into(),
+                    field: k + 2,
+                    values: rows.iter().map(|&t| values(k, t)).collect(),
+                })
+                .collect(),
+        };
+        super::super::Schedule::new(&commands, 5).unwrap()
+    }
+
+    #[test]
+    fn sine_gait_is_the_limit_of_a_finely_sampled_linear_schedule() {
+        // The sinusoid's closed form against ramps between samples of it: the tracks agree to
+        // the ramps' interpolation error, which falls fourfold when the sampling doubles.
+        let s = default_snake();
+        let g = s
+            .gait(4.5 * PSI, 0.25)
+            .unwrap()
+            .with_wave(super::super::Wave::Sine);
+        let exact = s.simulate(g, 12.0, 0.1).unwrap();
+        let gap = |per_s: f64| {
+            let rows: Vec<f64> = (0..=(12.0 * per_s) as usize)
+                .map(|i| i as f64 / per_s)
+                .collect();
+            let sch = schedule(crate::data::Interpolation::Linear, &rows, |k, t| {
+                g.command(k, t)
+            });
+            let run = s.simulate(Drive::from(sch), 12.0, 0.1).unwrap();
+            run.x
+                .iter()
+                .zip(&run.y)
+                .zip(exact.x.iter().zip(&exact.y))
+                .map(|((x, y), (ex, ey))| (x - ex).hypot(y - ey))
+                .fold(0.0, f64::max)
+        };
+        let (coarse, fine) = (gap(10.0), gap(20.0));
+        assert!(fine < 2e-4 && fine < coarse / 3.5, "{coarse} m, {fine} m");
+        // The sine moves the snake, and otherwise than the square wave.
+        let square = s
+            .simulate(s.gait(4.5 * PSI, 0.25).unwrap(), 12.0, 0.1)
+            .unwrap();
+        assert!(exact.mean_speed > 0.005 && exact.mean_speed < 0.8 * square.mean_speed);
+    }
+
+    #[test]
+    fn a_hold_schedule_of_the_square_wave_is_the_square_wave() {
+        let s = default_snake();
+        let g = s.gait(4.5 * PSI, 0.25).unwrap();
+        let mut rows = vec![0.0];
+        rows.extend(Drive::from(g).switch_times(4, 12.0).unwrap());
+        let mids: Vec<f64> = rows
+            .iter()
+            .zip(rows.iter().skip(1).chain([&12.0]))
+            .map(|(a, b)| 0.5 * (a + b))
+            .collect();
+        let sch = schedule(crate::data::Interpolation::Hold, &rows, |k, t| {
+            let i = rows.iter().position(|&r| r == t).unwrap();
+            g.command(k, mids[i])
+        });
+        let a = s.simulate(g, 12.0, 0.05).unwrap();
+        let b = s.simulate(Drive::from(sch), 12.0, 0.05).unwrap();
+        assert_eq!(a.x, b.x);
+        assert_eq!(a.y, b.y);
     }
 
     #[test]
@@ -328,9 +411,9 @@ mod tests {
     fn complete_model_tends_to_the_simplified_one() {
         let s = default_snake();
         let g = s.gait(4.5 * PSI, 0.25).unwrap();
-        let base = s.simulate(&g, 12.0, 12.0).unwrap();
+        let base = s.simulate(g, 12.0, 12.0).unwrap();
         let gap = |l1: f64| {
-            let r = Snake { l1, ..s.clone() }.simulate(&g, 12.0, 12.0).unwrap();
+            let r = Snake { l1, ..s.clone() }.simulate(g, 12.0, 12.0).unwrap();
             let a = &r.links[1];
             let b = &base.links[1];
             // Largest distance between corresponding link centres at the end.

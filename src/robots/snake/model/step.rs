@@ -407,7 +407,7 @@ mod tests {
         };
         let g = s.gait(4.5 * PSI, 0.25).unwrap();
         let drift = |dt: f64| {
-            let run = Snake { dt, ..s.clone() }.simulate(&g, 12.0, 0.5).unwrap();
+            let run = Snake { dt, ..s.clone() }.simulate(g, 12.0, 0.5).unwrap();
             let last = run.x.len() - 1;
             // The body does move: its tail link travels by centimetres while the CoM stays.
             let tail = run.links[last][0][0].hypot(run.links[last][0][1]);
