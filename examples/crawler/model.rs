@@ -250,57 +250,25 @@ impl Crawler {
     /// # Errors
     /// [`Error::Invalid`] for a duration or `dt` that is not positive.
     pub fn simulate(&self, d: &Drive, duration: f64, dt: f64) -> Result<Run> {
-        if !(duration > 0.0 && dt > 0.0 && duration.is_finite()) {
-            return Err(Error::Invalid(format!(
-                "duration {duration} s, dt {dt} s: expected both > 0"
-            )));
-        }
         let period = 1.0 / d.frequency;
-        let (ff, fh) = self.slip_forces();
-        let h_max = dt.min(self.tau / 50.0);
-        let mut run = Run::default();
-        let (mut t, mut e, mut l, mut xf, mut xh) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let on = |t: f64| (t / period).fract() < d.duty;
-        let mut next_sample = 0.0;
-        let mut k_sample = 0usize;
-        loop {
-            if t >= next_sample - 1e-12 * period {
-                run.t.push(next_sample);
-                run.x_front.push(xf);
-                run.x_hind.push(xh);
-                run.pressure.push(if on(t) { d.pressure } else { 0.0 });
-                k_sample += 1;
-                next_sample = k_sample as f64 * dt;
-            }
-            if t >= duration - 1e-12 * period {
-                break;
-            }
-            // The next switch of the command: the end of this period's on or off part.
-            // Nudged, so that a time a rounding below a period's end counts in the next one.
-            let cycle = ((t + 1e-9 * period) / period).floor();
-            let on_end = (cycle + d.duty) * period;
-            let switch = if t < on_end - 1e-12 * period {
-                on_end
-            } else {
-                (cycle + 1.0) * period
-            };
-            let t_next = (t + h_max).min(switch).min(next_sample).min(duration);
-            let u = if on(0.5 * (t + t_next)) {
-                self.gain * d.pressure
-            } else {
-                0.0
-            };
-            e = u + (e - u) * (-(t_next - t) / self.tau).exp();
-            // Force balance: −F_h ≤ k(e − L) ≤ F_f.
-            let l_new = l.clamp(e - ff / self.k, e + fh / self.k);
-            if l_new > l {
-                xf += l_new - l;
-            } else {
-                xh += l - l_new;
-            }
-            l = l_new;
-            t = t_next;
-        }
+        let mut run = self.stepped(
+            duration,
+            dt,
+            period,
+            |t| if on(t) { d.pressure } else { 0.0 },
+            |t| {
+                // The end of this period's on or off part. Nudged, so that a time a rounding
+                // below a period's end counts in the next one.
+                let cycle = ((t + 1e-9 * period) / period).floor();
+                let on_end = (cycle + d.duty) * period;
+                if t < on_end - 1e-12 * period {
+                    on_end
+                } else {
+                    (cycle + 1.0) * period
+                }
+            },
+        )?;
         // Mean speed over the last whole cycle, read at the samples nearest its ends.
         let t_end = *run.t.last().unwrap_or(&0.0);
         let t_start = if t_end >= period {
@@ -321,6 +289,78 @@ impl Crawler {
         } else {
             0.0
         };
+        Ok(run)
+    }
+
+    /// Simulates `duration` seconds from rest under gauge pressures `p` (Pa) held from each time
+    /// `t` (s, increasing from 0) to the next, sampled every `dt`; the mean speed is the front
+    /// foot's advance over the run.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a non-positive duration or step.
+    pub fn simulate_held(&self, t: &[f64], p: &[f64], duration: f64, dt: f64) -> Result<Run> {
+        let row = |at: f64| t.partition_point(|&ti| ti <= at).saturating_sub(1);
+        let mut run = self.stepped(
+            duration,
+            dt,
+            duration,
+            |at| p.get(row(at)).copied().unwrap_or(0.0),
+            |at| t.get(row(at) + 1).copied().unwrap_or(f64::INFINITY),
+        )?;
+        run.mean_speed = run.x_front.last().copied().unwrap_or(0.0) / duration;
+        Ok(run)
+    }
+
+    /// The time-stepping under the pressure `command(t)` (Pa), constant up to `next_switch(t)`:
+    /// `e` is stepped exactly over each step, never across a switch, and the force balance is
+    /// applied after every step. `scale` (s) sets the round-off tolerance of times.
+    fn stepped(
+        &self,
+        duration: f64,
+        dt: f64,
+        scale: f64,
+        command: impl Fn(f64) -> f64,
+        next_switch: impl Fn(f64) -> f64,
+    ) -> Result<Run> {
+        if !(duration > 0.0 && dt > 0.0 && duration.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "duration {duration} s, dt {dt} s: expected both > 0"
+            )));
+        }
+        let (ff, fh) = self.slip_forces();
+        let h_max = dt.min(self.tau / 50.0);
+        let mut run = Run::default();
+        let (mut t, mut e, mut l, mut xf, mut xh) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let mut next_sample = 0.0;
+        let mut k_sample = 0usize;
+        loop {
+            if t >= next_sample - 1e-12 * scale {
+                run.t.push(next_sample);
+                run.x_front.push(xf);
+                run.x_hind.push(xh);
+                run.pressure.push(command(t));
+                k_sample += 1;
+                next_sample = k_sample as f64 * dt;
+            }
+            if t >= duration - 1e-12 * scale {
+                break;
+            }
+            let t_next = (t + h_max)
+                .min(next_switch(t))
+                .min(next_sample)
+                .min(duration);
+            let u = self.gain * command(0.5 * (t + t_next));
+            e = u + (e - u) * (-(t_next - t) / self.tau).exp();
+            // Force balance: −F_h ≤ k(e − L) ≤ F_f.
+            let l_new = l.clamp(e - ff / self.k, e + fh / self.k);
+            if l_new > l {
+                xf += l_new - l;
+            } else {
+                xh += l - l_new;
+            }
+            l = l_new;
+            t = t_next;
+        }
         Ok(run)
     }
 }
@@ -361,6 +401,28 @@ mod tests {
             );
             assert!((sf - sh).abs() < 1e-9, "{sf} vs {sh}");
         }
+    }
+
+    #[test]
+    fn held_pressures_of_the_square_wave_are_the_square_wave() {
+        // A valve log that writes out the 2-Hz square wave (switch times exact in binary) gives
+        // the parametric drive's trajectory.
+        let c = defaults();
+        let d = Drive::new(60e3, 2.0, 0.5).unwrap();
+        let t: Vec<f64> = (0..20).map(|i| i as f64 * 0.25).collect();
+        let p: Vec<f64> = (0..20)
+            .map(|i| if i % 2 == 0 { 60e3 } else { 0.0 })
+            .collect();
+        let (a, b) = (
+            c.simulate(&d, 5.0, 0.01).unwrap(),
+            c.simulate_held(&t, &p, 5.0, 0.01).unwrap(),
+        );
+        assert_eq!(a.t.len(), b.t.len());
+        for i in 0..a.t.len() {
+            assert!((a.x_front[i] - b.x_front[i]).abs() < 1e-12, "{i}");
+            assert!((a.x_hind[i] - b.x_hind[i]).abs() < 1e-12, "{i}");
+        }
+        assert!(b.mean_speed > 0.0 && b.x_front[b.t.len() - 1] > 1e-3);
     }
 
     #[test]

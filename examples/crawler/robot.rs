@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
-use sorofit::data::Kind;
+use sorofit::data::{Commands, Interpolation, Kind};
 use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
 use sorofit::io::{self, csv::Rows};
@@ -20,6 +20,7 @@ use sorofit::params::{ParamSet, ParamSpec};
 use sorofit::robot::{
     self, DriveVar, Fitted, Optimised, Optimum, Robot, Setting, SimArgs, SimReport,
 };
+use sorofit::units::Dimension;
 
 use crate::figures;
 use crate::fit::CrawlerObjective;
@@ -60,7 +61,7 @@ const DRIVE: &[DriveVar] = &[
 ];
 
 /// Its other simulation setting, the duration every parametric-gait robot shares.
-const SETTINGS: &[Setting] = &[sorofit::robot::DURATION];
+const SETTINGS: &[Setting] = &[sorofit::robot::DURATION, sorofit::robot::SCHEDULE];
 
 /// The synthetic campaign: a pull test and a speed sweep at three pressures.
 pub mod campaign {
@@ -123,36 +124,43 @@ impl Robot for Crawler {
     }
 
     fn simulate(&self, params: &ParamSet, args: &SimArgs, out: &Path) -> Result<SimReport> {
+        let dt = args.dt.unwrap_or(1e-3);
+        let model = model::Crawler::from_params(params)?;
+        if let Some(path) = args.file("schedule") {
+            // A lab's valve log: one gauge pressure `p1`, held between rows (the stepping is
+            // exact for a constant command, as for the square wave).
+            robot::refuse_drive_with_schedule(DRIVE, args)?;
+            let commands = Commands::read(path)?;
+            let p1 = commands.require(
+                "crawler",
+                &[("p1".to_string(), Dimension::Pressure)],
+                &[Interpolation::Hold],
+                "its lag is stepped exactly for a command held between rows",
+            )?;
+            let d = args.number("duration").unwrap_or(commands.end());
+            robot::check_duration(d, dt, 4)?;
+            let run = model.simulate_held(&commands.t, &p1[0].values, d, dt)?;
+            write_run(out, &run)?;
+            return Ok(SimReport {
+                lines: vec![format!("mean speed {:.2} mm/s", run.mean_speed * 1e3)],
+                warnings: Vec::new(),
+            });
+        }
         let (Some(p), Some(f), Some(d)) = (
             args.number("gauge-pressure"),
             args.number("frequency"),
             args.number("duration"),
         ) else {
             return Err(Error::Invalid(
-                "simulate crawler needs --gauge-pressure KPA --frequency HZ --duration S".into(),
+                "simulate crawler needs --gauge-pressure KPA --frequency HZ --duration S, or \
+                 --schedule FILE"
+                    .into(),
             ));
         };
-        let dt = args.dt.unwrap_or(1e-3);
         robot::check_duration(d, dt, 4)?;
-        let model = model::Crawler::from_params(params)?;
         let drive = Drive::new(p * 1e3, f, args.number("duty").unwrap_or(0.5))?;
         let run = model.simulate(&drive, d, dt)?;
-        io::write_with(out, io::Durability::Process, |w| {
-            writeln!(
-                w,
-                "t [s],x_front [mm],x_hind [mm],pressure [kPa],x_com [mm]"
-            )?;
-            let mut rows = Rows::new(w);
-            for i in 0..run.t.len() {
-                rows.fixed(run.t[i], 6)
-                    .fixed(run.x_front[i] * 1e3, 6)
-                    .fixed(run.x_hind[i] * 1e3, 6)
-                    .shortest(run.pressure[i] / 1e3)
-                    .fixed(0.5 * (run.x_front[i] + run.x_hind[i]) * 1e3, 6)
-                    .end()?;
-            }
-            rows.finish()
-        })?;
+        write_run(out, &run)?;
         let mut warnings = Vec::new();
         if f > model.natural_frequency() / 3.0 {
             warnings.push(format!(
@@ -528,4 +536,24 @@ pub fn optimise(
             grid: (found.axes[0].clone(), found.axes[1].clone(), map),
         },
     ))
+}
+
+/// Writes a run's trajectory CSV: `t [s]`, both feet, the commanded pressure and the centre.
+fn write_run(out: &Path, run: &model::Run) -> Result<()> {
+    io::write_with(out, io::Durability::Process, |w| {
+        writeln!(
+            w,
+            "t [s],x_front [mm],x_hind [mm],pressure [kPa],x_com [mm]"
+        )?;
+        let mut rows = Rows::new(w);
+        for i in 0..run.t.len() {
+            rows.fixed(run.t[i], 6)
+                .fixed(run.x_front[i] * 1e3, 6)
+                .fixed(run.x_hind[i] * 1e3, 6)
+                .shortest(run.pressure[i] / 1e3)
+                .fixed(0.5 * (run.x_front[i] + run.x_hind[i]) * 1e3, 6)
+                .end()?;
+        }
+        rows.finish()
+    })
 }

@@ -148,13 +148,6 @@ impl ComTrack {
                 ),
             ));
         }
-        let channels = commands::channels(table, &["t", "x", "y", "theta", "trial"], false)?;
-        if !channels.is_empty() {
-            let all = Commands::assemble(table, t.clone(), table.lines(), channels)?;
-            for (tr, rows) in trials.iter_mut().zip(&rows_of) {
-                tr.commands = Some(all.subset(rows));
-            }
-        }
         let mut columns = vec![
             table.column(&tf, &t),
             table.column(&xf, &x),
@@ -162,6 +155,22 @@ impl ComTrack {
         ];
         if let (Some(f), Some(v)) = (thf.as_ref(), theta.as_ref()) {
             columns.push(table.column(f, v));
+        }
+        let channels = commands::channels(table, &["t", "x", "y", "theta", "trial"], false)?;
+        if !channels.is_empty() {
+            let all = Commands::assemble(table, t, table.lines(), channels)?;
+            for (tr, rows) in trials.iter_mut().zip(&rows_of) {
+                tr.commands = Some(all.subset(rows));
+            }
+            for ch in &all.channels {
+                columns.push(Column {
+                    name: format!("{} ({})", ch.name, all.interpolation),
+                    unit: ch.unit.clone(),
+                    min: ch.values.iter().copied().fold(f64::INFINITY, f64::min),
+                    max: ch.values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                    si_unit: ch.dimension.si_symbol(),
+                });
+            }
         }
         Ok((ComTrack { trials }, columns))
     }

@@ -752,3 +752,43 @@ fn unicode_units_and_near_misses() {
     ));
     assert!(msg.contains("did you mean `MPa`, `Pa` or `kPa`?"), "{msg}");
 }
+
+#[test]
+fn com_track_commands_are_split_by_trial_and_start_at_its_first_frame() {
+    let text = "# interpolate: linear\ntrial,t [s],x [mm],y [mm],p1 [kPa],note,v2 [kV]\n\
+                a,0,0,0,10,x,1\nb,5,0,0,30,y,2\na,1,1,0,20,z,3\nb,6,1,0,40,w,4\n";
+    let ds = load_str(text, Kind::ComTrack).unwrap();
+    let Data::ComTrack(ct) = &ds.data else {
+        panic!()
+    };
+    let b = ct.trials[1].commands.as_ref().unwrap();
+    assert_eq!(b.interpolation, Interpolation::Linear);
+    assert_eq!(b.t, vec![0.0, 1.0]);
+    assert_eq!(b.lines, vec![4, 6]);
+    assert_close(&b.channels[0].values, &[30e3, 40e3]);
+    assert_close(&b.channels[1].values, &[2e3, 4e3]);
+    // `note` is not a command and is left alone; the commands show up in `check`.
+    assert_eq!(b.channels.len(), 2);
+    assert!(
+        ds.summary().contains("p1 (linear) [kPa]"),
+        "{}",
+        ds.summary()
+    );
+    // Without its directive the file is refused: hold and linear give different motions.
+    let (line, _, msg) = csv_err(load_str(
+        "t [s],x [mm],y [mm],p1 [kPa]\n0,0,0,1\n1,1,0,2\n",
+        Kind::ComTrack,
+    ));
+    assert_eq!(line, 1);
+    assert!(msg.contains("# interpolate: hold"), "{msg}");
+    // A track without command columns has none.
+    let plain = load_str(
+        "t [s],x [mm],y [mm],z [mm]\n0,0,0,1\n1,1,0,2\n",
+        Kind::ComTrack,
+    )
+    .unwrap();
+    let Data::ComTrack(ct) = &plain.data else {
+        panic!()
+    };
+    assert!(ct.trials[0].commands.is_none());
+}

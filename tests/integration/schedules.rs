@@ -277,3 +277,31 @@ fn inchworm_and_rolling_schedules_reproduce_their_parametric_runs() {
     assert_eq!((said_rows.clone(), rows), (said_phases, phases));
     assert!(said_rows.contains("(rolled)"), "{said_rows}");
 }
+
+#[test]
+fn a_nominal_gait_beside_logged_commands_is_refused() {
+    // The fit would drive the trials with their logged commands and ignore the gait.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let track = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/snake/sine_logged.csv");
+    std::fs::write(
+        d.join("e.toml"),
+        format!(
+            "name = \"x\"\nmodel = \"snake\"\n[[data]]\nkind = \"com-track\"\npath = {:?}\n\
+             pressure = 4.5\nfrequency = 0.25\n",
+            track.display().to_string()
+        ),
+    )
+    .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sorofit"))
+        .args(["fit", "e.toml", "--quiet"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("data[0].pressure") && err.contains("logs the commands"),
+        "{err}"
+    );
+}

@@ -9,15 +9,16 @@ use crate::data::Data;
 use crate::error::{Error, Result};
 use crate::fit::{FitOutcome, Objective};
 use crate::robots::snake::fit::SnakeObjective;
-use crate::robots::snake::model::{Gait, Snake};
+use crate::robots::snake::model::{Gait, Snake, PSI};
 
 /// A CoM track's first trial, measured and fitted.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
-    /// The track's valve pressure (Pa).
-    pub pressure: f64,
-    /// Its frequency (Hz).
-    pub frequency: f64,
+    /// The track's nominal gait, valve pressure (Pa) and frequency (Hz); `None` when its trials
+    /// were driven by logged commands.
+    pub gait: Option<(f64, f64)>,
+    /// What drove it, for legends (`4.50 psi, 0.250 Hz`, or the trial's logged commands).
+    pub label: String,
     /// The measured path from its first frame (mm).
     pub measured: Vec<[f64; 2]>,
     /// The fitted path, translated onto the measured one (mm).
@@ -87,9 +88,12 @@ pub fn figures(obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
     let mut first_gait: Option<Gait> = None;
     let mut blocks = Vec::new();
     for (bi, b) in obj.blocks().iter().enumerate() {
-        blocks.push(match (&b.dataset.data, obj.track_gait(bi)) {
-            (Data::ComTrack(ct), Some(g)) => {
-                first_gait.get_or_insert(*g);
+        blocks.push(match &b.dataset.data {
+            Data::ComTrack(ct) if obj.is_track(bi) => {
+                let gait = obj.track_gait(bi).copied();
+                if let Some(g) = gait {
+                    first_gait.get_or_insert(g);
+                }
                 match obj.track_paths(params, bi)? {
                     None => BlockFigure::None,
                     Some((measured, fitted)) => {
@@ -106,10 +110,19 @@ pub fn figures(obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
                             }
                             _ => f64::NAN,
                         };
+                        let label = match gait {
+                            Some(g) => {
+                                format!("{:.2} psi, {:.3} Hz", g.pressure / PSI, g.frequency)
+                            }
+                            None => format!(
+                                "trial `{}`, logged commands",
+                                ct.trials.first().map_or("", |t| t.label.as_str())
+                            ),
+                        };
                         // Paths are in mm; speeds are kept in m/s like the rest.
                         BlockFigure::Track(Track {
-                            pressure: g.pressure,
-                            frequency: g.frequency,
+                            gait: gait.map(|g| (g.pressure, g.frequency)),
+                            label,
                             measured_speed: speed(&measured) * 1e-3,
                             fitted_speed: speed(&fitted) * 1e-3,
                             measured,
@@ -118,7 +131,7 @@ pub fn figures(obj: &SnakeObjective, outcome: &FitOutcome) -> Result<Figures> {
                     }
                 }
             }
-            (Data::SpeedSweep(sw), _) => {
+            Data::SpeedSweep(sw) => {
                 let duration = obj.sweep_duration(bi).unwrap_or(12.0);
                 let mut press: Vec<f64> = sw.amplitude.clone();
                 press.sort_by(f64::total_cmp);

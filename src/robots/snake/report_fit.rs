@@ -39,13 +39,10 @@ pub fn fit_report(
         match (&b.dataset.data, bf) {
             (Data::ComTrack(_), BlockFigure::Track(tr)) => {
                 let (meas, sim) = (&tr.measured, &tr.fitted);
-                track_speeds.push((
-                    tr.frequency,
-                    tr.pressure,
-                    tr.measured_speed,
-                    tr.fitted_speed,
-                ));
-                let label = format!("{:.2} psi, {:.3} Hz", tr.pressure / PSI, tr.frequency);
+                if let Some((pressure, frequency)) = tr.gait {
+                    track_speeds.push((frequency, pressure, tr.measured_speed, tr.fitted_speed));
+                }
+                let label = &tr.label;
                 let every = (meas.len() / 40).max(1);
                 paths.series.push(series(
                     format!("measured {label}"),
