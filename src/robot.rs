@@ -140,6 +140,24 @@ impl SimArgs {
     pub fn number(&self, name: &str) -> Option<f64> {
         self.numbers.get(name).copied()
     }
+    /// The numbers `--NAME` of a parametric gait, all of which `robot` needs unless it is
+    /// driven by `--schedule`.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming every flag when one is missing.
+    pub fn gait<const N: usize>(&self, robot: &str, names: [&str; N]) -> Result<[f64; N]> {
+        let mut out = [0.0; N];
+        for (o, name) in out.iter_mut().zip(names) {
+            *o = self.number(name).ok_or_else(|| {
+                let flags: Vec<String> = names.iter().map(|n| format!("--{n}")).collect();
+                Error::Invalid(format!(
+                    "simulate {robot} needs {}, or --schedule FILE",
+                    flags.join(" ")
+                ))
+            })?;
+        }
+        Ok(out)
+    }
     /// The whole number given as `--NAME`.
     pub fn count(&self, name: &str) -> Option<usize> {
         self.counts.get(name).copied()

@@ -146,17 +146,7 @@ impl Robot for Crawler {
                 warnings: Vec::new(),
             });
         }
-        let (Some(p), Some(f), Some(d)) = (
-            args.number("gauge-pressure"),
-            args.number("frequency"),
-            args.number("duration"),
-        ) else {
-            return Err(Error::Invalid(
-                "simulate crawler needs --gauge-pressure KPA --frequency HZ --duration S, or \
-                 --schedule FILE"
-                    .into(),
-            ));
-        };
+        let [p, f, d] = args.gait("crawler", ["gauge-pressure", "frequency", "duration"])?;
         robot::check_duration(d, dt, 4)?;
         let drive = Drive::new(p * 1e3, f, args.number("duty").unwrap_or(0.5))?;
         let run = model.simulate(&drive, d, dt)?;

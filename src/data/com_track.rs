@@ -8,15 +8,11 @@
 
 use super::commands::{self, Commands};
 use super::free_bending::TRIAL;
-use super::table::{echo, ColKind, ColSpec, Table};
+use super::table::{echo, ColKind, ColSpec, Table, TIME as T};
 use super::Column;
 use crate::error::Result;
 use crate::units::Dimension;
 
-pub(super) const T: ColSpec = ColSpec {
-    name: "t",
-    kind: ColKind::Quantity(Dimension::Time),
-};
 const X: ColSpec = ColSpec {
     name: "x",
     kind: ColKind::Quantity(Dimension::Length),

@@ -24,7 +24,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::table::{echo, Table};
+use super::table::{echo, Table, TIME};
 use super::LoadOptions;
 use crate::error::{Error, Result};
 use crate::units::{parse_unit, Dimension};
@@ -194,7 +194,7 @@ impl Commands {
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
         let table = Table::read(path, &bytes, &LoadOptions::default())?;
-        let tf = table.require(super::com_track::T)?;
+        let tf = table.require(TIME)?;
         let t = table.numbers(&tf)?;
         let channels = channels(&table, &["t"], true)?;
         if channels.is_empty() {

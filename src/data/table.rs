@@ -70,6 +70,12 @@ impl ColSpec {
     }
 }
 
+/// The time column `t` of com-tracks and command schedules.
+pub(crate) const TIME: ColSpec = ColSpec {
+    name: "t",
+    kind: ColKind::Quantity(Dimension::Time),
+};
+
 /// A column found in the header and checked against its [`ColSpec`].
 #[derive(Debug, Clone)]
 pub(crate) struct Found {

@@ -12,7 +12,7 @@ pub mod synth;
 use std::path::{Path, PathBuf};
 
 use crate::data::{Commands, Kind};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::io::{self, csv::Rows};
 use crate::optimise::Problem;
@@ -110,17 +110,7 @@ impl Robot for InchwormRobot {
             robot::check_duration(d, dt, 4)?;
             model.simulate_schedule(&schedule, d, dt)?
         } else {
-            let (Some(v), Some(f), Some(d)) = (
-                args.number("voltage"),
-                args.number("frequency"),
-                args.number("duration"),
-            ) else {
-                return Err(Error::Invalid(
-                    "simulate inchworm needs --voltage KV --frequency HZ --duration S, or \
-                     --schedule FILE"
-                        .into(),
-                ));
-            };
+            let [v, f, d] = args.gait("inchworm", ["voltage", "frequency", "duration"])?;
             robot::check_duration(d, dt, 4)?;
             let drive = Drive::new(v * 1e3, f, args.number("duty").unwrap_or(0.5))?;
             model.simulate(&drive, d, dt)?

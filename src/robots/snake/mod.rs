@@ -132,17 +132,7 @@ impl Robot for SnakeRobot {
                 (model, Drive::from(schedule), d)
             }
             None => {
-                let (Some(p), Some(f), Some(d)) = (
-                    args.number("pressure"),
-                    args.number("frequency"),
-                    args.number("duration"),
-                ) else {
-                    return Err(Error::Invalid(
-                        "simulate snake needs --pressure PSI --frequency HZ --duration S, or \
-                         --schedule FILE"
-                            .into(),
-                    ));
-                };
+                let [p, f, d] = args.gait("snake", ["pressure", "frequency", "duration"])?;
                 let mut params = params.clone();
                 if let Some(lag) = args.number("phase-lag") {
                     params.set_display("phase_lag", lag)?;
