@@ -305,3 +305,39 @@ fn a_nominal_gait_beside_logged_commands_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn the_rolling_contact_fit_refuses_logged_commands_it_would_ignore() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let track = std::fs::read_to_string(root.join("datasets/rolling/track_level.csv")).unwrap();
+    // The shipped track with a logged pressure column beside it.
+    let mut logged = String::from("# interpolate: linear\n");
+    let mut header_seen = false;
+    for line in track.lines() {
+        if line.starts_with('#') || line.trim().is_empty() {
+            logged.push_str(line);
+        } else if !header_seen {
+            header_seen = true;
+            logged.push_str(&format!("{line},p1 [kPa]"));
+        } else {
+            logged.push_str(&format!("{line},0"));
+        }
+        logged.push('\n');
+    }
+    std::fs::write(d.join("track.csv"), logged).unwrap();
+    let toml = std::fs::read_to_string(root.join("fits/rolling_contact.toml")).unwrap();
+    let toml = toml
+        .replace("../datasets/rolling/track_level.csv", "track.csv")
+        .replace("../datasets/", &format!("{}/datasets/", root.display()));
+    std::fs::write(d.join("e.toml"), toml).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sorofit"))
+        .args(["fit", "e.toml", "--quiet"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("logs commands (p1)"), "{err}");
+}

@@ -262,6 +262,23 @@ impl ContactObjective {
                     format!("{} samples: a track needs at least 10", tr.t.len()),
                 ));
             }
+            // The contact fit drives every track with the paper's schedule, so logged commands
+            // would be ignored: refused, since the fit would then not be of the motion filmed.
+            if let Some(c) = &tr.commands {
+                return Err(cfg(
+                    format!("data[{}].path", spec.index),
+                    format!(
+                        "the track logs commands ({}), but the contact fit drives every track \
+                         with the paper's schedule and would ignore them; remove the columns \
+                         if the robot ran the paper's schedule",
+                        c.channels
+                            .iter()
+                            .map(|ch| ch.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
+            }
             let duration = tr.t[tr.t.len() - 1] - tr.t[0];
             let (slope, cycles) = track_settings(exp, spec, duration, period)?;
             let mut steps: Vec<f64> = tr.t.windows(2).map(|w| w[1] - w[0]).collect();
