@@ -12,10 +12,10 @@ use std::path::Path;
 use sorofit::data::Data;
 use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
-use sorofit::fit::{Block, FitOutcome, FitResult};
+use sorofit::fit::{Block, FitOutcome};
 use sorofit::optimise::Problem;
-use sorofit::report::parts::{chart, residual_chart, series, write_svg, H, W};
-use sorofit::report::{chart_svg, heatmap_svg, table_svg, Heatmap, SeriesKind, Summary, Table};
+use sorofit::report::parts::{self, chart, residual_chart, series, write_svg, H, W};
+use sorofit::report::{chart_svg, heatmap_svg, Heatmap, SeriesKind};
 
 use crate::figures::{BlockFigure, Figures};
 use crate::robot::{CrawlerOptimum, Search};
@@ -141,53 +141,7 @@ pub fn fit_report(
         )?,
         &mut figures,
     )?;
-    let table = param_table(exp, result);
-    write_svg(dir, "params.svg", &table_svg(&table), &mut figures)?;
-    Summary {
-        name: exp.name.clone(),
-        model: exp.model.to_string(),
-        job: "fit".into(),
-        header: vec!["parameter".into(), "value".into(), "95 % interval".into()],
-        rows: table
-            .rows
-            .iter()
-            .filter(|r| r[4] == "fitted")
-            .map(|r| vec![r[0].clone(), format!("{} {}", r[1], r[2]), r[3].clone()])
-            .collect(),
-        figures,
-        warnings: result.warnings.clone(),
-    }
-    .write(dir)
-}
-
-/// The parameter table: name, value, unit, 95 % interval and whether it was fitted.
-fn param_table(exp: &Experiment, result: &FitResult) -> Table {
-    let rows = result
-        .params
-        .keys()
-        .filter_map(|k| result.param(k).map(|p| (k, p)))
-        .map(|(k, p)| {
-            vec![
-                k.clone(),
-                format!("{:.5}", p.value),
-                p.unit.clone(),
-                p.ci95
-                    .map_or("–".into(), |[a, b]| format!("[{a:.5}, {b:.5}]")),
-                if p.vary { "fitted" } else { "fixed" }.into(),
-            ]
-        })
-        .collect();
-    Table {
-        title: format!(
-            "{}: {} data, RMS normalised residual {:.3}, {}",
-            exp.name, result.n_data, result.rmse, result.termination
-        ),
-        header: ["parameter", "value", "unit", "95 % interval", ""]
-            .map(String::from)
-            .to_vec(),
-        rows,
-        notes: result.warnings.clone(),
-    }
+    parts::fit_summary(exp, result, figures).write(dir)
 }
 
 /// Writes the report of a crawler drive optimisation into `dir`.
@@ -255,21 +209,13 @@ pub fn optimum_report(
         vec!["active limits".into(), opt.active_limits.join(", ")],
         vec!["parameters".into(), opt.params_source.clone()],
     ];
-    let table = Table {
-        title: format!("{}: fastest drive within the limits", problem.name),
-        header: vec!["quantity".into(), "value".into()],
+    parts::optimum_page(
+        problem,
+        "fastest drive within the limits",
         rows,
-        notes: opt.warnings.clone(),
-    };
-    write_svg(dir, "optimum.svg", &table_svg(&table), &mut figures)?;
-    Summary {
-        name: problem.name.clone(),
-        model: problem.model.to_string(),
-        job: "optimise".into(),
-        header: table.header,
-        rows: table.rows,
+        &opt.warnings,
         figures,
-        warnings: opt.warnings.clone(),
-    }
-    .write(dir)
+        opt.elapsed_s,
+        dir,
+    )
 }

@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{escape_xml, table_html, Table, WARNING_COLOR};
+use super::{escape_xml, table_html, Summary, Table, WARNING_COLOR};
 use crate::error::{Error, Result};
 
 /// The generator line of every index page sorofit writes; [`check_index`] looks for it.
@@ -50,21 +50,13 @@ pub fn check_index(dir: &Path) -> Result<()> {
     }
 }
 
-/// One fitted model's entry in the index.
+/// One run's entry in the overview: its folder and its summary.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IndexEntry {
-    /// Display name, e.g. the experiment name.
-    pub name: String,
-    /// Model name, e.g. `"inchworm"`.
-    pub model: String,
-    /// Link to the entry's directory, relative to the index, e.g. `"inchworm/"`.
+    /// Link to the run's folder, relative to the index, e.g. `"inchworm/"`.
     pub dir: String,
-    /// Summary table shown under the heading.
-    pub summary: Table,
-    /// SVG figures, paths relative to the index (e.g. `"inchworm/fit.svg"`).
-    pub figures: Vec<String>,
-    /// Warnings shown above the summary in a warning colour.
-    pub warnings: Vec<String>,
+    /// What the run wrote of itself.
+    pub summary: Summary,
 }
 
 const CSS: &str = "body{font-family:sans-serif;margin:2em auto;max-width:75em;padding:0 1em;\
@@ -73,79 +65,211 @@ h1{font-size:1.6em}h2{font-size:1.25em;border-bottom:1px solid #ccc;padding-bott
 .model{color:#666;font-weight:normal;font-size:.85em}\
 table.sorofit{border-collapse:collapse;margin:.5em 0}\
 table.sorofit caption{text-align:left;font-weight:bold;padding:.2em 0}\
-table.sorofit th,table.sorofit td{padding:.2em .8em;border-bottom:1px solid #ddd;text-align:left}\
+table.sorofit th,table.sorofit td{padding:.2em .8em;border-bottom:1px solid #ddd;text-align:left;\
+vertical-align:top}\
 table.sorofit .num{text-align:right;font-variant-numeric:tabular-nums}\
 table.sorofit tbody tr:nth-child(even){background:#f4f4f4}\
-.figures{display:flex;flex-wrap:wrap;gap:1em}\
-.figures img{max-width:100%;border:1px solid #ddd}\
+.notes{color:#555;font-size:.9em}\
+figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
+figcaption{color:#555;font-size:.9em}\
+.thumbs{display:flex;flex-wrap:wrap;gap:1em}\
+.thumbs figure{margin:0;width:15em}.thumbs img{width:100%;border:1px solid #ddd}\
 footer{margin-top:3em;color:#666;font-size:.85em}";
 
-/// The index page: a heading, a contents list, one section per entry and `footer`.
-pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
+/// The head of a page titled `title`, up to the opening `<body>` and its heading.
+fn head(title: &str) -> String {
     let title = escape_xml(title);
-    let mut h = format!(
+    format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
-         {GENERATOR} {version}\">\n<title>{title}</title>\n<style>{CSS}\n.warnings{{color:{WARNING_COLOR}}}</style>\n\
-         </head>\n<body>\n<h1>{title}</h1>\n",
+         {GENERATOR} {version}\">\n<title>{title}</title>\n<style>{CSS}\n\
+         .warnings{{color:{WARNING_COLOR}}}</style>\n</head>\n<body>\n<h1>{title}</h1>\n",
         version = env!("CARGO_PKG_VERSION")
-    );
+    )
+}
+
+/// `n warning(s)`, or nothing for none.
+fn warning_count(n: usize) -> String {
+    match n {
+        0 => "0".into(),
+        1 => "1 warning".into(),
+        n => format!("{n} warnings"),
+    }
+}
+
+/// A figure's caption from its file name: `speed_sweep_9.svg` → `speed sweep 9`.
+fn caption(file: &str) -> String {
+    let stem = file.rsplit('/').next().unwrap_or(file);
+    stem.strip_suffix(".svg").unwrap_or(stem).replace('_', " ")
+}
+
+/// The overview page: one row per run (kind, outcome, n, goodness, headline, warnings, a link
+/// to its page), then a thumbnail of each run's first figure.
+pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
+    let mut h = head(title);
     if entries.is_empty() {
         h.push_str("<p>No results.</p>\n");
     } else {
-        h.push_str("<nav><ul>\n");
-        for (i, e) in entries.iter().enumerate() {
+        let rows = entries
+            .iter()
+            .map(|e| {
+                let s = &e.summary;
+                vec![
+                    s.name.clone(),
+                    s.model.clone(),
+                    s.job.clone(),
+                    s.status.clone(),
+                    s.n.map_or(String::new(), |n| n.to_string()),
+                    s.goodness.clone(),
+                    s.headline.clone(),
+                    warning_count(s.distinct_warnings().len()),
+                ]
+            })
+            .collect::<Vec<_>>();
+        let table = Table {
+            title: "Runs".into(),
+            header: [
+                "run", "model", "job", "outcome", "n", "goodness", "result", "warnings",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+            notes: Vec::new(),
+        };
+        // The run's name, the first cell of its row, links to its page.
+        let mut t = table_html(&table);
+        for e in entries {
+            let name = escape_xml(&e.summary.name);
+            let link = format!(
+                "<a href=\"{}index.html\">{name}</a>",
+                escape_xml(&url_path(&e.dir))
+            );
+            for open in ["<tr><td>", "<tr><td class=\"num\">"] {
+                let cell = format!("{open}{name}</td>");
+                if let Some(at) = t.find(&cell) {
+                    t.replace_range(at..at + cell.len(), &format!("{open}{link}</td>"));
+                    break;
+                }
+            }
+        }
+        h.push_str(&t);
+        h.push_str("<div class=\"thumbs\">\n");
+        for e in entries {
+            let Some(first) = e.summary.figures.first() else {
+                continue;
+            };
+            let page = escape_xml(&url_path(&format!("{}index.html", e.dir)));
+            let src = escape_xml(&url_path(&format!("{}{first}", e.dir)));
             let _ = writeln!(
                 h,
-                "<li><a href=\"#entry-{i}\">{}</a> <span class=\"model\">{}</span>{}</li>",
-                escape_xml(&e.name),
-                escape_xml(&e.model),
-                match e.warnings.len() {
-                    0 => String::new(),
-                    n => format!(
-                        " <span class=\"warnings\">({n} warning{})</span>",
-                        if n == 1 { "" } else { "s" }
-                    ),
-                }
+                "<figure><a href=\"{page}\"><img src=\"{src}\" alt=\"{}\"/></a>\
+                 <figcaption>{}: {}</figcaption></figure>",
+                escape_xml(&caption(first)),
+                escape_xml(&e.summary.name),
+                escape_xml(&caption(first))
             );
         }
-        h.push_str("</ul></nav>\n");
-    }
-    for (i, e) in entries.iter().enumerate() {
-        let _ = writeln!(
-            h,
-            "<section id=\"entry-{i}\">\n<h2><a href=\"{}\">{}</a> \
-             <span class=\"model\">{}</span></h2>",
-            escape_xml(&url_path(&e.dir)),
-            escape_xml(&e.name),
-            escape_xml(&e.model)
-        );
-        if !e.warnings.is_empty() {
-            h.push_str("<ul class=\"warnings\">\n");
-            for w in &e.warnings {
-                let _ = writeln!(h, "<li>{}</li>", escape_xml(w));
-            }
-            h.push_str("</ul>\n");
-        }
-        h.push_str(&table_html(&e.summary));
-        if !e.figures.is_empty() {
-            h.push_str("<div class=\"figures\">\n");
-            for f in &e.figures {
-                let href = escape_xml(&url_path(f));
-                let alt = escape_xml(f.rsplit('/').next().unwrap_or(f));
-                let _ = writeln!(
-                    h,
-                    "<a href=\"{href}\"><img src=\"{href}\" alt=\"{alt}\"/></a>"
-                );
-            }
-            h.push_str("</div>\n");
-        }
-        h.push_str("</section>\n");
+        h.push_str("</div>\n");
     }
     let _ = write!(
         h,
         "<footer>{}</footer>\n</body>\n</html>\n",
         escape_xml(footer)
+    );
+    h
+}
+
+/// A run's own page: outcome, warnings said once, its tables as HTML, every figure with a
+/// caption, and where the run came from.
+pub fn run_page(s: &Summary) -> String {
+    let mut h = head(&format!("{} ({} {})", s.name, s.model, s.job));
+    let _ = writeln!(
+        h,
+        "<p><a href=\"../index.html\">all runs</a> · {}{}{}{}</p>",
+        escape_xml(&s.status),
+        s.n.map_or(String::new(), |n| format!(" · {n} data")),
+        if s.goodness.is_empty() {
+            String::new()
+        } else {
+            format!(" · {}", escape_xml(&s.goodness))
+        },
+        s.elapsed_s
+            .map_or(String::new(), |t| format!(" · ran in {t:.1} s"))
+    );
+    let warnings = s.distinct_warnings();
+    if !warnings.is_empty() {
+        let _ = writeln!(
+            h,
+            "<h2>{}</h2>\n<ul class=\"warnings\">",
+            warning_count(warnings.len())
+        );
+        for w in &warnings {
+            let _ = writeln!(h, "<li>{}</li>", escape_xml(w));
+        }
+        h.push_str("</ul>\n");
+    }
+    // A fit's parameters; else the run's summary table.
+    let tables: Vec<Table> = if s.tables.is_empty() {
+        vec![Table {
+            title: "Result".into(),
+            header: s.header.clone(),
+            rows: s.rows.clone(),
+            notes: Vec::new(),
+        }]
+    } else {
+        s.tables
+            .iter()
+            .map(|t| Table {
+                title: t.title.clone(),
+                header: t.header.clone(),
+                rows: t.rows.clone(),
+                notes: Vec::new(),
+            })
+            .collect()
+    };
+    for (t, notes) in tables.iter().zip(
+        s.tables
+            .iter()
+            .map(|t| t.notes.clone())
+            .chain(std::iter::repeat(Vec::new())),
+    ) {
+        h.push_str(&table_html(t));
+        for n in notes {
+            let _ = writeln!(h, "<p class=\"notes\">{}</p>", escape_xml(&n));
+        }
+    }
+    // An optimisation's `optimum.svg` is its result table drawn for the SVG-only reader; the
+    // page has the table itself.
+    let figures: Vec<&String> = s.figures.iter().filter(|f| *f != "optimum.svg").collect();
+    if !figures.is_empty() {
+        h.push_str("<h2>Figures</h2>\n");
+        for f in figures {
+            let href = escape_xml(&url_path(f));
+            let _ = writeln!(
+                h,
+                "<figure><a href=\"{href}\"><img src=\"{href}\" alt=\"{c}\"/></a>\
+                 <figcaption>{c}</figcaption></figure>",
+                c = escape_xml(&caption(f))
+            );
+        }
+    }
+    if !s.provenance.is_empty() {
+        let table = Table {
+            title: "Provenance".into(),
+            header: Vec::new(),
+            rows: s
+                .provenance
+                .iter()
+                .map(|[a, b]| vec![a.clone(), b.clone()])
+                .collect(),
+            notes: Vec::new(),
+        };
+        h.push_str(&table_html(&table));
+    }
+    let _ = write!(
+        h,
+        "<footer>sorofit {}</footer>\n</body>\n</html>\n",
+        env!("CARGO_PKG_VERSION")
     );
     h
 }
@@ -170,56 +294,78 @@ mod tests {
 
     fn entry() -> IndexEntry {
         IndexEntry {
-            name: "worm <A> & B".into(),
-            model: "inchworm".into(),
             dir: "worm A/".into(),
-            summary: Table {
-                title: "Parameters".into(),
+            summary: Summary {
+                name: "worm <A> & B".into(),
+                model: "inchworm".into(),
+                job: "fit".into(),
                 header: vec!["name".into(), "value".into()],
                 rows: vec![vec!["k".into(), "12.5 N/m²".into()]],
-                notes: vec![],
+                figures: vec!["fit µ#1.svg".into(), "residuals.svg".into()],
+                warnings: vec!["`k` at bound".into(), "`k` at bound".into()],
+                status: "converged".into(),
+                n: Some(87),
+                goodness: "RMS normalised residual 1.001".into(),
+                headline: "k 12.5 N/m²".into(),
+                tables: vec![PageTable {
+                    title: "Parameters".into(),
+                    header: vec!["parameter".into(), "value".into()],
+                    rows: vec![vec!["k".into(), "12.5".into()]],
+                    notes: vec!["fixed: m = 1 g".into()],
+                }],
+                provenance: vec![["dataset".into(), "a.csv (sha256 00ff)".into()]],
+                elapsed_s: Some(1.25),
             },
-            figures: vec!["worm A/fit µ#1.svg".into(), "worm A/residuals.svg".into()],
-            warnings: vec!["`k` at bound".into()],
         }
     }
 
+    use super::super::summary::PageTable;
+
     #[test]
-    fn index_is_self_contained_and_escaped() {
+    fn index_is_an_overview_self_contained_and_escaped() {
         let h = index_html("Report <2026> & co", &[entry()], "sorofit 0.1 · µ");
         assert!(h.starts_with("<!DOCTYPE html>"));
         assert!(h.contains("<title>Report &lt;2026&gt; &amp; co</title>"));
-        assert!(h.contains("worm &lt;A&gt; &amp; B"));
+        assert!(h.contains("<a href=\"worm%20A/index.html\">worm &lt;A&gt; &amp; B</a>"));
         assert!(h.contains("<footer>sorofit 0.1 · µ</footer>"));
-        assert!(h.contains("<li>`k` at bound</li>"));
-        assert!(h.contains("(1 warning)"));
-        // Figures are images wrapped in links, with paths percent-encoded (µ is C2 B5).
-        assert!(h.contains(
-            "<a href=\"worm%20A/fit%20%C2%B5%231.svg\"><img src=\"worm%20A/fit%20%C2%B5%231.svg\" \
-             alt=\"fit µ#1.svg\"/></a>"
-        ));
-        assert!(h.contains("<a href=\"worm%20A/\">"));
-        assert!(h.contains("<td class=\"num\">12.5 N/m²</td>"));
+        // The warning said twice counts once.
+        assert!(h.contains(">1 warning</td>"), "{h}");
+        assert!(h.contains("<td class=\"num\">87</td>"), "{h}");
+        // The thumbnail is the first figure, percent-encoded (µ is C2 B5), linking to the page.
+        assert!(
+            h.contains("<img src=\"worm%20A/fit%20%C2%B5%231.svg\""),
+            "{h}"
+        );
+        assert!(!h.contains("residuals.svg"));
         // No external assets: nothing is fetched from another origin.
         assert!(!h.contains("http://") && !h.contains("https://") && !h.contains("<script"));
         assert!(!h.contains("<link"));
     }
 
     #[test]
-    fn index_body_is_well_formed() {
-        let h = index_html("t", &[entry(), entry()], "f");
-        let body_start = h.find("<body>").unwrap();
-        let body_end = h.find("</body>").unwrap() + "</body>".len();
-        // The body uses XHTML-compatible markup, so an XML parser checks its nesting.
-        let doc = roxmltree::Document::parse(&h[body_start..body_end]).unwrap();
-        let imgs = doc.descendants().filter(|n| n.has_tag_name("img")).count();
-        assert_eq!(imgs, 4);
-        let sections: Vec<_> = doc
-            .descendants()
-            .filter(|n| n.has_tag_name("section"))
-            .filter_map(|n| n.attribute("id"))
-            .collect();
-        assert_eq!(sections, ["entry-0", "entry-1"]);
+    fn pages_are_well_formed() {
+        for h in [
+            index_html("t", &[entry(), entry()], "f"),
+            run_page(&entry().summary),
+        ] {
+            let body_start = h.find("<body>").unwrap();
+            let body_end = h.find("</body>").unwrap() + "</body>".len();
+            // The body uses XHTML-compatible markup, so an XML parser checks its nesting.
+            roxmltree::Document::parse(&h[body_start..body_end]).unwrap();
+        }
+    }
+
+    #[test]
+    fn run_page_has_tables_figures_warnings_once_and_provenance() {
+        let h = run_page(&entry().summary);
+        assert_eq!(h.matches("`k` at bound").count(), 1, "{h}");
+        assert!(h.contains("<caption>Parameters</caption>"));
+        assert!(h.contains("fixed: m = 1 g"));
+        assert!(h.contains("<figcaption>residuals</figcaption>"));
+        assert!(h.contains("<img src=\"fit%20%C2%B5%231.svg\""));
+        assert!(h.contains("a.csv (sha256 00ff)"));
+        assert!(h.contains("<a href=\"../index.html\">all runs</a>"));
+        assert!(h.contains("ran in 1.2 s"), "{h}");
     }
 
     #[test]
@@ -228,6 +374,8 @@ mod tests {
         check_index(dir.path()).unwrap();
         let page = dir.path().join("index.html");
         std::fs::write(&page, index_html("anything", &[entry()], "")).unwrap();
+        check_index(dir.path()).unwrap();
+        std::fs::write(&page, run_page(&entry().summary)).unwrap();
         check_index(dir.path()).unwrap();
         // A page of an older sorofit, without the generator line.
         std::fs::write(

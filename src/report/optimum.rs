@@ -116,7 +116,15 @@ pub(crate) fn grid_optimum_report(
         .collect();
     table.push(vec!["active limits".into(), opt.active_limits.join(", ")]);
     table.push(vec!["parameters".into(), opt.params_source.clone()]);
-    optimum_page(problem, what, table, &opt.warnings, figures, dir)
+    optimum_page(
+        problem,
+        what,
+        table,
+        &opt.warnings,
+        figures,
+        opt.elapsed_s,
+        dir,
+    )
 }
 
 #[cfg(test)]

@@ -60,60 +60,6 @@ pub fn sig(v: f64) -> String {
     }
 }
 
-/// The parameter table; a "profile 95 %" column appears when the fit profiled a confounded
-/// parameter (`≤`/`≥` marks a flat end: the profile reached the bound without leaving the
-/// threshold).
-fn param_table(result: &FitResult) -> Table {
-    let profiled = result
-        .params
-        .keys()
-        .any(|k| result.profile_interval(k).is_some());
-    let rows = result
-        .params
-        .keys()
-        .filter_map(|k| result.param(k).map(|p| (k, p)))
-        .map(|(k, p)| {
-            let mut row = vec![
-                k.clone(),
-                sig(p.value),
-                p.unit.clone(),
-                p.stderr.map_or("–".into(), |s| format!("{s:.2e}")),
-                p.ci95
-                    .map_or("–".into(), |[a, b]| format!("[{}, {}]", sig(a), sig(b))),
-            ];
-            if profiled {
-                row.push(result.profile_interval(k).map_or("–".into(), |iv| {
-                    format!(
-                        "[{}{}, {}{}]",
-                        if iv.flat_below { "≤ " } else { "" },
-                        sig(iv.lower),
-                        if iv.flat_above { "≥ " } else { "" },
-                        sig(iv.upper)
-                    )
-                }));
-            }
-            row.push(if p.vary { "fitted" } else { "fixed" }.to_string());
-            row
-        })
-        .collect();
-    let mut header: Vec<String> = ["parameter", "value", "unit", "std. error", "95 % interval"]
-        .map(String::from)
-        .to_vec();
-    if profiled {
-        header.push("profile 95 %".into());
-    }
-    header.push(String::new());
-    Table {
-        title: format!(
-            "{}: {} data, {} free, cost {:.4}, RMS normalised residual {:.3} ({})",
-            result.name, result.n_data, result.n_free, result.cost, result.rmse, result.termination
-        ),
-        header,
-        rows,
-        notes: result.warnings.clone(),
-    }
-}
-
 /// The optimum's marker on a speed-against-frequency chart: speed (± its standard error) at the
 /// optimum's frequency, labelled with `decimals` digits of frequency.
 pub fn optimum_marker(
@@ -147,6 +93,7 @@ pub fn optimum_page(
     rows: Vec<Vec<String>>,
     warnings: &[String],
     mut figures: Vec<String>,
+    elapsed_s: f64,
     dir: &Path,
 ) -> Result<()> {
     let table = Table {
@@ -156,6 +103,31 @@ pub fn optimum_page(
         notes: warnings.to_vec(),
     };
     write_svg(dir, "optimum.svg", &super::table_svg(&table), &mut figures)?;
+    let headline = table
+        .rows
+        .iter()
+        .take(3)
+        .map(|r| r.join(" "))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let mut provenance = vec![
+        [
+            "problem".to_string(),
+            format!(
+                "{} (sha256 {})",
+                problem.path.display(),
+                short(&problem.sha256)
+            ),
+        ],
+        ["sorofit".into(), env!("CARGO_PKG_VERSION").into()],
+    ];
+    if let Some((path, fit)) = &problem.fit {
+        provenance.push(["fit".into(), format!("{path} ({})", fit.name)]);
+    }
+    provenance.push([
+        "reproduce".into(),
+        format!("sorofit optimise {}", problem.path.display()),
+    ]);
     Summary {
         name: problem.name.clone(),
         model: problem.model.to_string(),
@@ -164,6 +136,13 @@ pub fn optimum_page(
         rows: table.rows,
         figures,
         warnings: warnings.to_vec(),
+        status: "optimum".into(),
+        n: None,
+        goodness: String::new(),
+        headline,
+        tables: Vec::new(),
+        provenance,
+        elapsed_s: Some(elapsed_s),
     }
     .write(dir)
 }
@@ -216,17 +195,11 @@ pub fn finish_fit_report(
         &super::chart_svg(residuals, W, H)?,
         &mut figures,
     )?;
-    write_svg(
-        dir,
-        "params.svg",
-        &super::table_svg(&param_table(result)),
-        &mut figures,
-    )?;
     fit_summary(exp, result, figures).write(dir)
 }
 
 /// The index entry of a fit: fitted parameters with units and intervals, and the fit's quality.
-fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Summary {
+pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Summary {
     let mut rows: Vec<Vec<String>> = result
         .params
         .keys()
@@ -248,6 +221,41 @@ fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Su
         ),
         result.termination.clone(),
     ]);
+    let headline = result
+        .params
+        .keys()
+        .filter_map(|k| result.param(k).filter(|p| p.vary).map(|p| (k, p)))
+        .take(3)
+        .map(|(k, p)| format!("{k} {}", with_unit(&rounded(p.value, p.stderr), &p.unit)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let p = &result.provenance;
+    let mut provenance: Vec<[String; 2]> = p
+        .datasets
+        .iter()
+        .map(|d| {
+            [
+                "dataset".to_string(),
+                format!("{} ({} rows, sha256 {})", d.path, d.rows, short(&d.sha256)),
+            ]
+        })
+        .collect();
+    provenance.extend([
+        [
+            "experiment".to_string(),
+            format!(
+                "{} (sha256 {})",
+                exp.path.display(),
+                short(&p.config_sha256)
+            ),
+        ],
+        ["seed".into(), p.seed.to_string()],
+        ["sorofit".into(), p.sorofit_version.clone()],
+        [
+            "reproduce".into(),
+            format!("sorofit fit {}", exp.path.display()),
+        ],
+    ]);
     Summary {
         name: exp.name.clone(),
         model: exp.model.to_string(),
@@ -256,11 +264,134 @@ fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Su
         rows,
         figures,
         warnings: result.warnings.clone(),
+        status: if result.converged {
+            "converged".into()
+        } else {
+            "not converged".into()
+        },
+        n: Some(result.n_data),
+        goodness: format!("RMS normalised residual {:.3}", result.rmse),
+        headline,
+        tables: vec![page_params(result)],
+        provenance,
+        elapsed_s: Some(result.elapsed_s),
+    }
+}
+
+/// The first 12 hex digits of a SHA-256, enough to tell files apart on a page.
+fn short(sha: &str) -> &str {
+    sha.get(..12).unwrap_or(sha)
+}
+
+/// `value` with `unit`, none for a dimensionless one (a "–" would read as missing).
+fn with_unit(value: &str, unit: &str) -> String {
+    if unit.is_empty() || unit == "–" {
+        value.to_string()
+    } else {
+        format!("{value} {unit}")
+    }
+}
+
+/// `v` to the precision its standard error supports: two significant digits of the error (five
+/// of the value without one).
+fn rounded(v: f64, stderr: Option<f64>) -> String {
+    match stderr {
+        Some(e) if e > 0.0 && e.is_finite() && v.is_finite() => {
+            let decimals = (1.0 - e.log10().floor()).max(0.0) as usize;
+            if decimals > 12 || v.abs() >= 1e9 {
+                sig(v)
+            } else {
+                format!("{v:.decimals$}")
+            }
+        }
+        _ => sig(v),
+    }
+}
+
+/// The fit's parameters for its page: the fitted ones with value, unit, standard error and
+/// intervals at the precision the error supports; the fixed ones collapsed into one note.
+fn page_params(result: &FitResult) -> super::PageTable {
+    let mut rows = Vec::new();
+    let mut fixed = Vec::new();
+    for k in result.params.keys() {
+        let Some(p) = result.param(k) else {
+            continue;
+        };
+        if !p.vary {
+            fixed.push(format!(
+                "{k} = {}",
+                with_unit(&p.value.to_string(), &p.unit)
+            ));
+            continue;
+        }
+        let r = |x: f64| rounded(x, p.stderr);
+        let interval = |iv: Option<[f64; 2]>| {
+            iv.map_or("–".into(), |[a, b]| format!("[{}, {}]", r(a), r(b)))
+        };
+        let other = match (result.profile_interval(k), result.indifference(k)) {
+            (Some(iv), _) => format!(
+                "profile [{}{}, {}{}]",
+                if iv.flat_below { "≤ " } else { "" },
+                r(iv.lower),
+                if iv.flat_above { "≥ " } else { "" },
+                r(iv.upper)
+            ),
+            (None, Some(iv)) => format!("indifference {}", interval(Some(iv))),
+            (None, None) => String::new(),
+        };
+        rows.push(vec![
+            k.clone(),
+            r(p.value),
+            if p.unit == "–" {
+                String::new()
+            } else {
+                p.unit.clone()
+            },
+            p.stderr.map_or("–".into(), |e| rounded(e, Some(e))),
+            interval(p.ci95),
+            other,
+        ]);
+    }
+    let mut notes = Vec::new();
+    if !fixed.is_empty() {
+        notes.push(format!(
+            "Held fixed at the experiment file's values (the model's defaults unless it sets \
+             them): {}.",
+            fixed.join(", ")
+        ));
+    }
+    super::PageTable {
+        title: "Fitted parameters".into(),
+        header: [
+            "parameter",
+            "value",
+            "unit",
+            "std. error",
+            "95 % interval",
+            "other interval",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows,
+        notes,
     }
 }
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn values_are_rounded_to_what_their_error_supports() {
+        // Two significant digits of the error fix the decimals of the value.
+        assert_eq!(super::rounded(0.0897721, Some(1.0234e-3)), "0.0898");
+        assert_eq!(super::rounded(1.09843, Some(7.1075e-3)), "1.0984");
+        assert_eq!(super::rounded(1234.5, Some(25.0)), "1234");
+        assert_eq!(super::rounded(1.0234e-3, Some(1.0234e-3)), "0.0010");
+        // Without an error, five significant digits.
+        assert_eq!(super::rounded(35.0, None), "35.000");
+        assert_eq!(super::with_unit("0.6", "–"), "0.6");
+        assert_eq!(super::with_unit("0.8", "s"), "0.8 s");
+    }
+
     #[test]
     fn five_significant_digits() {
         assert_eq!(super::sig(0.00197704), "0.0019770");
@@ -270,7 +401,7 @@ mod tests {
     }
 
     #[test]
-    fn profile_column_appears_only_with_a_profiled_parameter() {
+    fn the_page_table_gives_the_profile_interval_at_the_errors_precision() {
         let param = |extra: &str| {
             format!(
                 r#"{{"value": 0.1, "unit": "kg", "stderr": 0.01, "ci95": [0.08, 0.12],
@@ -289,14 +420,16 @@ mod tests {
             ))
             .unwrap()
         };
-        let plain = super::param_table(&fit(&param("")));
-        assert_eq!(plain.header.len(), 6);
+        let plain = super::page_params(&fit(&param("")));
+        assert_eq!(plain.rows[0][5], "");
         let flat = r#", "profile_interval": {"lower": 0.05, "upper": 1.0,
                       "flat_below": false, "flat_above": true}"#;
-        let t = super::param_table(&fit(&param(flat)));
-        assert_eq!(t.header[5], "profile 95 %");
-        assert_eq!(t.rows[0][5], "[0.050000, ≥ 1.0000]");
-        assert_eq!(t.rows[1][5], "–");
-        assert_eq!(t.rows[0][6], "fitted");
+        let t = super::page_params(&fit(&param(flat)));
+        assert_eq!(t.header[5], "other interval");
+        // Rounded to the precision the standard error 0.01 supports.
+        assert_eq!(t.rows[0][1], "0.100");
+        assert_eq!(t.rows[0][5], "profile [0.050, ≥ 1.000]");
+        assert_eq!(t.rows[1][5], "");
+        assert_eq!(t.rows[0][2], "kg");
     }
 }

@@ -174,7 +174,7 @@ body_damping = { value = 0.08 }
     assert_eq!(prov["seed"], 3);
     assert_eq!(prov["datasets"].as_array().unwrap().len(), 2);
     assert_eq!(prov["datasets"][0]["sha256"].as_str().unwrap().len(), 64);
-    for f in ["params.svg", "residuals.svg", "feet.svg", "summary.json"] {
+    for f in ["index.html", "residuals.svg", "feet.svg", "summary.json"] {
         assert!(d.join("reports/worm").join(f).is_file(), "{f}");
     }
     assert!(d.join("reports/index.html").is_file());

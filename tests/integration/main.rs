@@ -10,6 +10,7 @@ mod bad_input;
 mod cli;
 mod determinism;
 mod inchworm_recovery;
+mod pages;
 mod rolling_contact;
 mod rolling_optimise;
 mod schedules;

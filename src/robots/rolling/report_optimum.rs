@@ -333,12 +333,11 @@ pub fn optimum_report(
     rows.push(vec![
         "evaluations".into(),
         format!(
-            "{} ({} failed), {} cycle(s) each, {:.0} s",
+            "{} ({} failed), {} cycle(s) each",
             opt.evaluations,
             opt.get_extra("failed_evaluations")
                 .map_or(0, |v| v.as_u64().unwrap_or(0)),
-            search.limits.cycles,
-            opt.elapsed_s
+            search.limits.cycles
         ),
     ]);
     rows.push(vec!["active limits".into(), opt.active_limits.join(", ")]);
@@ -349,7 +348,7 @@ pub fn optimum_report(
         Goal::Speed => "fastest level roll within the limits",
         Goal::Slope => "steepest slope that still rolls within the limits",
     };
-    optimum_page(problem, what, rows, &warnings, figures, dir)
+    optimum_page(problem, what, rows, &warnings, figures, opt.elapsed_s, dir)
 }
 
 #[cfg(test)]
