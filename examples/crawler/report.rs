@@ -54,7 +54,7 @@ pub fn fit_report(
                         .filter(|&i| sw.amplitude[i] == *p)
                         .collect();
                     c.series.push(series(
-                        format!("measured, {:.0} kPa", p / 1e3),
+                        format!("{}, {:.0} kPa", parts::data_word(&b.dataset), p / 1e3),
                         pi,
                         SeriesKind::Points {
                             x: sel.iter().map(|&i| sw.frequency[i]).collect(),
@@ -104,7 +104,7 @@ pub fn fit_report(
             ) => {
                 let mut c = chart("Pull test: force against span", "span [mm]", "force [mN]");
                 c.series.push(series(
-                    "measured",
+                    parts::data_word(&b.dataset),
                     0,
                     SeriesKind::Points {
                         x: fs.span.iter().map(|s| s * 1e3).collect(),

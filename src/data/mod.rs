@@ -150,6 +150,26 @@ pub struct Dataset {
     /// What the loader doubts but does not refuse (a row repeated exactly), each naming the file
     /// and line; `sorofit check` prints them in its summary.
     pub warnings: Vec<String>,
+    /// `synthetic (seed N)` when the file says it is synthetic (a `# SYNTHETIC …` comment, as
+    /// `sorofit synth` writes), so no report calls it measured.
+    pub synthetic: Option<String>,
+}
+
+/// How a file's comments label it: `synthetic (seed N)` for a `# SYNTHETIC …` line (the seed
+/// read from its `--seed N`), else `None`.
+fn synthetic_label(comments: &[(usize, String)]) -> Option<String> {
+    let line = comments
+        .iter()
+        .map(|(_, c)| c)
+        .find(|c| c.starts_with("SYNTHETIC"))?;
+    let seed = line
+        .split_once("--seed ")
+        .and_then(|(_, r)| r.split(|c: char| !c.is_ascii_digit()).next())
+        .filter(|s| !s.is_empty());
+    Some(match seed {
+        Some(n) => format!("synthetic (seed {n})"),
+        None => "synthetic".to_string(),
+    })
 }
 
 /// The values of a [`Dataset`], by kind.
@@ -214,6 +234,7 @@ pub fn load_bytes(path: &Path, bytes: &[u8], kind: Kind, opts: &LoadOptions) -> 
         columns,
         data,
         warnings: table.duplicate_rows(5),
+        synthetic: synthetic_label(&table.comments),
     })
 }
 

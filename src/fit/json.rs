@@ -101,6 +101,7 @@ pub(super) fn fit_result(a: Assembly) -> Result<FitResult> {
                     path: b.spec.path_as_written.clone(),
                     sha256: b.dataset.sha256.clone(),
                     rows: b.dataset.rows,
+                    synthetic: b.dataset.synthetic.clone(),
                 })
                 .collect(),
             seed: a.exp.seed,

@@ -65,6 +65,9 @@ pub struct DatasetProvenance {
     pub sha256: String,
     /// Data rows read.
     pub rows: usize,
+    /// `synthetic (seed N)` when the file says it is synthetic.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub synthetic: Option<String>,
 }
 
 /// What produced a fit.

@@ -70,6 +70,7 @@ vertical-align:top}\
 table.sorofit .num{text-align:right;font-variant-numeric:tabular-nums}\
 table.sorofit tbody tr:nth-child(even){background:#f4f4f4}\
 .notes{color:#555;font-size:.9em}\
+.banner{background:#fff4d6;border:1px solid #e0b040;padding:.5em 1em}\
 figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #ddd}\
 figcaption{color:#555;font-size:.9em}\
 .thumbs{display:flex;flex-wrap:wrap;gap:1em}\
@@ -119,6 +120,12 @@ pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
                     s.model.clone(),
                     s.job.clone(),
                     s.status.clone(),
+                    // An optimisation on the model's defaults has no data to name.
+                    match (s.synthetic.is_empty(), s.job.as_str()) {
+                        (false, _) => "synthetic".into(),
+                        (true, "fit") => "measured".into(),
+                        (true, _) => String::new(),
+                    },
                     s.n.map_or(String::new(), |n| n.to_string()),
                     s.goodness.clone(),
                     s.headline.clone(),
@@ -129,7 +136,7 @@ pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
         let table = Table {
             title: "Runs".into(),
             header: [
-                "run", "model", "job", "outcome", "n", "goodness", "result", "warnings",
+                "run", "model", "job", "outcome", "data", "n", "goodness", "result", "warnings",
             ]
             .map(String::from)
             .to_vec(),
@@ -196,6 +203,18 @@ pub fn run_page(s: &Summary) -> String {
         s.elapsed_s
             .map_or(String::new(), |t| format!(" · ran in {t:.1} s"))
     );
+    if !s.synthetic.is_empty() {
+        let _ = writeln!(
+            h,
+            "<p class=\"banner\"><strong>Synthetic data</strong>, not measurements: {}{}.</p>",
+            if s.job == "fit" {
+                ""
+            } else {
+                "the fit this uses is of "
+            },
+            escape_xml(&s.synthetic.join("; "))
+        );
+    }
     let warnings = s.distinct_warnings();
     if !warnings.is_empty() {
         let _ = writeln!(
@@ -315,6 +334,7 @@ mod tests {
                 }],
                 provenance: vec![["dataset".into(), "a.csv (sha256 00ff)".into()]],
                 elapsed_s: Some(1.25),
+                synthetic: vec!["a.csv: synthetic (seed 5)".into()],
             },
         }
     }
@@ -366,6 +386,12 @@ mod tests {
         assert!(h.contains("a.csv (sha256 00ff)"));
         assert!(h.contains("<a href=\"../index.html\">all runs</a>"));
         assert!(h.contains("ran in 1.2 s"), "{h}");
+        assert!(
+            h.contains(
+                "<strong>Synthetic data</strong>, not measurements: a.csv: synthetic (seed 5)."
+            ),
+            "{h}"
+        );
     }
 
     #[test]

@@ -47,6 +47,12 @@ pub fn series(label: impl Into<String>, color: usize, kind: SeriesKind) -> Serie
     }
 }
 
+/// What a figure calls a dataset's points: `synthetic (seed N)` when the file says it is
+/// synthetic, else `measured`.
+pub fn data_word(ds: &crate::data::Dataset) -> &str {
+    ds.synthetic.as_deref().unwrap_or("measured")
+}
+
 /// `v` to five significant digits, in scientific notation outside 1e-3..1e5.
 pub fn sig(v: f64) -> String {
     let a = v.abs();
@@ -143,6 +149,10 @@ pub fn optimum_page(
         tables: Vec::new(),
         provenance,
         elapsed_s: Some(elapsed_s),
+        synthetic: problem
+            .fit
+            .as_ref()
+            .map_or(Vec::new(), |(_, fit)| synthetic_datasets(fit)),
     }
     .write(dir)
 }
@@ -236,7 +246,15 @@ pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -
         .map(|d| {
             [
                 "dataset".to_string(),
-                format!("{} ({} rows, sha256 {})", d.path, d.rows, short(&d.sha256)),
+                format!(
+                    "{} ({} rows, sha256 {}){}",
+                    d.path,
+                    d.rows,
+                    short(&d.sha256),
+                    d.synthetic
+                        .as_ref()
+                        .map_or(String::new(), |s| format!(", {s}"))
+                ),
             ]
         })
         .collect();
@@ -275,7 +293,18 @@ pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -
         tables: vec![page_params(result)],
         provenance,
         elapsed_s: Some(result.elapsed_s),
+        synthetic: synthetic_datasets(result),
     }
+}
+
+/// `PATH: synthetic (seed N)` for each synthetic dataset of `result`.
+fn synthetic_datasets(result: &FitResult) -> Vec<String> {
+    result
+        .provenance
+        .datasets
+        .iter()
+        .filter_map(|d| Some(format!("{}: {}", d.path, d.synthetic.as_ref()?)))
+        .collect()
 }
 
 /// The first 12 hex digits of a SHA-256, enough to tell files apart on a page.

@@ -52,6 +52,10 @@ pub struct Summary {
     /// would make every re-run a diff).
     #[serde(default)]
     pub elapsed_s: Option<f64>,
+    /// The synthetic datasets behind the run (directly, or through the fit an optimisation
+    /// uses), each `PATH: synthetic (seed N)`: the page says so in a banner.
+    #[serde(default)]
+    pub synthetic: Vec<String>,
 }
 
 /// A table of a run's page.
@@ -182,6 +186,7 @@ mod tests {
             tables: vec![],
             provenance: vec![],
             elapsed_s: None,
+            synthetic: vec![],
         };
         assert_eq!(
             s.distinct_warnings(),

@@ -9,7 +9,9 @@ use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome};
-use crate::report::parts::{chart, finish_fit_report, residual_chart, series, write_svg, H, W};
+use crate::report::parts::{
+    chart, data_word, finish_fit_report, residual_chart, series, write_svg, H, W,
+};
 use crate::report::{chart_svg, SeriesKind};
 use crate::robots::inchworm::figures::{BlockCurves, Feet, Figures};
 
@@ -46,9 +48,9 @@ pub fn fit_report(
                         .map(|((s, f), _)| (s * 1e3, f * 1e3))
                         .unzip();
                     let label = if tr.is_empty() {
-                        "measured".to_string()
+                        data_word(&b.dataset).to_string()
                     } else {
-                        format!("measured, trial {tr}")
+                        format!("{}, trial {tr}", data_word(&b.dataset))
                     };
                     c.series
                         .push(series(label, ti, SeriesKind::Points { x, y, yerr: None }));
@@ -105,7 +107,7 @@ pub fn fit_report(
                         .as_ref()
                         .map(|sd| sel.iter().map(|&i| sd[i] * 1e3).collect());
                     c.series.push(series(
-                        format!("measured, {:.1} kV", v / 1e3),
+                        format!("{}, {:.1} kV", data_word(&b.dataset), v / 1e3),
                         vi,
                         SeriesKind::Points {
                             x: sel.iter().map(|&i| sw.frequency[i]).collect(),

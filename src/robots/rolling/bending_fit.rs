@@ -505,6 +505,7 @@ pub fn fit(exp: &Experiment) -> Result<BendingFit> {
                     path: spec.path_as_written.clone(),
                     sha256: ds.sha256.clone(),
                     rows: ds.rows,
+                    synthetic: ds.synthetic.clone(),
                 })
                 .collect(),
             seed: exp.seed,

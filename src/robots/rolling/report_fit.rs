@@ -113,7 +113,16 @@ pub fn bending_report(
         let (i, spec) = (set.dataset, &exp.data[set.dataset]);
         let (above, res) = (&set.above, &set.residuals);
         c.series.push(series(
-            format!("measured: {}", spec.path_as_written),
+            format!(
+                "{}: {}",
+                result
+                    .provenance
+                    .datasets
+                    .get(i)
+                    .and_then(|d| d.synthetic.as_deref())
+                    .unwrap_or("measured"),
+                spec.path_as_written
+            ),
             i,
             SeriesKind::Points {
                 x: above.iter().map(|p| p.0).collect(),
@@ -276,7 +285,7 @@ pub fn contact_report(
             },
         ));
         c.series.push(series(
-            "measured",
+            track.synthetic.as_deref().unwrap_or("measured"),
             0,
             SeriesKind::Points {
                 x: track.path.iter().map(|p| p[0]).collect(),

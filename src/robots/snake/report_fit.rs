@@ -9,7 +9,9 @@ use crate::data::Data;
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome};
-use crate::report::parts::{chart, finish_fit_report, residual_chart, series, write_svg, H, W};
+use crate::report::parts::{
+    chart, data_word, finish_fit_report, residual_chart, series, write_svg, H, W,
+};
 use crate::report::{chart_svg, SeriesKind};
 use crate::robots::snake::figures::{BlockFigure, Body, Figures};
 use crate::robots::snake::model::PSI;
@@ -45,7 +47,7 @@ pub fn fit_report(
                 let label = &tr.label;
                 let every = (meas.len() / 40).max(1);
                 paths.series.push(series(
-                    format!("measured {label}"),
+                    format!("{} {label}", data_word(&b.dataset)),
                     bi,
                     SeriesKind::Points {
                         x: meas.iter().step_by(every).map(|p| p[0]).collect(),
@@ -77,7 +79,7 @@ pub fn fit_report(
                         .filter(|&i| sw.amplitude[i] == *p)
                         .collect();
                     c.series.push(series(
-                        format!("measured, {:.2} psi", p / PSI),
+                        format!("{}, {:.2} psi", data_word(&b.dataset), p / PSI),
                         pi,
                         SeriesKind::Points {
                             x: sel.iter().map(|&i| sw.frequency[i]).collect(),
@@ -125,6 +127,17 @@ pub fn fit_report(
         )?;
     }
     if !track_speeds.is_empty() {
+        // The tracks' word: synthetic when every track file says so.
+        let mut words = blocks
+            .iter()
+            .filter(|b| matches!(b.dataset.data, Data::ComTrack(_)))
+            .map(|b| data_word(&b.dataset));
+        let first = words.next().unwrap_or("measured");
+        let tracks_word = if words.all(|w| w == first) {
+            first
+        } else {
+            "measured and synthetic"
+        };
         let mut c = chart(
             "Mean CoM speed of each track against pressure, one series per frequency",
             "pressure [psi]",
@@ -139,7 +152,7 @@ pub fn fit_report(
             pts.sort_by(|a, b| a.1.total_cmp(&b.1));
             let x: Vec<f64> = pts.iter().map(|t| t.1 / PSI).collect();
             c.series.push(series(
-                format!("measured, {f:.3} Hz"),
+                format!("{}, {f:.3} Hz", tracks_word),
                 fi,
                 SeriesKind::Points {
                     x: x.clone(),

@@ -44,6 +44,8 @@ pub struct Track {
     pub scale: f64,
     /// SHA-256 of the file.
     pub sha256: String,
+    /// `synthetic (seed N)` when the file says it is synthetic.
+    pub synthetic: Option<String>,
 }
 
 /// A free parameter in the optimiser's coordinates.
@@ -307,6 +309,7 @@ impl ContactObjective {
                 path,
                 scale,
                 sha256: ds.sha256.clone(),
+                synthetic: ds.synthetic.clone(),
                 sigma,
                 sigma_source,
                 dt: steps[steps.len() / 2],

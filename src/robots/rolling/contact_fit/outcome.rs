@@ -242,6 +242,7 @@ pub(super) fn provenance(exp: &Experiment, objective: &ContactObjective) -> Prov
                 path: tr.spec.path_as_written.clone(),
                 sha256: tr.sha256.clone(),
                 rows: tr.path.len(),
+                synthetic: tr.synthetic.clone(),
             })
             .collect(),
         seed: exp.seed,
