@@ -278,6 +278,18 @@ fn inchworm_and_rolling_schedules_reproduce_their_parametric_runs() {
     assert!(said_rows.contains("(rolled)"), "{said_rows}");
 }
 
+/// The stderr of `sorofit fit e.toml` in `d`, which must refuse it (exit 2).
+fn refused_fit(d: &Path) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_sorofit"))
+        .args(["fit", "e.toml", "--quiet"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    err
+}
+
 #[test]
 fn a_nominal_gait_beside_logged_commands_is_refused() {
     // The fit would drive the trials with their logged commands and ignore the gait.
@@ -293,13 +305,7 @@ fn a_nominal_gait_beside_logged_commands_is_refused() {
         ),
     )
     .unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_sorofit"))
-        .args(["fit", "e.toml", "--quiet"])
-        .current_dir(d)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = refused_fit(d);
     assert!(
         err.contains("data[0].pressure") && err.contains("logs the commands"),
         "{err}"
@@ -332,12 +338,6 @@ fn the_rolling_contact_fit_refuses_logged_commands_it_would_ignore() {
         .replace("../datasets/rolling/track_level.csv", "track.csv")
         .replace("../datasets/", &format!("{}/datasets/", root.display()));
     std::fs::write(d.join("e.toml"), toml).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_sorofit"))
-        .args(["fit", "e.toml", "--quiet"])
-        .current_dir(d)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = refused_fit(d);
     assert!(err.contains("logs commands (p1)"), "{err}");
 }
