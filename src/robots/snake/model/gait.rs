@@ -263,12 +263,25 @@ impl Drive {
     /// The times in (0, duration) where some segment's command changes form, sorted, without
     /// duplicates: the pieces between them each have one [`Shape`] per segment, and no
     /// segment's command changes sign inside one.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for too many switches, or a schedule for another number of segments.
     pub(super) fn switch_times(&self, n_seg: usize, duration: f64) -> Result<Vec<f64>> {
         match self {
             Drive::Gait(g) => g.switch_times(n_seg, duration),
             Drive::Schedule(s) => {
+                // The schedule was checked against a number of links; a snake of another
+                // length would leave segments without commands.
+                if s.segments.len() != n_seg {
+                    return Err(Error::Invalid(format!(
+                        "schedule {}: {} command columns for a snake of {} segments",
+                        s.commands.path.display(),
+                        s.segments.len(),
+                        n_seg
+                    )));
+                }
                 let mut out = Vec::new();
-                for c in s.segments.iter().take(n_seg) {
+                for c in &s.segments {
                     out.extend(s.commands.breaks(c, duration));
                     if out.len() > MAX_SAMPLES {
                         return Err(Error::Invalid(format!(

@@ -167,6 +167,7 @@ mod tests {
     use super::super::tests::{default_snake, speed, HEADLINE, REFERENCE};
     use super::super::PSI;
     use super::*;
+    use crate::params::ParamSet;
 
     /// Prints the module doc's step table (run with `--ignored --nocapture`): speeds, worst error
     /// against the reference, iterations per step and fallbacks for each step size. Its check:
@@ -387,9 +388,14 @@ mod tests {
             g.command(k, mids[i])
         });
         let a = s.simulate(g, 12.0, 0.05).unwrap();
-        let b = s.simulate(Drive::from(sch), 12.0, 0.05).unwrap();
+        let b = s.simulate(Drive::from(sch.clone()), 12.0, 0.05).unwrap();
         assert_eq!(a.x, b.x);
         assert_eq!(a.y, b.y);
+        // A snake of another length is refused, not left with segments lacking commands.
+        let mut p = ParamSet::from_schema("snake", super::super::SCHEMA).unwrap();
+        p.set("n_links", 6.0).unwrap();
+        let six = Snake::from_params(&p).unwrap();
+        assert!(six.simulate(Drive::from(sch), 1.0, 0.05).is_err());
     }
 
     #[test]
