@@ -7,7 +7,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{escape_xml, table_html, Summary, Table, WARNING_COLOR};
+use super::{escape_xml, table_html, table_html_linked, Summary, Table, WARNING_COLOR};
 use crate::error::{Error, Result};
 
 /// The generator line of every index page sorofit writes; [`check_index`] looks for it.
@@ -89,7 +89,7 @@ fn head(title: &str) -> String {
     )
 }
 
-/// `n warning(s)`, or nothing for none.
+/// `n warning(s)`, `0` for none.
 fn warning_count(n: usize) -> String {
     match n {
         0 => "0".into(),
@@ -144,21 +144,11 @@ pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
             notes: Vec::new(),
         };
         // The run's name, the first cell of its row, links to its page.
-        let mut t = table_html(&table);
-        for e in entries {
-            let name = escape_xml(&e.summary.name);
-            let link = format!(
-                "<a href=\"{}index.html\">{name}</a>",
-                escape_xml(&url_path(&e.dir))
-            );
-            for open in ["<tr><td>", "<tr><td class=\"num\">"] {
-                let cell = format!("{open}{name}</td>");
-                if let Some(at) = t.find(&cell) {
-                    t.replace_range(at..at + cell.len(), &format!("{open}{link}</td>"));
-                    break;
-                }
-            }
-        }
+        let links: Vec<String> = entries
+            .iter()
+            .map(|e| format!("{}index.html", url_path(&e.dir)))
+            .collect();
+        let t = table_html_linked(&table, &links);
         h.push_str(&t);
         h.push_str("<div class=\"thumbs\">\n");
         for e in entries {
@@ -201,7 +191,12 @@ pub fn run_page(s: &Summary) -> String {
             format!(" · {}", escape_xml(&s.goodness))
         },
         s.elapsed_s
-            .map_or(String::new(), |t| format!(" · ran in {t:.1} s"))
+            // Two decimals below a second, so a quick run does not read "0.0 s".
+            .map_or(String::new(), |t| if t < 1.0 {
+                format!(" · ran in {t:.2} s")
+            } else {
+                format!(" · ran in {t:.1} s")
+            })
     );
     if !s.synthetic.is_empty() {
         let _ = writeln!(
@@ -227,34 +222,24 @@ pub fn run_page(s: &Summary) -> String {
         }
         h.push_str("</ul>\n");
     }
-    // A fit's parameters; else the run's summary table.
-    let tables: Vec<Table> = if s.tables.is_empty() {
-        vec![Table {
+    // A fit's parameters (each with its notes below it); else the run's summary table.
+    if s.tables.is_empty() {
+        h.push_str(&table_html(&Table {
             title: "Result".into(),
             header: s.header.clone(),
             rows: s.rows.clone(),
             notes: Vec::new(),
-        }]
-    } else {
-        s.tables
-            .iter()
-            .map(|t| Table {
-                title: t.title.clone(),
-                header: t.header.clone(),
-                rows: t.rows.clone(),
-                notes: Vec::new(),
-            })
-            .collect()
-    };
-    for (t, notes) in tables.iter().zip(
-        s.tables
-            .iter()
-            .map(|t| t.notes.clone())
-            .chain(std::iter::repeat(Vec::new())),
-    ) {
-        h.push_str(&table_html(t));
-        for n in notes {
-            let _ = writeln!(h, "<p class=\"notes\">{}</p>", escape_xml(&n));
+        }));
+    }
+    for t in &s.tables {
+        h.push_str(&table_html(&Table {
+            title: t.title.clone(),
+            header: t.header.clone(),
+            rows: t.rows.clone(),
+            notes: Vec::new(),
+        }));
+        for n in &t.notes {
+            let _ = writeln!(h, "<p class=\"notes\">{}</p>", escape_xml(n));
         }
     }
     // An optimisation's `optimum.svg` is its result table drawn for the SVG-only reader; the

@@ -36,7 +36,7 @@ pub use chart::{chart_svg, Chart, Series, SeriesKind};
 pub use heatmap::{heatmap_svg, Heatmap};
 pub use html::{check_index, index_html, IndexEntry};
 pub use summary::{write_index, PageTable, Summary};
-pub use table::{table_html, table_svg, Table};
+pub use table::{table_html, table_html_linked, table_svg, Table};
 
 use plotters::style::RGBColor;
 

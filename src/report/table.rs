@@ -171,6 +171,12 @@ pub fn table_svg(t: &Table) -> String {
 /// The table as an HTML `<table>` (numeric columns with class `num`), followed by its notes as
 /// a `<ul class="warnings">`; all text escaped, colours inline so it reads right anywhere.
 pub fn table_html(t: &Table) -> String {
+    table_html_linked(t, &[])
+}
+
+/// [`table_html`] with the first cell of row `r` a link to `links[r]` (an already encoded
+/// relative URL) where there is one.
+pub fn table_html_linked(t: &Table, links: &[String]) -> String {
     let ncol = t.columns();
     let class = |c: usize| if t.numeric(c) { " class=\"num\"" } else { "" };
     let mut h = String::from("<table class=\"sorofit\">\n");
@@ -186,10 +192,13 @@ pub fn table_html(t: &Table) -> String {
         h.push_str("</tr></thead>\n");
     }
     h.push_str("<tbody>\n");
-    for row in &t.rows {
+    for (r, row) in t.rows.iter().enumerate() {
         h.push_str("<tr>");
         for c in 0..ncol {
-            let cell = row.get(c).map_or(String::new(), |s| escape_xml(s));
+            let mut cell = row.get(c).map_or(String::new(), |s| escape_xml(s));
+            if let (0, Some(href)) = (c, links.get(r)) {
+                cell = format!("<a href=\"{}\">{cell}</a>", escape_xml(href));
+            }
             let _ = write!(h, "<td{}>{cell}</td>", class(c));
         }
         h.push_str("</tr>\n");
