@@ -10,7 +10,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontTransform;
 
 use super::chart::{
-    axis_range, draw_err, draw_marker, font, px, splice_clipped, tick_labels, Frame, Layout,
+    axis_range, draw_err, draw_marker, font, marker_sample, px, splice_clipped, tick_labels, Frame,
+    Layout,
 };
 use super::{palette, text_width, xml_clean};
 use crate::error::{Error, Result};
@@ -159,13 +160,15 @@ pub fn heatmap_svg(map: &Heatmap, width: u32, height: u32) -> Result<String> {
         .map(|s| text_width(s, TICK_PX))
         .fold(0.0, f64::max);
     let reserve = BAR_GAP + BAR_W + 6.0 + widest + 8.0 + DESC_PX * 1.4;
+    // The marker's text goes in a legend below the plot, never over the cells.
+    let legend: Vec<&str> = map.marker.iter().map(|m| m.2.as_str()).collect();
     let frame = Frame {
         width: f64::from(width),
         height: f64::from(height),
         title: &map.title,
         x_label: &map.x_label,
         y_label: &map.y_label,
-        legend: &[],
+        legend: &legend,
         note: None,
     };
     let layout = Layout::with_reserve(&frame, (x0, x1), (y0, y1), false, reserve)?;
@@ -176,7 +179,9 @@ pub fn heatmap_svg(map: &Heatmap, width: u32, height: u32) -> Result<String> {
         root.fill(&WHITE).map_err(draw_err)?;
         let mut ctx = layout.build(&root)?;
         layout.draw_mesh(&mut ctx, &frame)?;
-        layout.draw_title_legend_note(&root, &frame, |_, _, _| Ok(()))?;
+        layout.draw_title_legend_note(&root, &frame, |x, y, _| {
+            marker_sample(&root, palette(1), x, y)
+        })?;
         let (xr, yr) = ctx.plotting_area().get_pixel_range();
         let left = f64::from(xr.end) + BAR_GAP;
         let (top, bottom) = (f64::from(yr.start), f64::from(yr.end));
@@ -244,9 +249,9 @@ pub fn heatmap_svg(map: &Heatmap, width: u32, height: u32) -> Result<String> {
             })
         });
         ctx.draw_series(cells).map_err(draw_err)?;
-        if let Some((mx, my, text)) = &map.marker {
+        if let Some((mx, my, _)) = &map.marker {
             if mx.is_finite() && my.is_finite() {
-                draw_marker(&mut ctx, (*mx, *my), text, palette(1))?;
+                draw_marker(&mut ctx, (*mx, *my), palette(1))?;
             }
         }
         root.present().map_err(draw_err)?;

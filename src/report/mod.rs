@@ -25,6 +25,7 @@
 //!   crate makes simpler than a loop.
 
 mod chart;
+mod grid;
 mod heatmap;
 mod html;
 pub(crate) mod optimum;
@@ -32,7 +33,8 @@ pub mod parts;
 mod summary;
 mod table;
 
-pub use chart::{chart_svg, Chart, Series, SeriesKind};
+pub use chart::{chart_svg, Axis, Chart, Series, SeriesKind, Shape};
+pub use grid::panel_grid;
 pub use heatmap::{heatmap_svg, Heatmap};
 pub use html::{check_index, index_html, IndexEntry};
 pub use summary::{write_index, PageTable, Summary};

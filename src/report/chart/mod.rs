@@ -18,7 +18,7 @@ mod series;
 
 pub(super) use axes::{axis_range, tick_labels};
 pub(super) use layout::{Frame, Layout};
-pub(super) use series::draw_marker;
+pub(super) use series::{draw_marker, marker_sample};
 
 use plotters::prelude::*;
 
@@ -102,15 +102,67 @@ pub enum SeriesKind {
         /// Fill the inside translucently.
         filled: bool,
     },
-    /// A highlighted point with a text label beside it, e.g. an optimum.
+    /// A highlighted point (a ringed cross), e.g. an optimum. Its text is its legend entry
+    /// (when the series label is empty), never drawn over the data.
     Marker {
         /// Abscissa.
         x: f64,
         /// Ordinate.
         y: f64,
-        /// Text shown next to the point.
+        /// The legend text when the series has no label.
         text: String,
     },
+    /// Markers of a chosen shape at `(x[i], y[i])`: open circles for a start, crosses for a
+    /// failure, triangles for an end.
+    Symbols {
+        /// Abscissae.
+        x: Vec<f64>,
+        /// Ordinates.
+        y: Vec<f64>,
+        /// The marker drawn at each point.
+        shape: Shape,
+    },
+    /// Straight lines with an arrowhead at their end, e.g. the direction of time on a path.
+    Arrows {
+        /// `(tail, head)` of each arrow.
+        pairs: Vec<((f64, f64), (f64, f64))>,
+    },
+    /// A shaded region across the whole plot, e.g. where a constraint excludes the drive.
+    /// It does not widen the axis ranges.
+    Span {
+        /// Whether the region is an interval of x (a vertical strip) or of y.
+        axis: Axis,
+        /// Lower end (may be infinite: the strip runs to the plot's edge).
+        from: f64,
+        /// Upper end.
+        to: f64,
+    },
+}
+
+/// The axis a [`SeriesKind::Span`] is an interval of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    /// A vertical strip `from ≤ x ≤ to`.
+    X,
+    /// A horizontal strip `from ≤ y ≤ to`.
+    Y,
+}
+
+/// The marker shape of a [`SeriesKind::Symbols`] series.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// A filled disc (as [`SeriesKind::Points`]).
+    Disc,
+    /// An open ring.
+    Ring,
+    /// A diagonal cross, ×.
+    Cross,
+    /// A filled upward triangle.
+    Triangle,
+    /// A filled square.
+    Square,
+    /// A filled diamond.
+    Diamond,
 }
 
 /// Rendered font sizes in pixels (plotters' SVG backend divides the requested size by 1.24).
@@ -149,9 +201,9 @@ pub fn chart_svg(chart: &Chart, width: u32, height: u32) -> Result<String> {
     let legend: Vec<&Series> = chart
         .series
         .iter()
-        .filter(|s| !s.label.is_empty())
+        .filter(|s| !legend_label(s).is_empty())
         .collect();
-    let labels: Vec<&str> = legend.iter().map(|s| s.label.as_str()).collect();
+    let labels: Vec<&str> = legend.iter().map(|s| legend_label(s)).collect();
     let frame = Frame {
         width: f64::from(width),
         height: f64::from(height),
@@ -185,6 +237,14 @@ pub fn chart_svg(chart: &Chart, width: u32, height: u32) -> Result<String> {
         ctx.plotting_area().get_pixel_range()
     };
     splice_clipped(&mut svg, &data, clip)
+}
+
+/// The legend text of a series: its label, or a marker's own text when it has none.
+fn legend_label(s: &Series) -> &str {
+    match &s.kind {
+        SeriesKind::Marker { text, .. } if s.label.is_empty() => text,
+        _ => &s.label,
+    }
 }
 
 /// A text style of rendered size `size` pixels.
@@ -364,6 +424,104 @@ pub(super) mod tests {
             .filter(|n| n.has_tag_name("circle") && n.attribute("r") == Some("3"))
             .count();
         assert!(circles >= 20, "{circles} circles");
+    }
+
+    #[test]
+    fn symbols_arrows_spans_and_markers_draw_outside_the_legend_text() {
+        let c = Chart {
+            title: "shapes".into(),
+            x_label: "x [mm]".into(),
+            y_label: "y [mm]".into(),
+            series: vec![
+                Series {
+                    label: "excluded".into(),
+                    color: 7,
+                    kind: SeriesKind::Span {
+                        axis: Axis::X,
+                        from: 8.0,
+                        to: f64::INFINITY,
+                    },
+                },
+                Series {
+                    label: "±1σ".into(),
+                    color: 7,
+                    kind: SeriesKind::Span {
+                        axis: Axis::Y,
+                        from: -1.0,
+                        to: 1.0,
+                    },
+                },
+                Series {
+                    label: "start".into(),
+                    color: 0,
+                    kind: SeriesKind::Symbols {
+                        x: vec![0.0],
+                        y: vec![0.0],
+                        shape: Shape::Ring,
+                    },
+                },
+                Series {
+                    label: "failed".into(),
+                    color: 1,
+                    kind: SeriesKind::Symbols {
+                        x: vec![1.0, 2.0, f64::NAN],
+                        y: vec![1.0, 2.0, 3.0],
+                        shape: Shape::Cross,
+                    },
+                },
+                Series {
+                    label: "time".into(),
+                    color: 2,
+                    kind: SeriesKind::Arrows {
+                        pairs: vec![((0.0, 0.0), (5.0, 2.0)), ((5.0, 2.0), (5.0, 2.0))],
+                    },
+                },
+                Series {
+                    label: String::new(),
+                    color: 1,
+                    kind: SeriesKind::Marker {
+                        x: 9.0,
+                        y: 4.0,
+                        text: "optimum 84 mm/s".into(),
+                    },
+                },
+            ],
+            x_range: None,
+            y_range: None,
+            equal_aspect: false,
+            note: None,
+        };
+        let svg = chart_svg(&c, 600, 400).unwrap();
+        let t = texts(&svg);
+        for want in [
+            "excluded",
+            "±1σ",
+            "start",
+            "failed",
+            "time",
+            "optimum 84 mm/s",
+        ] {
+            assert_eq!(
+                t.iter().filter(|s| *s == want).count(),
+                1,
+                "{want:?} in {t:?}"
+            );
+        }
+        // The marker's text is only in the legend: no text inside the clipped data layer.
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        let group = doc
+            .descendants()
+            .find(|n| n.attribute("clip-path") == Some("url(#plot-area)"))
+            .unwrap();
+        assert!(!group.descendants().any(|n| n.has_tag_name("text")));
+        // The spans do not widen the axes: the x range ends near the marker at 9, not at ∞.
+        assert!(t.iter().any(|s| s == "9" || s == "8"), "{t:?}");
+        // Two crosses (the NaN point is skipped), each of two strokes.
+        let polylines = group
+            .descendants()
+            .filter(|n| n.has_tag_name("polyline") || n.has_tag_name("line"))
+            .count();
+        assert!(polylines >= 4, "{polylines}");
     }
 
     #[test]

@@ -7,11 +7,10 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{draw_err, font, px, Series, SeriesKind, LEGEND_PX, LEGEND_SAMPLE};
+use super::{draw_err, px, Axis, Series, SeriesKind, Shape, LEGEND_SAMPLE};
 use crate::error::{Error, Result};
-use crate::report::{palette, text_width, xml_clean};
+use crate::report::palette;
 
 /// All x values of a series (non-finite ones included; the caller filters).
 pub(super) fn xs(kind: &SeriesKind) -> Vec<f64> {
@@ -19,9 +18,13 @@ pub(super) fn xs(kind: &SeriesKind) -> Vec<f64> {
         SeriesKind::Points { x, .. }
         | SeriesKind::Line { x, .. }
         | SeriesKind::Band { x, .. }
-        | SeriesKind::Polygon { x, .. } => x.clone(),
-        SeriesKind::Segments { pairs } => pairs.iter().flat_map(|(a, b)| [a.0, b.0]).collect(),
+        | SeriesKind::Polygon { x, .. }
+        | SeriesKind::Symbols { x, .. } => x.clone(),
+        SeriesKind::Segments { pairs } | SeriesKind::Arrows { pairs } => {
+            pairs.iter().flat_map(|(a, b)| [a.0, b.0]).collect()
+        }
         SeriesKind::Marker { x, .. } => vec![*x],
+        SeriesKind::Span { .. } => Vec::new(),
     }
 }
 
@@ -39,10 +42,15 @@ pub(super) fn ys(kind: &SeriesKind) -> Vec<f64> {
                 .collect(),
             None => y.clone(),
         },
-        SeriesKind::Line { y, .. } | SeriesKind::Polygon { y, .. } => y.clone(),
+        SeriesKind::Line { y, .. }
+        | SeriesKind::Polygon { y, .. }
+        | SeriesKind::Symbols { y, .. } => y.clone(),
         SeriesKind::Band { lo, hi, .. } => lo.iter().chain(hi).copied().collect(),
-        SeriesKind::Segments { pairs } => pairs.iter().flat_map(|(a, b)| [a.1, b.1]).collect(),
+        SeriesKind::Segments { pairs } | SeriesKind::Arrows { pairs } => {
+            pairs.iter().flat_map(|(a, b)| [a.1, b.1]).collect()
+        }
         SeriesKind::Marker { y, .. } => vec![*y],
+        SeriesKind::Span { .. } => Vec::new(),
     }
 }
 
@@ -56,11 +64,16 @@ pub(super) fn check_lengths(s: &Series) -> Result<()> {
             }
             v
         }
-        SeriesKind::Line { x, y, .. } | SeriesKind::Polygon { x, y, .. } => {
+        SeriesKind::Line { x, y, .. }
+        | SeriesKind::Polygon { x, y, .. }
+        | SeriesKind::Symbols { x, y, .. } => {
             vec![("x", x.len()), ("y", y.len())]
         }
         SeriesKind::Band { x, lo, hi } => vec![("x", x.len()), ("lo", lo.len()), ("hi", hi.len())],
-        SeriesKind::Segments { .. } | SeriesKind::Marker { .. } => Vec::new(),
+        SeriesKind::Segments { .. }
+        | SeriesKind::Arrows { .. }
+        | SeriesKind::Marker { .. }
+        | SeriesKind::Span { .. } => Vec::new(),
     };
     match lens
         .iter()
@@ -184,60 +197,118 @@ pub(super) fn draw_series(ctx: &mut Ctx, s: &Series) -> Result<()> {
             )))
             .map_err(draw_err)?;
         }
-        SeriesKind::Marker { x, y, text } => {
+        SeriesKind::Marker { x, y, .. } => {
             if x.is_finite() && y.is_finite() {
-                draw_marker(ctx, (*x, *y), text, color)?;
+                draw_marker(ctx, (*x, *y), color)?;
+            }
+        }
+        SeriesKind::Symbols { x, y, shape } => {
+            let at = x
+                .iter()
+                .zip(y)
+                .filter(|(x, y)| x.is_finite() && y.is_finite());
+            draw_symbols(
+                ctx.plotting_area(),
+                at.map(|(&x, &y)| (x, y)),
+                *shape,
+                color,
+            )?;
+        }
+        SeriesKind::Arrows { pairs } => {
+            let style = color.stroke_width(2);
+            for &(tail, head) in pairs
+                .iter()
+                .filter(|(a, b)| [a.0, a.1, b.0, b.1].iter().all(|v| v.is_finite()))
+            {
+                // The head is drawn in pixels, so it keeps its size on any axis scale.
+                let (t, h) = (ctx.backend_coord(&tail), ctx.backend_coord(&head));
+                let (dx, dy) = (f64::from(h.0 - t.0), f64::from(h.1 - t.1));
+                let len = dx.hypot(dy);
+                ctx.draw_series(std::iter::once(PathElement::new(vec![tail, head], style)))
+                    .map_err(draw_err)?;
+                if len > 0.0 {
+                    let (ux, uy) = (dx / len, dy / len);
+                    let wing = |side: f64| {
+                        (
+                            px(-8.0 * ux - side * 4.5 * uy),
+                            px(-8.0 * uy + side * 4.5 * ux),
+                        )
+                    };
+                    let head_shape = EmptyElement::at(head)
+                        + Polygon::new(vec![(0, 0), wing(1.0), wing(-1.0)], color.filled());
+                    ctx.draw_series(std::iter::once(head_shape))
+                        .map_err(draw_err)?;
+                }
+            }
+        }
+        SeriesKind::Span { axis, from, to } => {
+            let (xr, yr) = (ctx.x_range(), ctx.y_range());
+            let clamp = |v: f64, r: &std::ops::Range<f64>| v.clamp(r.start, r.end);
+            let corners = match axis {
+                Axis::X => [(clamp(*from, &xr), yr.start), (clamp(*to, &xr), yr.end)],
+                Axis::Y => [(xr.start, clamp(*from, &yr)), (xr.end, clamp(*to, &yr))],
+            };
+            if !from.is_nan() && !to.is_nan() && from < to {
+                ctx.draw_series(std::iter::once(Rectangle::new(
+                    corners,
+                    color.mix(0.15).filled(),
+                )))
+                .map_err(draw_err)?;
             }
         }
     }
     Ok(())
 }
 
-/// A ringed cross at `at` with `text` beside it, placed towards the plot centre so that the
-/// text stays inside the (clipped) plotting area.
-pub(in crate::report) fn draw_marker(
-    ctx: &mut Ctx,
-    at: (f64, f64),
-    text: &str,
+/// Draws a [`Shape`] marker (about 8 px across) at each of `at` on `area`, which is the plot
+/// (data coordinates) or the legend strip (pixels).
+fn draw_symbols<DB, CT>(
+    area: &DrawingArea<DB, CT>,
+    at: impl Iterator<Item = CT::From>,
+    shape: Shape,
     color: RGBColor,
-) -> Result<()> {
-    let (px_at, py_at) = ctx.backend_coord(&at);
-    let (xr, yr) = ctx.plotting_area().get_pixel_range();
-    let right_half = f64::from(px_at) > 0.5 * f64::from(xr.start + xr.end);
-    let upper_half = f64::from(py_at) < 0.5 * f64::from(yr.start + yr.end);
-    let (h, dx) = if right_half {
-        (HPos::Right, -9)
-    } else {
-        (HPos::Left, 9)
-    };
-    let (v, dy) = if upper_half {
-        (VPos::Top, 6)
-    } else {
-        (VPos::Bottom, -6)
-    };
+) -> Result<()>
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate,
+    CT::From: Clone,
+{
+    let line = color.stroke_width(2);
+    for p in at {
+        let base = EmptyElement::at(p);
+        let r = match shape {
+            Shape::Disc => area.draw(&(base + Circle::new((0, 0), 3, color.filled()))),
+            Shape::Ring => area.draw(&(base + Circle::new((0, 0), 5, line))),
+            Shape::Cross => area.draw(
+                &(base
+                    + PathElement::new(vec![(-4, -4), (4, 4)], line)
+                    + PathElement::new(vec![(-4, 4), (4, -4)], line)),
+            ),
+            Shape::Triangle => {
+                area.draw(&(base + Polygon::new(vec![(0, -5), (5, 4), (-5, 4)], color.filled())))
+            }
+            Shape::Square => {
+                area.draw(&(base + Rectangle::new([(-4, -4), (4, 4)], color.filled())))
+            }
+            Shape::Diamond => area.draw(
+                &(base + Polygon::new(vec![(0, -5), (5, 0), (0, 5), (-5, 0)], color.filled())),
+            ),
+        };
+        r.map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// A ringed cross at `at`. Its text is in the legend: a label beside the point would cover the
+/// data around it.
+pub(in crate::report) fn draw_marker(ctx: &mut Ctx, at: (f64, f64), color: RGBColor) -> Result<()> {
     let ring = ShapeStyle::from(&color).stroke_width(2);
-    let text = xml_clean(text);
-    // A translucent white box behind the text keeps it readable over data and heatmap cells.
-    let w = px(text_width(&text, LEGEND_PX)) + 2;
-    let hgt = px(LEGEND_PX * 1.3);
-    let bx = if right_half {
-        (dx - w, dx + 2)
-    } else {
-        (dx - 2, dx + w)
-    };
-    let by = if upper_half {
-        (dy - 1, dy + hgt)
-    } else {
-        (dy - hgt, dy + 1)
-    };
-    let style = font(LEGEND_PX, BLACK).pos(Pos::new(h, v));
     let element = EmptyElement::at(at)
         + Circle::new((0, 0), 6, WHITE.filled())
         + Circle::new((0, 0), 6, ring)
         + PathElement::new(vec![(-9, 0), (9, 0)], ring)
-        + PathElement::new(vec![(0, -9), (0, 9)], ring)
-        + Rectangle::new([(bx.0, by.0), (bx.1, by.1)], WHITE.mix(0.8).filled())
-        + Text::new(text, (dx, dy), style);
+        + PathElement::new(vec![(0, -9), (0, 9)], ring);
     ctx.draw_series(std::iter::once(element))
         .map_err(draw_err)?;
     Ok(())
@@ -291,13 +362,38 @@ pub(super) fn legend_sample(
             }
             root.draw(&Rectangle::new([(x, y - 6), (x + w, y + 6)], line))
         }
-        SeriesKind::Marker { .. } => {
-            let c = (x + w / 2, y);
-            root.draw(&Circle::new(c, 5, line)).map_err(draw_err)?;
-            root.draw(&PathElement::new(vec![(c.0 - 8, y), (c.0 + 8, y)], line))
-                .map_err(draw_err)?;
-            root.draw(&PathElement::new(vec![(c.0, y - 7), (c.0, y + 7)], line))
+        SeriesKind::Symbols { shape, .. } => {
+            return draw_symbols(root, std::iter::once((x + w / 2, y)), *shape, color);
         }
+        SeriesKind::Arrows { .. } => {
+            root.draw(&PathElement::new(vec![(x, y), (x + w - 6, y)], line))
+                .map_err(draw_err)?;
+            root.draw(&Polygon::new(
+                vec![(x + w, y), (x + w - 8, y - 4), (x + w - 8, y + 4)],
+                color.filled(),
+            ))
+        }
+        SeriesKind::Span { .. } => root.draw(&Rectangle::new(
+            [(x, y - 6), (x + w, y + 6)],
+            color.mix(0.15).filled(),
+        )),
+        SeriesKind::Marker { .. } => return marker_sample(root, color, x, y),
     };
     r.map_err(draw_err)
+}
+
+/// The legend sample of a marker (a ringed cross), also used by heatmaps.
+pub(in crate::report) fn marker_sample(
+    root: &DrawingArea<SVGBackend, Shift>,
+    color: RGBColor,
+    x: i32,
+    y: i32,
+) -> Result<()> {
+    let line = color.stroke_width(2);
+    let c = (x + px(LEGEND_SAMPLE) / 2, y);
+    root.draw(&Circle::new(c, 5, line)).map_err(draw_err)?;
+    root.draw(&PathElement::new(vec![(c.0 - 8, y), (c.0 + 8, y)], line))
+        .map_err(draw_err)?;
+    root.draw(&PathElement::new(vec![(c.0, y - 7), (c.0, y + 7)], line))
+        .map_err(draw_err)
 }
