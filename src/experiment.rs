@@ -186,6 +186,9 @@ pub struct Experiment {
     pub data: Vec<DataSpec>,
     /// Initial values, bounds and free/fixed flags.
     pub params: ParamSet,
+    /// The parameters the file's `[params]` table names; every other one is at the model's
+    /// default (reports say where each fixed value came from).
+    pub set_in_file: Vec<&'static str>,
     /// Independent measurements of free parameters (`prior = [mean, sd]`).
     pub priors: Vec<Prior>,
     /// Solver settings.
@@ -258,6 +261,7 @@ impl Experiment {
         };
         check_no_duplicates(path, &data)?;
         let mut priors: Vec<Prior> = Vec::new();
+        let mut set_in_file = Vec::new();
         if let Some(p) = table.get("params") {
             let p = p
                 .as_table()
@@ -265,6 +269,7 @@ impl Experiment {
             for (pname, v) in p {
                 let key = format!("params.{pname}");
                 let wrap = |e: Error| cfg(path, &key, e.to_string());
+                set_in_file.push(params.param(pname).map_err(wrap)?.name);
                 match v {
                     toml::Value::Table(t) => {
                         only_keys(
@@ -384,6 +389,7 @@ impl Experiment {
             seed,
             data,
             params,
+            set_in_file,
             priors,
             fit,
             sha256,

@@ -444,7 +444,21 @@ pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<Exi
             apply_sets(&mut params, &set)?;
             io::check_output_dir(&out_dir)?;
             let files = robot.synth(&params, seed, &out_dir)?;
-            for f in files {
+            // The truth, machine-readable, beside the data it generated (reports read it for
+            // their "true value" column).
+            // The program as invoked: `sorofit`, or a registry's own binary (the crawler example).
+            let program = std::env::args_os()
+                .next()
+                .and_then(|a| Some(Path::new(&a).file_stem()?.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| "sorofit".into());
+            let generator = std::iter::once(format!("{program} synth {model} --seed {seed}"))
+                .chain(set.iter().map(|s| format!("--set {s}")))
+                .collect::<Vec<_>>()
+                .join(" ");
+            let truth = crate::data::Truth::of_campaign(generator, seed, &params, &files)?;
+            let truth_path = out_dir.join(crate::data::TRUTH_FILE);
+            io::write_json(&truth, &truth_path)?;
+            for f in files.iter().chain([&truth_path]) {
                 say!("wrote {}", f.display());
             }
             Ok(ExitCode::SUCCESS)

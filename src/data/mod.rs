@@ -30,6 +30,7 @@ mod force_span;
 mod free_bending;
 mod speed_sweep;
 mod table;
+mod truth;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -40,6 +41,7 @@ pub use commands::{Channel, Commands, Interpolation};
 pub use force_span::ForceSpan;
 pub use free_bending::FreeBending;
 pub use speed_sweep::SpeedSweep;
+pub use truth::{TrueValue, Truth, TRUTH_FILE};
 
 use crate::error::{Error, Result};
 use crate::units::parse_unit;

@@ -28,6 +28,7 @@ mod chart;
 mod grid;
 mod heatmap;
 mod html;
+mod known;
 pub(crate) mod optimum;
 pub mod parts;
 mod summary;

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use super::known::Known;
 use super::{Chart, Series, SeriesKind, Summary, Table};
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -290,20 +291,36 @@ pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -
         n: Some(result.n_data),
         goodness: format!("RMS normalised residual {:.3}", result.rmse),
         headline,
-        tables: vec![page_params(result)],
+        tables: vec![page_params(result, &Known::of(exp, result))],
         provenance,
         elapsed_s: Some(result.elapsed_s),
         synthetic: synthetic_datasets(result),
     }
 }
 
-/// `PATH: synthetic (seed N)` for each synthetic dataset of `result`.
+/// The synthetic datasets of `result`, grouped by folder and label: `a.csv: synthetic (seed N)`
+/// for one file, `10 files in DIR/: synthetic (seed N)` for several (the page's provenance
+/// lists each file).
 fn synthetic_datasets(result: &FitResult) -> Vec<String> {
-    result
-        .provenance
-        .datasets
-        .iter()
-        .filter_map(|d| Some(format!("{}: {}", d.path, d.synthetic.as_ref()?)))
+    let mut groups: Vec<(String, &str, Vec<&str>)> = Vec::new();
+    for d in &result.provenance.datasets {
+        let Some(label) = d.synthetic.as_deref() else {
+            continue;
+        };
+        let (dir, file) = d.path.rsplit_once('/').unwrap_or(("", &d.path));
+        match groups.iter_mut().find(|g| g.0 == dir && g.1 == label) {
+            Some(g) if !g.2.contains(&file) => g.2.push(file),
+            Some(_) => {}
+            None => groups.push((dir.to_string(), label, vec![file])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(dir, label, files)| match files.as_slice() {
+            [one] if dir.is_empty() => format!("{one}: {label}"),
+            [one] => format!("{dir}/{one}: {label}"),
+            many => format!("{} files in {dir}/: {label}", many.len()),
+        })
         .collect()
 }
 
@@ -318,6 +335,25 @@ fn with_unit(value: &str, unit: &str) -> String {
         value.to_string()
     } else {
         format!("{value} {unit}")
+    }
+}
+
+/// `v` with at most six significant digits and no trailing zeros, for values that have no error
+/// to round to (π/2 reads 1.5708).
+fn plain(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    let magnitude = v.abs().log10().floor();
+    if !(-5.0..6.0).contains(&magnitude) {
+        return format!("{v:e}");
+    }
+    let decimals = (5.0 - magnitude).max(0.0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
     }
 }
 
@@ -338,19 +374,19 @@ fn rounded(v: f64, stderr: Option<f64>) -> String {
 }
 
 /// The fit's parameters for its page: the fitted ones with value, unit, standard error and
-/// intervals at the precision the error supports; the fixed ones collapsed into one note.
-fn page_params(result: &FitResult) -> super::PageTable {
+/// intervals at the precision the error supports, and the true value when the data are synthetic
+/// with a known truth; the fixed ones collapsed into notes that say where each value came from.
+fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
     let mut rows = Vec::new();
     let mut fixed = Vec::new();
+    let mut inside = 0;
     for k in result.params.keys() {
         let Some(p) = result.param(k) else {
             continue;
         };
         if !p.vary {
-            fixed.push(format!(
-                "{k} = {}",
-                with_unit(&p.value.to_string(), &p.unit)
-            ));
+            let shown = format!("{k} = {}", with_unit(&plain(p.value), &p.unit));
+            fixed.push((k.clone(), p.value, p.unit.clone(), shown));
             continue;
         }
         let r = |x: f64| rounded(x, p.stderr);
@@ -368,9 +404,22 @@ fn page_params(result: &FitResult) -> super::PageTable {
             (None, Some(iv)) => format!("indifference {}", interval(Some(iv))),
             (None, None) => String::new(),
         };
-        rows.push(vec![
-            k.clone(),
-            r(p.value),
+        let mut row = vec![k.clone(), r(p.value)];
+        if known.has_truth() {
+            // The truth with a verdict against the interval the fit reports.
+            let truth = known.true_value(k, &p.unit);
+            let reported = p.ci95.or(result.indifference(k));
+            row.push(match (truth, reported) {
+                (Some(t), Some([a, b])) if (a..=b).contains(&t) => {
+                    inside += 1;
+                    format!("{t} (inside)")
+                }
+                (Some(t), Some(_)) => format!("{t} (outside)"),
+                (Some(t), None) => t.to_string(),
+                (None, _) => String::new(),
+            });
+        }
+        row.extend([
             if p.unit == "–" {
                 String::new()
             } else {
@@ -380,27 +429,24 @@ fn page_params(result: &FitResult) -> super::PageTable {
             interval(p.ci95),
             other,
         ]);
+        rows.push(row);
     }
     let mut notes = Vec::new();
-    if !fixed.is_empty() {
+    if known.has_truth() {
         notes.push(format!(
-            "Held fixed at the experiment file's values (the model's defaults unless it sets \
-             them): {}.",
-            fixed.join(", ")
+            "True values are those the synthetic data were generated with (their truth.json);              {inside} of {} fall inside the fit's reported interval.",
+            rows.len()
         ));
     }
+    notes.extend(known.fixed_notes(&fixed));
+    let mut header = vec!["parameter", "value"];
+    if known.has_truth() {
+        header.push("true value");
+    }
+    header.extend(["unit", "std. error", "95 % interval", "other interval"]);
     super::PageTable {
         title: "Fitted parameters".into(),
-        header: [
-            "parameter",
-            "value",
-            "unit",
-            "std. error",
-            "95 % interval",
-            "other interval",
-        ]
-        .map(String::from)
-        .to_vec(),
+        header: header.into_iter().map(String::from).collect(),
         rows,
         notes,
     }
@@ -418,6 +464,10 @@ mod tests {
         // Without an error, five significant digits.
         assert_eq!(super::rounded(35.0, None), "35.000");
         assert_eq!(super::with_unit("0.6", "–"), "0.6");
+        assert_eq!(super::plain(std::f64::consts::FRAC_PI_2), "1.5708");
+        assert_eq!(super::plain(0.00002), "0.00002");
+        assert_eq!(super::plain(55.0), "55");
+        assert_eq!(super::plain(2.5e-6), "2.5e-6");
         assert_eq!(super::with_unit("0.8", "s"), "0.8 s");
     }
 
@@ -449,16 +499,24 @@ mod tests {
             ))
             .unwrap()
         };
-        let plain = super::page_params(&fit(&param("")));
+        let plain = super::page_params(&fit(&param("")), &Default::default());
         assert_eq!(plain.rows[0][5], "");
         let flat = r#", "profile_interval": {"lower": 0.05, "upper": 1.0,
                       "flat_below": false, "flat_above": true}"#;
-        let t = super::page_params(&fit(&param(flat)));
+        let t = super::page_params(&fit(&param(flat)), &Default::default());
         assert_eq!(t.header[5], "other interval");
         // Rounded to the precision the standard error 0.01 supports.
         assert_eq!(t.rows[0][1], "0.100");
         assert_eq!(t.rows[0][5], "profile [0.050, ≥ 1.000]");
         assert_eq!(t.rows[1][5], "");
         assert_eq!(t.rows[0][2], "kg");
+        // With a known truth: a "true value" column with its verdict, and a note counting them.
+        let known =
+            crate::report::known::tests::known(&[("m", 0.11, "kg"), ("Ut", 0.5, "kg")], &[]);
+        let t = super::page_params(&fit(&param("")), &known);
+        assert_eq!(t.header[2], "true value");
+        assert_eq!(t.rows[0][2], "0.11 (inside)");
+        assert_eq!(t.rows[1][2], "0.5 (outside)");
+        assert!(t.notes[0].contains("1 of 2 fall inside"), "{:?}", t.notes);
     }
 }

@@ -67,7 +67,8 @@ fn json(path: &Path) -> serde_json::Value {
     v
 }
 
-/// Every JSON under `dir` (reports' summaries included), by path relative to it.
+/// Every JSON a run wrote under `dir` (reports' summaries included; the input datasets' truth
+/// files are not outputs), by path relative to it.
 fn jsons(dir: &Path) -> Vec<(PathBuf, serde_json::Value)> {
     let mut out = Vec::new();
     let mut todo = vec![dir.to_path_buf()];
@@ -75,7 +76,9 @@ fn jsons(dir: &Path) -> Vec<(PathBuf, serde_json::Value)> {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
             if p.is_dir() {
-                todo.push(p);
+                if !p.ends_with("datasets") {
+                    todo.push(p);
+                }
             } else if p.extension().is_some_and(|x| x == "json") {
                 out.push((p.strip_prefix(dir).unwrap().to_path_buf(), json(&p)));
             }
