@@ -104,6 +104,35 @@ fn caption(file: &str) -> String {
     stem.strip_suffix(".svg").unwrap_or(stem).replace('_', " ")
 }
 
+/// Where a run's model is documented: the project's `docs/models.md`, relative to the page.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelDoc {
+    /// Relative link from the run's page to the document.
+    pub href: String,
+    /// The section's name, e.g. `docs/models.md §2 Pressure-operated soft snake`.
+    pub section: String,
+}
+
+impl ModelDoc {
+    /// The section of `docs/models.md` whose heading names `model` in backticks, for a page in
+    /// `dir` (a report folder two levels below the project, as `reports/NAME/`). `None` when the
+    /// document is not there (a report written elsewhere, a robot outside the crate) or has no
+    /// such section: a link that would not resolve is worse than none.
+    pub fn find(dir: &std::path::Path, model: &str) -> Option<ModelDoc> {
+        let href = "../../docs/models.md";
+        let text = std::fs::read_to_string(dir.join(href)).ok()?;
+        let tag = format!("(`{model}`)");
+        let heading = text
+            .lines()
+            .find(|l| l.starts_with("## ") && l.contains(&tag))?;
+        let title = heading.trim_start_matches("## ").replace(&tag, "");
+        Some(ModelDoc {
+            href: href.into(),
+            section: format!("docs/models.md {}", title.trim()),
+        })
+    }
+}
+
 /// The overview page: one row per run (kind, outcome, n, goodness, headline, warnings, a link
 /// to its page), then a thumbnail of each run's first figure.
 pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
@@ -178,11 +207,11 @@ pub fn index_html(title: &str, entries: &[IndexEntry], footer: &str) -> String {
 
 /// A run's own page: outcome, warnings said once, its tables as HTML, every figure with a
 /// caption, and where the run came from.
-pub fn run_page(s: &Summary) -> String {
+pub fn run_page(s: &Summary, model_doc: Option<&ModelDoc>) -> String {
     let mut h = head(&format!("{} ({} {})", s.name, s.model, s.job));
     let _ = writeln!(
         h,
-        "<p><a href=\"../index.html\">all runs</a> · {}{}{}{}</p>",
+        "<p><a href=\"../index.html\">all runs</a> · {}{}{}{}{}</p>",
         escape_xml(&s.status),
         s.n.map_or(String::new(), |n| format!(" · {n} data")),
         if s.goodness.is_empty() {
@@ -196,7 +225,12 @@ pub fn run_page(s: &Summary) -> String {
                 format!(" · ran in {t:.2} s")
             } else {
                 format!(" · ran in {t:.1} s")
-            })
+            }),
+        model_doc.map_or(String::new(), |d| format!(
+            " · model: <a href=\"{}\">{}</a>",
+            escape_xml(&d.href),
+            escape_xml(&d.section)
+        ))
     );
     if !s.synthetic.is_empty() {
         let _ = writeln!(
@@ -351,7 +385,7 @@ mod tests {
     fn pages_are_well_formed() {
         for h in [
             index_html("t", &[entry(), entry()], "f"),
-            run_page(&entry().summary),
+            run_page(&entry().summary, None),
         ] {
             let body_start = h.find("<body>").unwrap();
             let body_end = h.find("</body>").unwrap() + "</body>".len();
@@ -361,8 +395,34 @@ mod tests {
     }
 
     #[test]
+    fn the_model_doc_is_found_by_its_heading_or_not_linked() {
+        let root = std::env::temp_dir().join(format!("sorofit-doc-{}", std::process::id()));
+        let page = root.join("reports/snake");
+        std::fs::create_dir_all(&page).unwrap();
+        assert_eq!(ModelDoc::find(&page, "snake"), None);
+        std::fs::create_dir_all(root.join("docs")).unwrap();
+        std::fs::write(
+            root.join("docs/models.md"),
+            "# Models\n## §1 Inchworm (`inchworm`)\n## §2 Soft snake (`snake`)\n",
+        )
+        .unwrap();
+        let d = ModelDoc::find(&page, "snake").unwrap();
+        assert_eq!(d.section, "docs/models.md §2 Soft snake");
+        assert_eq!(ModelDoc::find(&page, "crawler"), None);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
     fn run_page_has_tables_figures_warnings_once_and_provenance() {
-        let h = run_page(&entry().summary);
+        let doc = ModelDoc {
+            href: "../../docs/models.md".into(),
+            section: "docs/models.md §1 Inchworm".into(),
+        };
+        let h = run_page(&entry().summary, Some(&doc));
+        assert!(
+            h.contains("model: <a href=\"../../docs/models.md\">docs/models.md §1 Inchworm</a>"),
+            "{h}"
+        );
         assert_eq!(h.matches("`k` at bound").count(), 1, "{h}");
         assert!(h.contains("<caption>Parameters</caption>"));
         assert!(h.contains("fixed: m = 1 g"));
@@ -386,7 +446,7 @@ mod tests {
         let page = dir.path().join("index.html");
         std::fs::write(&page, index_html("anything", &[entry()], "")).unwrap();
         check_index(dir.path()).unwrap();
-        std::fs::write(&page, run_page(&entry().summary)).unwrap();
+        std::fs::write(&page, run_page(&entry().summary, None)).unwrap();
         check_index(dir.path()).unwrap();
         // A page of an older sorofit, without the generator line.
         std::fs::write(

@@ -82,7 +82,8 @@ impl Summary {
         write_atomic(&dir.join("summary.json"), text.as_bytes())?;
         write_atomic(
             &dir.join("index.html"),
-            super::html::run_page(self).as_bytes(),
+            super::html::run_page(self, super::html::ModelDoc::find(dir, &self.model).as_ref())
+                .as_bytes(),
         )
     }
 
