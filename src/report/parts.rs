@@ -380,6 +380,7 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
     let mut rows = Vec::new();
     let mut fixed = Vec::new();
     let mut inside = 0;
+    let mut no_stderr = false;
     for k in result.params.keys() {
         let Some(p) = result.param(k) else {
             continue;
@@ -389,21 +390,30 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
             fixed.push((k.clone(), p.value, p.unit.clone(), shown));
             continue;
         }
-        let r = |x: f64| rounded(x, p.stderr);
-        let interval = |iv: Option<[f64; 2]>| {
-            iv.map_or("–".into(), |[a, b]| format!("[{}, {}]", r(a), r(b)))
+        // Without a standard error, an indifference range's quarter width stands in for one
+        // (a 95 % range spans about four of them), so its digits match what it can support.
+        let scale = p
+            .stderr
+            .or(result.indifference(k).map(|[a, b]| (b - a) / 4.0));
+        let r = |x: f64| rounded(x, scale);
+        let interval = |[a, b]: [f64; 2]| format!("[{}, {}]", r(a), r(b));
+        // A cost-based (Fréchet) fit has no covariance: its interval is the indifference range.
+        let indifference = result.indifference(k).filter(|_| p.ci95.is_none());
+        let interval_cell = match (p.ci95, indifference) {
+            (Some(iv), _) => interval(iv),
+            (None, Some(iv)) => format!("indifference {}", interval(iv)),
+            (None, None) => "not computed".into(),
         };
-        let other = match (result.profile_interval(k), result.indifference(k)) {
-            (Some(iv), _) => format!(
+        let other = result.profile_interval(k).map_or(String::new(), |iv| {
+            format!(
                 "profile [{}{}, {}{}]",
                 if iv.flat_below { "≤ " } else { "" },
                 r(iv.lower),
                 if iv.flat_above { "≥ " } else { "" },
                 r(iv.upper)
-            ),
-            (None, Some(iv)) => format!("indifference {}", interval(Some(iv))),
-            (None, None) => String::new(),
-        };
+            )
+        });
+        no_stderr |= p.stderr.is_none();
         let mut row = vec![k.clone(), r(p.value)];
         if known.has_truth() {
             // The truth with a verdict against the interval the fit reports.
@@ -425,13 +435,21 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
             } else {
                 p.unit.clone()
             },
-            p.stderr.map_or("–".into(), |e| rounded(e, Some(e))),
-            interval(p.ci95),
+            p.stderr.map_or(String::new(), |e| rounded(e, Some(e))),
+            interval_cell,
             other,
         ]);
         rows.push(row);
     }
     let mut notes = Vec::new();
+    if no_stderr {
+        notes.push(
+            "A blank standard error: the fit has no covariance for that parameter (a Fréchet \
+             fit has none; its interval is the indifference range, the values whose distance \
+             stays within the noise floor)."
+                .to_string(),
+        );
+    }
     if known.has_truth() {
         notes.push(format!(
             "True values are those the synthetic data were generated with (their truth.json);              {inside} of {} fall inside the fit's reported interval.",
@@ -518,5 +536,19 @@ mod tests {
         assert_eq!(t.rows[0][2], "0.11 (inside)");
         assert_eq!(t.rows[1][2], "0.5 (outside)");
         assert!(t.notes[0].contains("1 of 2 fall inside"), "{:?}", t.notes);
+        // A Fréchet fit: no standard error, its indifference range in the interval column.
+        let frechet = param("").replace(
+            r#""stderr": 0.01, "ci95": [0.08, 0.12]"#,
+            r#""stderr": null, "ci95": null, "indifference": [0.05, 0.2]"#,
+        );
+        let t = super::page_params(&fit(&frechet), &Default::default());
+        assert_eq!(t.rows[0][3], "");
+        assert_eq!(t.rows[0][4], "indifference [0.050, 0.200]");
+        assert_eq!(t.rows[0][1], "0.100");
+        assert!(
+            t.notes[0].starts_with("A blank standard error"),
+            "{:?}",
+            t.notes
+        );
     }
 }
