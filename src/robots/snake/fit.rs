@@ -40,7 +40,7 @@ use crate::fit::sweep::{self, SweepDrive};
 use crate::fit::{load_datasets, Block, Objective, SigmaSource};
 use crate::metrics::{normalised_frechet, Normalise};
 use crate::params::ParamSet;
-use crate::robots::snake::model::{Drive, Gait, Schedule, Snake, DIFFERENTIABLE, PSI};
+use crate::robots::snake::model::{Drive, Gait, Schedule, Snake, SnakeRun, DIFFERENTIABLE, PSI};
 
 /// Simulation output interval for track residuals (s). The CoM moves at ≈ 20 mm/s and turns
 /// over seconds, so linear interpolation over 5 ms errs by micrometres, far below a tracker's
@@ -388,6 +388,17 @@ fn aligned_path(
     ts: &[f64],
     m: &[f64],
 ) -> std::result::Result<Vec<f64>, EvalError> {
+    aligned_run(model, drive, ts, m).map(|(sim, _, _)| sim)
+}
+
+/// [`aligned_path`], with the run behind it and the translation `c` it added to the run's
+/// displacements from its first sample (m), so that plots can move the body by the same.
+fn aligned_run(
+    model: &Snake,
+    drive: &Drive,
+    ts: &[f64],
+    m: &[f64],
+) -> std::result::Result<(Vec<f64>, SnakeRun, [f64; 2]), EvalError> {
     let end = ts.last().copied().unwrap_or(0.0);
     let run = model
         .simulate(drive, end.max(SIM_DT), SIM_DT)
@@ -410,7 +421,7 @@ fn aligned_path(
     for (j, p) in sim.iter_mut().enumerate() {
         *p += c[j % 2];
     }
-    Ok(sim)
+    Ok((sim, run, c))
 }
 
 /// The drive of every trial of a com-track: the logged commands when the file has command
@@ -457,15 +468,31 @@ fn track_drives(
     Ok((None, drives))
 }
 
-/// A trial's measured and fitted paths (mm), for plots.
-pub type TrackPaths = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+/// One trial of a CoM track as plots draw it, in mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialPaths {
+    /// The measured path, displacements from its first frame.
+    pub measured: Vec<[f64; 2]>,
+    /// The fitted path at the same frames, translated onto the measured one as the residuals
+    /// compare them.
+    pub fitted: Vec<[f64; 2]>,
+    /// The fitted body at the trial's last frame: link centres, tail first, moved by the same
+    /// translation as the fitted path.
+    pub body_end: Vec<[f64; 2]>,
+}
 
 impl SnakeObjective {
-    /// The measured and the fitted (aligned) path of block `i`'s first trial, in mm, for plots.
+    /// Whether tracks are compared by normalised Fréchet distance (else frame by frame).
+    pub fn is_frechet(&self) -> bool {
+        self.frechet
+    }
+
+    /// Every trial of block `i` (empty when it is not a track), measured and fitted at `p`, for
+    /// plots.
     ///
     /// # Errors
     /// Model errors at `p`.
-    pub fn track_paths(&self, p: &ParamSet, i: usize) -> Result<Option<TrackPaths>> {
+    pub fn track_trials(&self, p: &ParamSet, i: usize) -> Result<Vec<TrialPaths>> {
         let Some(Target::Track {
             drives,
             times,
@@ -473,16 +500,31 @@ impl SnakeObjective {
             ..
         }) = self.targets.get(i)
         else {
-            return Ok(None);
-        };
-        let (Some(drive), Some(ts), Some(m)) = (drives.first(), times.first(), measured.first())
-        else {
-            return Ok(None);
+            return Ok(Vec::new());
         };
         let model = Snake::from_params(p)?;
-        let sim = aligned_path(&model, drive, ts, m).map_err(|e| Error::Invalid(e.0))?;
-        let pts = |v: &[f64]| v.chunks(2).map(|c| [c[0] * 1e3, c[1] * 1e3]).collect();
-        Ok(Some((pts(m), pts(&sim))))
+        let mm = |v: &[f64]| v.chunks(2).map(|c| [c[0] * 1e3, c[1] * 1e3]).collect();
+        drives
+            .par_iter()
+            .zip(times)
+            .zip(measured)
+            .map(|((drive, ts), m)| {
+                let (sim, run, c) =
+                    aligned_run(&model, drive, ts, m).map_err(|e| Error::Invalid(e.0))?;
+                let (x0, y0) = (run.x[0], run.y[0]);
+                let body_end = run.links.last().map_or(Vec::new(), |links| {
+                    links
+                        .iter()
+                        .map(|l| [(l[0] - x0 + c[0]) * 1e3, (l[1] - y0 + c[1]) * 1e3])
+                        .collect()
+                });
+                Ok(TrialPaths {
+                    measured: mm(m),
+                    fitted: mm(&sim),
+                    body_end,
+                })
+            })
+            .collect()
     }
 }
 
@@ -546,6 +588,46 @@ mod tests {
         // A parameter the sensitivities do not follow (the gait's phase lag) is left to finite
         // differences.
         assert!(obj.jacobian(&p, &["Ut", "phase_lag"]).is_none());
+    }
+
+    #[test]
+    fn every_trial_is_plotted_with_the_body_at_its_end() {
+        // The logged-command experiment has three trials in one file: all are returned, the
+        // fitted path is the residuals' (least squares: measured − fitted = −residual), and the
+        // body's link centres average to the fitted CoM at the last frame (equal links).
+        let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/snake_sine.toml");
+        let exp = Experiment::read(&toml, &crate::robots::registry().catalogue()).unwrap();
+        let obj = SnakeObjective::new(&exp).unwrap();
+        let p = exp.params.clone();
+        let trials = obj.track_trials(&p, 0).unwrap();
+        assert_eq!(trials.len(), 3);
+        let n = obj.blocks()[0].observed.len();
+        let mut r = vec![0.0; n];
+        obj.raw_residuals(&p, &mut r).unwrap();
+        let fitted: Vec<f64> = trials
+            .iter()
+            .flat_map(|t| t.fitted.iter().flat_map(|q| [q[0], q[1]]))
+            .collect();
+        let measured: Vec<f64> = trials
+            .iter()
+            .flat_map(|t| t.measured.iter().flat_map(|q| [q[0], q[1]]))
+            .collect();
+        for ((f, m), r) in fitted.iter().zip(&measured).zip(&r) {
+            assert!((f - m - r * 1e3).abs() < 1e-9, "{f} {m} {r}");
+        }
+        for t in &trials {
+            let k = t.body_end.len() as f64;
+            let mean = t
+                .body_end
+                .iter()
+                .fold([0.0, 0.0], |a, q| [a[0] + q[0] / k, a[1] + q[1] / k]);
+            let end = t.fitted.last().unwrap();
+            assert!(
+                (mean[0] - end[0]).hypot(mean[1] - end[1]) < 1e-6,
+                "{mean:?} {end:?}"
+            );
+        }
+        assert!(obj.track_trials(&p, 1).unwrap().is_empty());
     }
 
     #[test]
