@@ -7,6 +7,7 @@
 //! - Contact law ([`contact`]): per track the optimal Fréchet coupling between the simulated and
 //!   the measured CoM path (the pairs drawn, the longest, the distance of each measured sample
 //!   to its coupled one), and the numbers the labels need (cycle period, axes' scales).
+//! - Tracks of both reports: arrows along a path for the direction of time ([`time_arrows`]).
 
 use crate::data::Data;
 use crate::error::Result;
@@ -23,7 +24,7 @@ pub type Xy = (f64, f64);
 pub struct BendingSet {
     /// The dataset's index in the experiment.
     pub dataset: usize,
-    /// The points above the knee: (pressure kPa, curvature 1/m).
+    /// The points above the knee: (pressure MPa, curvature 1/m).
     pub above: Vec<Xy>,
     /// Their residuals: (curvature 1/m, f(κ) − P in kPa).
     pub residuals: Vec<Xy>,
@@ -38,7 +39,7 @@ pub struct BendingFigures {
     pub kappa_max: f64,
     /// The free-bending datasets, in experiment order.
     pub sets: Vec<BendingSet>,
-    /// The fitted points at or below the knee, every dataset: (pressure kPa, curvature 1/m).
+    /// The fitted points at or below the knee, every dataset: (pressure MPa, curvature 1/m).
     pub below: Vec<Xy>,
     /// The unloading rows not fitted, likewise.
     pub unloading: Vec<Xy>,
@@ -70,7 +71,8 @@ pub fn bending(exp: &Experiment, fit: &BendingFit) -> BendingFigures {
         };
         let (mut above, mut res) = (Vec::new(), Vec::new());
         for j in 0..fb.pressure.len() {
-            let pt = (fb.pressure[j] / 1e3, fb.curvature[j]);
+            // MPa, the unit of the fitted coefficients on the same page.
+            let pt = (fb.pressure[j] / 1e6, fb.curvature[j]);
             if !fitted.get(j).copied().unwrap_or(true) {
                 unloading.push(pt);
             } else if below.next().copied().unwrap_or(false) {
@@ -108,6 +110,32 @@ pub fn bending(exp: &Experiment, fit: &BendingFit) -> BendingFigures {
 
 /// A line from one point to another.
 pub type Segment = (Xy, Xy);
+
+/// Up to `n` arrows along the path `(x, y)` showing the direction of time: each from the sample
+/// at an even fraction of the path's length (so slow parts of a run do not crowd them) to the
+/// first later sample at least `len` away (data units), so each arrow follows the path and is
+/// long enough for its head to show.
+pub fn time_arrows(x: &[f64], y: &[f64], n: usize, len: f64) -> Vec<Segment> {
+    let m = x.len().min(y.len());
+    let mut along = Vec::with_capacity(m);
+    let mut total = 0.0;
+    for i in 0..m {
+        if i > 0 {
+            let d = (x[i] - x[i - 1]).hypot(y[i] - y[i - 1]);
+            total += if d.is_finite() { d } else { 0.0 };
+        }
+        along.push(total);
+    }
+    (0..n)
+        .filter_map(|k| {
+            let target = total * (k as f64 + 0.5) / n as f64;
+            let i = along.iter().position(|&a| a >= target)?;
+            let tail = (x[i], y[i]);
+            let j = (i + 1..m).find(|&j| (x[j] - tail.0).hypot(y[j] - tail.1) >= len)?;
+            Some((tail, (x[j], y[j])))
+        })
+        .collect()
+}
 
 /// A track's optimal Fréchet coupling with the simulation at the optimum (mm).
 #[derive(Debug, Clone, PartialEq)]
@@ -188,4 +216,23 @@ pub fn contact(objective: &ContactObjective, outcome: &ContactOutcome) -> Result
         period: objective.period(),
         log_axes: objective.axes.iter().map(|a| a.log).collect(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arrows_point_forward_in_time_along_the_path() {
+        let x: Vec<f64> = (0..100).map(f64::from).collect();
+        let y: Vec<f64> = x.iter().map(|x| 0.5 * x).collect();
+        let arrows = time_arrows(&x, &y, 4, 5.0);
+        assert_eq!(arrows.len(), 4);
+        for ((x0, y0), (x1, y1)) in arrows {
+            assert!(x1 > x0 && y1 > y0);
+            assert!((x1 - x0).hypot(y1 - y0) >= 5.0);
+        }
+        // A path that never moves far enough gives no arrow rather than a headless dot.
+        assert!(time_arrows(&[0.0; 10], &[0.0; 10], 3, 1.0).is_empty());
+    }
 }

@@ -2,7 +2,8 @@
 //!
 //! - Free bending ([`bending_report`]): measured curvature against pressure with the fitted
 //!   law's inverse, the knee and its profile interval, the points below the knee and any
-//!   unloading rows marked apart, the parameter table and residuals in kPa.
+//!   unloading rows marked apart (pressures in MPa, the coefficients' unit), the parameter table
+//!   and residuals.
 //! - Contact law from CoM tracks ([`contact_report`]): per track the measured and simulated CoM
 //!   paths with the optimal Fréchet coupling drawn between them (its normalised distance in the
 //!   title), a stride/speed table per cycle, each free parameter's objective profile with its
@@ -16,38 +17,41 @@ use std::path::Path;
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::report::parts::{chart, finish_fit_report, series, write_svg, H, W};
-use crate::report::{chart_svg, table_svg, Series, SeriesKind, Table};
+use crate::report::{chart_svg, table_svg, SeriesKind, Shape, Table};
 use crate::robots::rolling::bending_fit::BendingFit;
 use crate::robots::rolling::contact_fit::{ContactOutcome, Track};
-use crate::robots::rolling::figures::{BendingFigures, ContactFigures};
+use crate::robots::rolling::figures::{time_arrows, BendingFigures, ContactFigures};
 
-/// Open diamonds of half-size `(dx, dy)` (data units) at each point: one outline each, the
-/// first carrying the legend label. The chart draws every point series as filled dots, and the
-/// points below the knee must stand apart from the cubic's residual points.
-fn diamonds(label: String, color: usize, pts: &[(f64, f64)], dx: f64, dy: f64) -> Vec<Series> {
-    pts.iter()
-        .enumerate()
-        .map(|(i, &(x, y))| {
-            series(
-                if i == 0 { label.clone() } else { String::new() },
-                color,
-                SeriesKind::Polygon {
-                    x: vec![x - dx, x, x + dx, x],
-                    y: vec![y, y + dy, y, y - dy],
-                    filled: false,
-                },
-            )
-        })
-        .collect()
+/// The file name of a dataset path as the experiment wrote it (`../datasets/x.csv` → `x.csv`):
+/// the page's provenance gives the path, a legend needs only the name.
+fn file_name(path: &str) -> String {
+    Path::new(path)
+        .file_name()
+        .map_or(path.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+/// `v` to three significant digits, in scientific notation outside 1e-3..1e4: enough to place
+/// a value on a profile's axis (the page's table has the full precision).
+fn sig3(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !a.is_finite() {
+        format!("{v}")
+    } else if (1e-3..1e4).contains(&a) {
+        let decimals = (2 - a.log10().floor() as i32).max(0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.2e}")
+    }
 }
 
 /// Writes the free-bending report into `dir`.
 ///
 /// The main figure shows the fitted points above the knee as dots, the points at or below it
 /// (exact zeros and creep readings, which bound the knee and are not cubic residuals) as open
-/// diamonds, unloading rows that were not fitted as crosses, the fitted law's inverse, and the
+/// rings, unloading rows that were not fitted as crosses, the fitted law's inverse, and the
 /// knee as a dashed line inside its shaded profile interval. The numbers go in the legend and the
-/// note, not on the plot, so no label covers a point.
+/// note, not on the plot, so no label covers a point. Pressures are in MPa, the unit of the
+/// fitted coefficients in the page's table.
 ///
 /// # Errors
 /// [`crate::Error::Io`] for the files.
@@ -61,7 +65,7 @@ pub fn bending_report(
     let mut figures = Vec::new();
     let mut c = chart(
         "Free bending: curvature against pressure",
-        "pressure [kPa]",
+        "pressure [MPa]",
         "curvature [1/m]",
     );
     let mut resid = chart(
@@ -69,26 +73,22 @@ pub fn bending_report(
         "curvature [1/m]",
         "residual [kPa]",
     );
-    let ((pmin, pmax), kmax) = (fig.pressure, fig.kappa_max);
-    // Diamonds about 1 % of the plot wide, square on screen (the plot is about 0.8 W × 0.7 H).
-    let (xspan, yspan) = ((pmax - pmin).max(1e-9) / 1e3, kmax.max(1e-9));
-    let dx = 0.007 * xspan;
-    let dy = dx * (yspan / xspan) * (0.8 * f64::from(W)) / (0.7 * f64::from(H));
+    let ((pmin, _), kmax) = (fig.pressure, fig.kappa_max);
     let knee_p = cubic.knee.as_ref().map(|k| k.pressure);
     if let (Some(k), Some((lo, hi))) = (
         cubic.knee.as_ref(),
         cubic.knee.as_ref().and_then(|k| k.ci95),
     ) {
         // The band is clipped to the plot; the legend states the interval as the JSON has it.
-        let (lo, hi) = (lo / 1e3, hi / 1e3);
+        let (lo, hi) = (lo / 1e6, hi / 1e6);
         c.series.push(series(
             format!(
-                "knee {:.1} kPa, 95 % profile interval [{lo:.1}, {hi:.1}] kPa",
-                k.pressure / 1e3
+                "knee {:.4} MPa, 95 % profile interval [{lo:.4}, {hi:.4}] MPa",
+                k.pressure / 1e6
             ),
             2,
             SeriesKind::Band {
-                x: vec![lo.max(pmin / 1e3), hi],
+                x: vec![lo.max(pmin / 1e6), hi],
                 lo: vec![0.0; 2],
                 hi: vec![kmax; 2],
             },
@@ -97,13 +97,13 @@ pub fn bending_report(
     if let Some(kp) = knee_p {
         c.series.push(series(
             if cubic.knee.as_ref().is_some_and(|k| k.ci95.is_none()) {
-                format!("knee {:.1} kPa (c0 fixed)", kp / 1e3)
+                format!("knee {:.4} MPa (c0 fixed)", kp / 1e6)
             } else {
                 String::new()
             },
             2,
             SeriesKind::Line {
-                x: vec![kp / 1e3; 2],
+                x: vec![kp / 1e6; 2],
                 y: vec![0.0, kmax],
                 dashed: true,
             },
@@ -121,7 +121,7 @@ pub fn bending_report(
                     .get(i)
                     .and_then(|d| d.synthetic.as_deref())
                     .unwrap_or("measured"),
-                spec.path_as_written
+                file_name(&spec.path_as_written)
             ),
             i,
             SeriesKind::Points {
@@ -143,7 +143,7 @@ pub fn bending_report(
     let (creep_pts, unloading) = (&fig.below, &fig.unloading);
     if !creep_pts.is_empty() {
         let creep = cubic.knee.as_ref().map_or(0.0, |k| k.creep_max);
-        c.series.extend(diamonds(
+        c.series.push(series(
             if creep > 0.0 {
                 format!(
                     "at or below the knee ({} points, creep ≤ {creep:.2} 1/m): bound the knee only",
@@ -157,55 +157,51 @@ pub fn bending_report(
                 )
             },
             1,
-            creep_pts,
-            dx,
-            dy,
+            SeriesKind::Symbols {
+                x: creep_pts.iter().map(|p| p.0).collect(),
+                y: creep_pts.iter().map(|p| p.1).collect(),
+                shape: Shape::Ring,
+            },
         ));
     }
     if !unloading.is_empty() {
         c.series.push(series(
             format!("unloading branch ({} rows, not fitted)", unloading.len()),
-            6,
-            SeriesKind::Segments {
-                pairs: unloading
-                    .iter()
-                    .flat_map(|&(x, y)| {
-                        [
-                            ((x - dx, y - dy), (x + dx, y + dy)),
-                            ((x - dx, y + dy), (x + dx, y - dy)),
-                        ]
-                    })
-                    .collect(),
+            4,
+            SeriesKind::Symbols {
+                x: unloading.iter().map(|p| p.0).collect(),
+                y: unloading.iter().map(|p| p.1).collect(),
+                shape: Shape::Cross,
             },
         ));
     }
     // The inverse of the fitted law: κ = 0 up to c0 (the knee), then f⁻¹(P).
     c.series.push(series(
         match cubic.kappa_rest {
-            Some(r) => format!("fitted law κ = f⁻¹(P); rest curvature {r:.2} 1/m at 0 kPa"),
+            Some(r) => format!("fitted law κ = f⁻¹(P); rest curvature {r:.2} 1/m at zero pressure"),
             None => "fitted law κ = f⁻¹(P)".to_string(),
         },
         7,
         SeriesKind::Line {
-            x: fig.law_pressure.iter().map(|p| p / 1e3).collect(),
+            x: fig.law_pressure.iter().map(|p| p / 1e6).collect(),
             y: fig.law_curvature.clone(),
             dashed: false,
         },
     ));
     let mut note = format!(
-        "f′ ≥ ε enforced on [0, {:.1}] 1/m (minimum slope {:.3} kPa·m at κ = {:.2} 1/m); RMS \
-         residual above the knee {:.2} kPa over {} points. ",
+        "f′ ≥ ε enforced on [0, {:.1}] 1/m (minimum slope {:.5} MPa·m at κ = {:.2} 1/m); RMS \
+         residual above the knee {:.5} MPa over {} points. ",
         cubic.kappa_max,
-        cubic.min_slope.1 / 1e3,
+        cubic.min_slope.1 / 1e6,
         cubic.min_slope.0,
-        cubic.rmse / 1e3,
+        cubic.rmse / 1e6,
         cubic.n_used
     );
     match (&cubic.knee, cubic.kappa_rest) {
         (Some(k), _) => note.push_str(&format!(
-            "Knee c0 = {:.2} kPa ({}): {} point(s) at or below it ({}) bound it and are not \
+            "Knee c0 = {:.4} MPa ({}): {} point(s) at or below it ({}) bound it and are not \
              cubic residuals.",
-            k.pressure / 1e3,
+            k.pressure / 1e6,
             k.method,
             k.points_below,
             if k.creep_max > 0.0 {
@@ -215,12 +211,12 @@ pub fn bending_report(
             }
         )),
         (None, Some(r)) => note.push_str(&format!(
-            "No knee: the actuator is curved at rest (c0 = {:.2} kPa < 0, κ_rest = {r:.2} 1/m).",
-            cubic.c[0] / 1e3
+            "No knee: the actuator is curved at rest (c0 = {:.4} MPa < 0, κ_rest = {r:.2} 1/m).",
+            cubic.c[0] / 1e6
         )),
         (None, None) => note.push_str(&format!(
-            "No point lies below c0 = {:.2} kPa: the threshold is an extrapolation.",
-            cubic.c[0] / 1e3
+            "No point lies below c0 = {:.4} MPa: the threshold is an extrapolation.",
+            cubic.c[0] / 1e6
         )),
     }
     if !fit.loops.is_empty() {
@@ -228,8 +224,10 @@ pub fn bending_report(
             " Hysteresis in {} trial(s): loading branch fitted; width {} at equal curvature.",
             fit.loops.len(),
             fit.width()
+                // The width is in kPa.
                 .map_or("not measurable".to_string(), |w| format!(
-                    "up to {w:.2} kPa"
+                    "up to {:.4} MPa",
+                    w / 1e3
                 ))
         ));
     }
@@ -269,10 +267,11 @@ pub fn contact_report(
         } else {
             format!("{}° slope", tr.slope_deg)
         };
+        let name = file_name(&track.spec.path_as_written);
         let mut c = chart(
             &format!(
-                "{} ({what}): normalised Fréchet distance {:.2} % (diag)",
-                track.spec.path_as_written, tr.frechet_pct
+                "{name} ({what}): normalised Fréchet distance {:.2} % (diag)",
+                tr.frechet_pct
             ),
             "x along the ground [mm]",
             "CoM height y [mm]",
@@ -284,12 +283,14 @@ pub fn contact_report(
                 pairs: cp.segments.clone(),
             },
         ));
+        let (mx, my): (Vec<f64>, Vec<f64>) = track.path.iter().map(|p| (p[0], p[1])).unzip();
+        let (sx, sy): (Vec<f64>, Vec<f64>) = cmp.path.iter().map(|p| (p[0], p[1])).unzip();
         c.series.push(series(
             track.synthetic.as_deref().unwrap_or("measured"),
             0,
             SeriesKind::Points {
-                x: track.path.iter().map(|p| p[0]).collect(),
-                y: track.path.iter().map(|p| p[1]).collect(),
+                x: mx.clone(),
+                y: my.clone(),
                 yerr: None,
             },
         ));
@@ -297,28 +298,69 @@ pub fn contact_report(
             "simulated (fitted)",
             1,
             SeriesKind::Line {
-                x: cmp.path.iter().map(|p| p[0]).collect(),
-                y: cmp.path.iter().map(|p| p[1]).collect(),
+                x: sx.clone(),
+                y: sy.clone(),
+                dashed: false,
+            },
+        ));
+        let width = sx
+            .iter()
+            .chain(&mx)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        c.series.push(series(
+            "direction of time",
+            1,
+            SeriesKind::Arrows {
+                pairs: time_arrows(&sx, &sy, 6, 0.03 * (width.1 - width.0)),
+            },
+        ));
+        // The longest pair is the Fréchet distance: black and thick over the blue and
+        // vermillion paths, ringed at both ends so that a pair of a few pixels still shows.
+        let ((x0, y0), (x1, y1)) = cp.longest;
+        c.series.push(series(
+            format!(
+                "longest coupling pair = Fréchet distance {:.2} mm (t = {:.2} s)",
+                cp.distance, cp.longest_t
+            ),
+            7,
+            SeriesKind::Line {
+                x: vec![x0, x1],
+                y: vec![y0, y1],
                 dashed: false,
             },
         ));
         c.series.push(series(
-            "longest coupling pair",
-            3,
-            SeriesKind::Segments {
-                pairs: vec![cp.longest],
-            },
-        ));
-        let (x, y) = cp.longest.1;
-        c.series.push(series(
             "",
-            3,
-            SeriesKind::Marker {
-                x,
-                y,
-                text: format!("{:.2} mm at t = {:.2} s", cp.distance, cp.longest_t),
+            7,
+            SeriesKind::Symbols {
+                x: vec![x0, x1],
+                y: vec![y0, y1],
+                shape: Shape::Ring,
             },
         ));
+        let end_t = track.t.last().copied().unwrap_or(0.0);
+        for (i, shape, label) in [
+            (0, Shape::Ring, format!("start (t = {:.2} s)", track.t[0])),
+            (
+                mx.len().saturating_sub(1),
+                Shape::Triangle,
+                format!("end (t = {end_t:.2} s)"),
+            ),
+        ] {
+            if let (Some(&x), Some(&y)) = (mx.get(i), my.get(i)) {
+                c.series.push(series(
+                    format!("measured {label}"),
+                    4,
+                    SeriesKind::Symbols {
+                        x: vec![x],
+                        y: vec![y],
+                        shape,
+                    },
+                ));
+            }
+        }
         c.note = Some(format!(
             "{} cycles, {} fps; the simulated x is shifted by {:.2} mm (first-sample alignment, \
              then the offset profiled); y not shifted. Tracker σ {:.2} mm ({}); noise floor of \
@@ -413,10 +455,20 @@ pub fn contact_report(
             .unwrap_or_default();
         let tx = |v: f64| if log { v.log10() } else { v };
         let x: Vec<f64> = prof.values.iter().map(|v| tx(*v)).collect();
-        let label = if log {
-            format!("log₁₀ {} [{unit}]", prof.name)
-        } else {
-            format!("{} [{unit}]", prof.name)
+        // A dimensionless parameter gets no unit (a "[–]" reads as missing).
+        let dimensionless = unit.is_empty() || unit == "–";
+        let label = match (log, dimensionless) {
+            (true, true) => format!("log₁₀ {}", prof.name),
+            (true, false) => format!("log₁₀ {} [{unit}]", prof.name),
+            (false, true) => prof.name.clone(),
+            (false, false) => format!("{} [{unit}]", prof.name),
+        };
+        let with_unit = |v: f64| {
+            if dimensionless {
+                sig3(v)
+            } else {
+                format!("{} {unit}", sig3(v))
+            }
         };
         let ymin = prof
             .objective
@@ -444,8 +496,8 @@ pub fn contact_report(
         c.series.push(series(
             format!(
                 "indifference range [{}, {}] ({:.0} % of the bounds)",
-                crate::report::parts::sig(prof.indifference[0]),
-                crate::report::parts::sig(prof.indifference[1]),
+                sig3(prof.indifference[0]),
+                with_unit(prof.indifference[1]),
                 100.0 * prof.coverage
             ),
             2,
@@ -482,14 +534,19 @@ pub fn contact_report(
                 yerr: None,
             },
         ));
+        // An open ring, so the profile's own point at the fit shows through it.
         if let Some(p) = outcome.result.param(&prof.name) {
             c.series.push(series(
-                "",
+                format!(
+                    "fitted value {} (objective {:.2} %)",
+                    with_unit(p.value),
+                    s.optimum_pct
+                ),
                 7,
-                SeriesKind::Marker {
-                    x: tx(p.value),
-                    y: s.optimum_pct,
-                    text: format!("fit {}", crate::report::parts::sig(p.value)),
+                SeriesKind::Symbols {
+                    x: vec![tx(p.value)],
+                    y: vec![s.optimum_pct],
+                    shape: Shape::Ring,
                 },
             ));
         }
@@ -507,4 +564,16 @@ pub fn contact_report(
         )?;
     }
     finish_fit_report(exp, &outcome.result, &resid, figures, dir)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn three_significant_digits() {
+        assert_eq!(super::sig3(1.0323e-6), "1.03e-6");
+        assert_eq!(super::sig3(0.63221), "0.632");
+        assert_eq!(super::sig3(0.0077453), "0.00775");
+        assert_eq!(super::sig3(1234.5), "1234");
+        assert_eq!(super::sig3(0.0), "0");
+    }
 }

@@ -203,8 +203,16 @@ pub fn optimise(
     let best = found.best;
     let best_prep = Prepared::new(&model, &best.schedule()?, limits.cycles)?;
     let c = contact(&model);
+    // The report draws the steepest schedule on the slope it was optimised for (the
+    // bisection's answer) and the fastest on level ground; only these drawn runs see it, every
+    // reported number comes from the evaluations and sweeps.
+    let track_slope = match goal {
+        Goal::Slope => found.eval.max_slope.unwrap_or(0.0),
+        Goal::Speed => 0.0,
+    };
     let fine = Setup {
         sample_dt: 1.0 / 120.0,
+        slope: track_slope,
         ..Setup::default()
     };
     let ((sweep_best, sweep_paper), (track_best, track_paper)) = rayon::join(
@@ -217,7 +225,19 @@ pub fn optimise(
         || rayon::join(|| best_prep.run(&c, &fine), || paper_prep.run(&c, &fine)),
     );
     let (sweep_best, sweep_paper) = (sweep_best?, sweep_paper?);
-    let tracks = (track_best?, track_paper?);
+    // A run that does not integrate on the slope (the paper schedule need not climb the
+    // optimum's slope) leaves the figures on level ground rather than failing the optimisation.
+    let (tracks, track_slope) = match (track_best, track_paper) {
+        (Ok(a), Ok(b)) => ((a, b), track_slope),
+        (Err(e), _) | (_, Err(e)) if track_slope == 0.0 => return Err(e),
+        _ => {
+            let level = Setup { slope: 0.0, ..fine };
+            (
+                (best_prep.run(&c, &level)?, paper_prep.run(&c, &level)?),
+                0.0,
+            )
+        }
+    };
 
     let mut active = Vec::new();
     let space = limits.space();
@@ -340,6 +360,7 @@ pub fn optimise(
             paper_schedule,
             paper_predicted: paper,
             sweeps: (sweep_best, sweep_paper),
+            track_slope,
             tracks,
             design: found.design,
         },

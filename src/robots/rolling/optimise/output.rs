@@ -96,7 +96,7 @@ pub struct RollingSearch {
     pub goal: Goal,
     /// The best schedule's variables.
     pub best: Vars,
-    /// The shapes at the phase boundaries: optimum, paper schedule.
+    /// The shapes at the phase boundaries along `tracks`: optimum, paper schedule.
     pub snapshots: (Vec<Snapshot>, Vec<Snapshot>),
     /// The pressures over one cycle: optimum, paper schedule.
     pub pressures: (PressureCurve, PressureCurve),
@@ -106,7 +106,11 @@ pub struct RollingSearch {
     pub paper_predicted: Named,
     /// The slope sweeps of the optimum and of the paper schedule.
     pub sweeps: (Vec<SweepPoint>, Vec<SweepPoint>),
-    /// Level runs of the optimum and of the paper schedule, sampled at 120 Hz.
+    /// The slope of the drawn runs (rad): the optimum's steepest slope for [`Goal::Slope`], 0
+    /// (level ground) for [`Goal::Speed`].
+    pub track_slope: f64,
+    /// Runs of the optimum and of the paper schedule on `track_slope`, sampled at 120 Hz (the
+    /// snapshots are placed along them).
     pub tracks: (Trajectory, Trajectory),
     /// The design points with their objective values.
     pub design: Vec<(Vars, f64)>,
