@@ -572,7 +572,7 @@ fn snapshots(shots: &[Snapshot], run: &Trajectory, slope: f64, which: &str) -> R
     };
     let note = format!(
         "Each panel: the shape at that time (blue), its CoM (ring), the CoM's path so far \
-         (vermillion) and the ground (grey), in {frame}. Every panel has the same axes and scale (equal \
+         (vermillion) and the ground (grey); {frame}. Every panel has the same axes and scale (equal \
          aspect), so positions and shapes compare across panels. Pressures of edges 1 \
          (stiffened) and 2 (bent, on the ground at the start)."
     );
@@ -678,11 +678,14 @@ pub fn optimum_report(
             both(p, q, "max_slope", 2),
         ]);
     }
-    rows.push(vec!["slope sweep".into(), slopes]);
+    let sweep_row = vec!["slope sweep".into(), slopes];
+    if search.goal == Goal::Slope {
+        rows.push(sweep_row.clone());
+    }
     rows.push(vec!["level speed".into(), both(p, q, "speed", 2)]);
     rows.push(vec!["level stride".into(), both(p, q, "level_stride", 1)]);
     if search.goal == Goal::Speed {
-        rows.swap(0, 1);
+        rows.push(sweep_row);
     }
     rows.extend(
         [
@@ -701,11 +704,11 @@ pub fn optimum_report(
     rows.push(vec![
         "evaluations".into(),
         format!(
-            "{} ({} failed), {} cycle(s) each",
+            "{} ({} failed), {} each",
             opt.evaluations,
             opt.get_extra("failed_evaluations")
                 .map_or(0, |v| v.as_u64().unwrap_or(0)),
-            search.limits.cycles
+            cycles(search.limits.cycles)
         ),
     ]);
     rows.push(vec!["active limits".into(), opt.active_limits.join(", ")]);
