@@ -14,7 +14,7 @@ use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
 use sorofit::fit::{Block, FitOutcome};
 use sorofit::optimise::Problem;
-use sorofit::report::parts::{self, chart, residual_chart, series, write_svg, H, W};
+use sorofit::report::parts::{self, chart, residual_figures, series, write_svg, H, W};
 use sorofit::report::{chart_svg, heatmap_svg, Heatmap, SeriesKind};
 
 use crate::figures::{BlockFigure, Figures};
@@ -131,17 +131,8 @@ pub fn fit_report(
             _ => {}
         }
     }
-    write_svg(
-        dir,
-        "residuals.svg",
-        &chart_svg(
-            &residual_chart(blocks, &fig.predictions, &outcome.block_sigma),
-            W,
-            H,
-        )?,
-        &mut figures,
-    )?;
-    parts::fit_summary(exp, result, figures).write(dir)
+    let resid = residual_figures(blocks, &fig.predictions, &outcome.block_sigma);
+    parts::finish_fit_report(exp, result, &resid, figures, dir)
 }
 
 /// Writes the report of a crawler drive optimisation into `dir`.

@@ -21,6 +21,9 @@
 //! | `free-bending` | `pressure` (pressure), `curvature` (curvature) | `trial` |
 //! | `speed-sweep` | `frequency`, `speed` (velocity), one of `voltage` / `pressure` | `speed_std` (velocity), `n` (count) |
 //!
+//! [`Dataset::residual_layout`] places a least-squares block's residuals along its file's
+//! independent variable, for the reports' residual figures.
+//!
 //! Columns are matched case-insensitively after trimming; extra columns are allowed and never
 //! parsed. Every error is an [`Error::Csv`] with a 1-based line and field (0 for the whole line).
 
@@ -28,6 +31,7 @@ mod com_track;
 mod commands;
 mod force_span;
 mod free_bending;
+mod residual_layout;
 mod speed_sweep;
 mod table;
 
@@ -39,6 +43,7 @@ pub use com_track::{ComTrack, ComTrial};
 pub use commands::{Channel, Commands, Interpolation};
 pub use force_span::ForceSpan;
 pub use free_bending::FreeBending;
+pub use residual_layout::{ResidualLayout, Sequence};
 pub use speed_sweep::SpeedSweep;
 
 use crate::error::{Error, Result};

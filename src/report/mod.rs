@@ -2,7 +2,9 @@
 //!
 //! Two layers. The generic building blocks are [`chart_svg`] (lines, points, error bars, bands),
 //! [`heatmap_svg`] (speed maps), [`table_svg`] / [`table_html`] and [`index_html`], with shared
-//! pieces (parameter table, residual chart, optimum page) in `parts`. Each robot assembles its
+//! pieces (parameter table, residual figures, optimum page) in `parts`; `residuals` draws every
+//! fit's misfit (residuals against the physical variable, QQ, autocorrelation, or Fréchet
+//! distances against their noise floors). Each robot assembles its
 //! own report from them in its folder (`crate::robots::NAME::report_fit`, `report_optimum`).
 //! Every report folder gets a `summary.json` ([`Summary`]), and [`write_index`] rebuilds
 //! `reports/index.html` from all of them, so `sorofit fit` (one experiment) and `sorofit all`
@@ -30,6 +32,7 @@ mod heatmap;
 mod html;
 pub(crate) mod optimum;
 pub mod parts;
+mod residuals;
 mod summary;
 mod table;
 
@@ -37,6 +40,7 @@ pub use chart::{chart_svg, Axis, Chart, Series, SeriesKind, Shape};
 pub use grid::panel_grid;
 pub use heatmap::{heatmap_svg, Heatmap};
 pub use html::{check_index, index_html, IndexEntry};
+pub use residuals::{frechet_floor, FrechetTrack, Residuals};
 pub use summary::{write_index, PageTable, Summary};
 pub use table::{table_html, table_html_linked, table_svg, Table};
 

@@ -1,8 +1,9 @@
 //! Pieces every model's report is built from: chart and series constructors, the parameter
-//! table, the residual chart, and the index summary of a fit.
+//! table, the residual figures, and the index summary of a fit.
 
 use std::path::Path;
 
+use super::residuals::Residuals;
 use super::{Chart, Series, SeriesKind, Summary, Table};
 use crate::error::Result;
 use crate::experiment::Experiment;
@@ -157,78 +158,63 @@ pub fn optimum_page(
     .write(dir)
 }
 
-/// Normalised residuals `(model − data)/σ` of every block against the data point's index.
-pub fn residual_chart(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &[f64]) -> Chart {
-    let mut c = chart(
-        "Normalised residuals (model − data) / σ",
-        "data point",
-        "residual [σ]",
-    );
-    let mut offset = 0usize;
-    for (bi, (b, pr)) in blocks.iter().zip(pred).enumerate() {
-        let scale = block_sigma.get(bi).copied().unwrap_or(1.0);
-        let r: Vec<f64> = pr
-            .iter()
-            .zip(&b.observed)
-            .zip(&b.point_sigma)
-            .map(|((p, o), s)| (p - o) / (s * scale))
-            .collect();
-        let idx: Vec<f64> = (0..r.len()).map(|i| (offset + i + 1) as f64).collect();
-        offset += r.len();
-        c.series.push(series(
-            format!("{} ({})", b.spec.path_as_written, b.spec.kind),
-            bi,
-            SeriesKind::Points {
-                x: idx,
-                y: r,
-                yerr: None,
-            },
-        ));
-    }
-    c
+/// The residual figures of least-squares `blocks` (predictions `pred`, block noise scales
+/// `block_sigma`): normalised residuals against each dataset's independent variable, their QQ
+/// plot and the tracks' autocorrelation, or the Fréchet distances against their noise floors
+/// ([`Residuals::of_blocks`]).
+pub fn residual_figures(blocks: &[Block], pred: &[Vec<f64>], block_sigma: &[f64]) -> Residuals {
+    Residuals::of_blocks(blocks, pred, block_sigma)
 }
 
-/// The end of every fit report: the residual chart, the parameter table, and the index summary.
+/// The end of every fit report: the residual figures, the parameter table, and the index
+/// summary.
 ///
 /// # Errors
 /// Chart errors; [`crate::Error::Io`].
 pub fn finish_fit_report(
     exp: &Experiment,
     result: &FitResult,
-    residuals: &Chart,
+    residuals: &Residuals,
     mut figures: Vec<String>,
     dir: &Path,
 ) -> Result<()> {
-    write_svg(
-        dir,
-        "residuals.svg",
-        &super::chart_svg(residuals, W, H)?,
-        &mut figures,
-    )?;
-    fit_summary(exp, result, figures).write(dir)
+    residuals.write(dir, &mut figures)?;
+    fit_summary(exp, result, residuals, figures).write(dir)
 }
 
-/// The index entry of a fit: fitted parameters with units and intervals, and the fit's quality.
-pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -> Summary {
+/// The index entry of a fit: fitted parameters with units and intervals (a Fréchet fit's
+/// indifference ranges where it has no confidence interval), and the fit's quality in the
+/// measure that fits its objective ([`Residuals::goodness`]).
+pub fn fit_summary(
+    exp: &Experiment,
+    result: &FitResult,
+    residuals: &Residuals,
+    figures: Vec<String>,
+) -> Summary {
+    let goodness = residuals.goodness(result.rmse);
     let mut rows: Vec<Vec<String>> = result
         .params
         .keys()
         .filter_map(|k| result.param(k).filter(|p| p.vary).map(|p| (k, p)))
         .map(|(k, p)| {
+            let interval = |[a, b]: [f64; 2]| format!("[{}, {}]", sig(a), sig(b));
             vec![
                 k.clone(),
-                format!("{} {}", sig(p.value), p.unit),
-                p.ci95
-                    .map_or("–".into(), |[a, b]| format!("[{}, {}]", sig(a), sig(b))),
+                with_unit(&sig(p.value), &p.unit),
+                match (p.ci95, result.indifference(k)) {
+                    (Some(ci), _) => interval(ci),
+                    (None, Some(iv)) => format!("indifference {}", interval(iv)),
+                    (None, None) => "–".into(),
+                },
             ]
         })
         .collect();
     rows.push(vec![
         "fit".into(),
-        format!(
-            "{} data, RMS normalised residual {:.3}",
-            result.n_data, result.rmse
-        ),
+        match residuals.tracks_only() {
+            Some(k) => format!("{k} tracks, {goodness}"),
+            None => format!("{} data, {goodness}", result.n_data),
+        },
         result.termination.clone(),
     ]);
     let headline = result
@@ -288,7 +274,7 @@ pub fn fit_summary(exp: &Experiment, result: &FitResult, figures: Vec<String>) -
             "not converged".into()
         },
         n: Some(result.n_data),
-        goodness: format!("RMS normalised residual {:.3}", result.rmse),
+        goodness,
         headline,
         tables: vec![page_params(result)],
         provenance,

@@ -10,7 +10,7 @@ use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome};
 use crate::report::parts::{
-    chart, data_word, finish_fit_report, residual_chart, series, write_svg, H, W,
+    chart, data_word, finish_fit_report, residual_figures, series, write_svg, H, W,
 };
 use crate::report::{chart_svg, SeriesKind};
 use crate::robots::inchworm::figures::{BlockCurves, Feet, Figures};
@@ -145,7 +145,7 @@ pub fn fit_report(
             _ => {}
         }
     }
-    let resid = residual_chart(blocks, &fig.predictions, &outcome.block_sigma);
+    let resid = residual_figures(blocks, &fig.predictions, &outcome.block_sigma);
     write_svg(dir, "feet.svg", &feet_chart(&fig.feet)?, &mut figures)?;
     finish_fit_report(exp, result, &resid, figures, dir)
 }

@@ -16,9 +16,9 @@ use std::path::Path;
 use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::report::parts::{chart, finish_fit_report, series, write_svg, H, W};
-use crate::report::{chart_svg, table_svg, Series, SeriesKind, Table};
+use crate::report::{chart_svg, table_svg, FrechetTrack, Residuals, Series, SeriesKind, Table};
 use crate::robots::rolling::bending_fit::BendingFit;
-use crate::robots::rolling::contact_fit::{ContactOutcome, Track};
+use crate::robots::rolling::contact_fit::{ContactOutcome, Track, NOISE_REALISATIONS};
 use crate::robots::rolling::figures::{BendingFigures, ContactFigures};
 
 /// Open diamonds of half-size `(dx, dy)` (data units) at each point: one outline each, the
@@ -64,11 +64,6 @@ pub fn bending_report(
         "pressure [kPa]",
         "curvature [1/m]",
     );
-    let mut resid = chart(
-        "Residuals of the cubic, f(κ) − P, above the knee",
-        "curvature [1/m]",
-        "residual [kPa]",
-    );
     let ((pmin, pmax), kmax) = (fig.pressure, fig.kappa_max);
     // Diamonds about 1 % of the plot wide, square on screen (the plot is about 0.8 W × 0.7 H).
     let (xspan, yspan) = ((pmax - pmin).max(1e-9) / 1e3, kmax.max(1e-9));
@@ -111,7 +106,7 @@ pub fn bending_report(
     }
     for set in &fig.sets {
         let (i, spec) = (set.dataset, &exp.data[set.dataset]);
-        let (above, res) = (&set.above, &set.residuals);
+        let above = &set.above;
         c.series.push(series(
             format!(
                 "{}: {}",
@@ -127,15 +122,6 @@ pub fn bending_report(
             SeriesKind::Points {
                 x: above.iter().map(|p| p.0).collect(),
                 y: above.iter().map(|p| p.1).collect(),
-                yerr: None,
-            },
-        ));
-        resid.series.push(series(
-            spec.path_as_written.clone(),
-            i,
-            SeriesKind::Points {
-                x: res.iter().map(|p| p.0).collect(),
-                y: res.iter().map(|p| p.1).collect(),
                 yerr: None,
             },
         ));
@@ -235,6 +221,13 @@ pub fn bending_report(
     }
     c.note = Some(note);
     write_svg(dir, "free_bending.svg", &chart_svg(&c, W, H)?, &mut figures)?;
+    // The cubic's residuals (kPa) against the applied pressure, σ estimated as the fit does.
+    let sets = fig.sets.iter().map(|s| {
+        let x = s.above.iter().map(|p| p.0).collect();
+        let r = s.residuals.iter().map(|r| r.1).collect();
+        (exp.data[s.dataset].path_as_written.clone(), x, r)
+    });
+    let resid = Residuals::estimated(sets.collect(), "pressure [kPa]", result.cost);
     finish_fit_report(exp, result, &resid, figures, dir)
 }
 
@@ -251,11 +244,6 @@ pub fn contact_report(
     dir: &Path,
 ) -> Result<()> {
     let mut figures = Vec::new();
-    let mut resid = chart(
-        "Fréchet coupling: distance of each measured sample to its coupled simulated sample",
-        "time [s]",
-        "distance [mm]",
-    );
     for (k, (((track, cmp), tr), cp)) in tracks
         .iter()
         .zip(&outcome.comparisons)
@@ -339,15 +327,6 @@ pub fn contact_report(
             &chart_svg(&c, W, H)?,
             &mut figures,
         )?;
-        resid.series.push(series(
-            track.spec.path_as_written.clone(),
-            k,
-            SeriesKind::Points {
-                x: track.t.clone(),
-                y: cp.gap.clone(),
-                yerr: None,
-            },
-        ));
     }
 
     let period = fig.period;
@@ -506,5 +485,16 @@ pub fn contact_report(
             &mut figures,
         )?;
     }
+    let tracks = outcome.tracks.iter().map(|t| FrechetTrack {
+        name: t.path.clone(),
+        distance: t.frechet_pct,
+        floor: t.noise_floor_pct,
+        floor_sd: None,
+    });
+    let how = format!(
+        "noise floor: the fitted simulation against itself plus fresh tracker noise, mean over \
+         {NOISE_REALISATIONS} realisations"
+    );
+    let resid = Residuals::frechet(tracks.collect(), &how);
     finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }

@@ -10,7 +10,7 @@ use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome};
 use crate::report::parts::{
-    chart, data_word, finish_fit_report, residual_chart, series, write_svg, H, W,
+    chart, data_word, finish_fit_report, residual_figures, series, write_svg, H, W,
 };
 use crate::report::{chart_svg, SeriesKind};
 use crate::robots::snake::figures::{BlockFigure, Body, Figures};
@@ -183,7 +183,7 @@ pub fn fit_report(
     if let Some(body) = &fig.body {
         write_svg(dir, "body.svg", &body_chart(body)?, &mut figures)?;
     }
-    let resid = residual_chart(blocks, &fig.predictions, &outcome.block_sigma);
+    let resid = residual_figures(blocks, &fig.predictions, &outcome.block_sigma);
     finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }
 
