@@ -150,8 +150,6 @@ pub struct Coupling {
     pub longest: Segment,
     /// Its measured point's time (s).
     pub longest_t: f64,
-    /// Per measured sample, the distance to its nearest coupled simulated sample (mm).
-    pub gap: Vec<f64>,
 }
 
 /// What the contact-fit report shows beside the outcome.
@@ -194,20 +192,12 @@ pub fn contact(objective: &ContactObjective, outcome: &ContactOutcome) -> Result
                 let (a, b) = (cmp.path[i], track.path[j]);
                 ((a[0], a[1]), (b[0], b[1]))
             };
-            let mut by_sample = vec![f64::NAN; track.path.len()];
-            for p in &pairs {
-                let g = gap(p);
-                if by_sample[p.1].is_nan() || g < by_sample[p.1] {
-                    by_sample[p.1] = g;
-                }
-            }
             Ok(Coupling {
                 distance: d,
                 step,
                 segments: pairs.iter().step_by(step).map(seg).collect(),
                 longest: seg(&longest),
                 longest_t: track.t[longest.1],
-                gap: by_sample,
             })
         })
         .collect::<Result<_>>()?;

@@ -16,7 +16,7 @@ use crate::error::Result;
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome};
 use crate::report::parts::{
-    chart, data_word, finish_fit_report, residual_chart, series, write_svg, H, W,
+    chart, data_word, finish_fit_report, residual_figures, series, write_svg, H, W,
 };
 use crate::report::{
     chart_svg, escape_xml, palette, panel_grid, text_width, Series, SeriesKind, Shape, FONT,
@@ -181,7 +181,7 @@ pub fn fit_report(
     if let Some(body) = &fig.body {
         write_svg(dir, "body.svg", &body_chart(body)?, &mut figures)?;
     }
-    let resid = residual_chart(blocks, &fig.predictions, &outcome.block_sigma);
+    let resid = residual_figures(blocks, &fig.predictions, &outcome.block_sigma);
     finish_fit_report(exp, &outcome.result, &resid, figures, dir)
 }
 
