@@ -5,7 +5,8 @@
 //! Fit: speed against frequency per pressure with the fitted curve and its pointwise 95 % band,
 //! the pull test, normalised residuals and the parameter table, drawn from what the fit stage
 //! computed ([`crate::figures`]). Optimum: the speed map over pressure and frequency and the
-//! answer's table.
+//! answer's table, with speed against frequency through the optimum; the quasi-static ceiling
+//! is a boundary on the map and a shaded range on the slice.
 
 use std::path::Path;
 
@@ -154,14 +155,18 @@ pub fn optimum_report(
     search: &Search,
     dir: &Path,
 ) -> Result<()> {
+    use sorofit::report::{Axis, MapConstraint, MapMarker};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
     let mut figures = Vec::new();
     let (ps, fs, map) = &search.grid;
     let best = &search.best;
-    let hm = Heatmap {
+    let ceiling = opt.quasi_static_max_hz;
+    let limit = format!("frequency ≤ {ceiling:.2} Hz (quasi-static)");
+    let speed = &opt.predicted.speed;
+    let mut hm = Heatmap {
         title: format!(
-            "Steady speed over the search grid at duty {:.2} (blank: not quasi-static)",
-            best.duty
+            "Steady speed over the search grid at duty {:.2}",
+            search.map_duty
         ),
         x_label: "frequency [Hz]".into(),
         y_label: "pressure [kPa]".into(),
@@ -172,15 +177,74 @@ pub fn optimum_report(
             .iter()
             .map(|row| row.iter().map(|s| s * 1e3).collect())
             .collect(),
-        marker: Some((
-            best.frequency,
-            best.pressure / 1e3,
-            format!("optimum {:.2} mm/s", opt.predicted.speed.value),
-        )),
+        // The quasi-static model holds below a third of the natural frequency: the search's
+        // one limit beyond its box, in Hz over it.
+        constraints: vec![MapConstraint {
+            label: limit.clone(),
+            margin: ps
+                .iter()
+                .map(|_| fs.iter().map(|f| f - ceiling).collect())
+                .collect(),
+        }],
+        marker: Some(MapMarker {
+            x: best.frequency,
+            y: best.pressure / 1e3,
+            z: speed.value,
+            text: format!("optimum {:.2} mm/s", speed.value),
+        }),
+        note: None,
     };
+    hm.note = Some(format!(
+        "Ringed cross: the optimum, {:.2} mm/s at {:.3} Hz and {:.2} kPa, refined by \
+         Nelder–Mead from the best grid nodes, so it lies off the grid. {} The map is the \
+         grid's duty {:.2} nearest the optimum's {:.3}.",
+        speed.value,
+        best.frequency,
+        best.pressure / 1e3,
+        hm.marker_note(["Hz", "kPa", "mm/s"], [3, 2, 2]),
+        search.map_duty,
+        best.duty
+    ));
     write_svg(dir, "speed_map.svg", &heatmap_svg(&hm, W, H)?, &mut figures)?;
+
+    let mut c = chart(
+        "Speed against frequency at the optimum's pressure and duty",
+        "frequency [Hz]",
+        "speed [mm/s]",
+    );
+    c.series = vec![
+        series(
+            format!("excluded: frequency > {ceiling:.2} Hz (quasi-static ceiling)"),
+            7,
+            SeriesKind::Span {
+                axis: Axis::X,
+                from: ceiling,
+                to: f64::INFINITY,
+            },
+        ),
+        series(
+            format!("{:.2} kPa, duty {:.3}", best.pressure / 1e3, best.duty),
+            0,
+            SeriesKind::Line {
+                x: search.line.clone(),
+                y: search.at_optimum.iter().map(|v| v * 1e3).collect(),
+                dashed: false,
+            },
+        ),
+        parts::optimum_marker(speed, best.frequency, [2, 2], 1),
+    ];
+    c.note = Some(format!(
+        "The quasi-static ceiling is a third of the body's natural frequency {:.2} Hz.",
+        search.model.natural_frequency()
+    ));
+    write_svg(
+        dir,
+        "speed_at_optimum.svg",
+        &chart_svg(&c, W, H)?,
+        &mut figures,
+    )?;
     let s = &opt.schedule;
-    let v = &opt.predicted.speed;
+    let v = speed;
     let rows = vec![
         vec!["pressure".into(), format!("{:.2} kPa", s.pressure.value)],
         vec!["frequency".into(), format!("{:.3} Hz", s.frequency.value)],
@@ -206,7 +270,13 @@ pub fn optimum_report(
                 search.model.natural_frequency()
             ),
         ],
-        vec!["active limits".into(), opt.active_limits.join(", ")],
+        vec![
+            "active limits".into(),
+            match opt.active_limits.join(", ") {
+                none if none.is_empty() => "none".to_string(),
+                names => names,
+            },
+        ],
         vec!["parameters".into(), opt.params_source.clone()],
     ];
     parts::optimum_page(

@@ -432,9 +432,15 @@ pub struct Search {
     pub model: model::Crawler,
     /// The best drive.
     pub best: Drive,
-    /// Grid pressures (Pa) and frequencies (Hz) and the speed map (m/s, NaN where infeasible)
-    /// at the best duty: `map[ip][if]`.
+    /// Grid pressures (Pa) and frequencies (Hz) and the speed map (m/s, above the quasi-static
+    /// ceiling too) at the grid's duty nearest the best: `map[ip][if]`.
     pub grid: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+    /// The grid's duty of `grid`.
+    pub map_duty: f64,
+    /// Frequencies (Hz) of the line through the optimum: 97 across the frequency range.
+    pub line: Vec<f64>,
+    /// Steady speed (m/s) along `line` at the optimum's pressure and duty.
+    pub at_optimum: Vec<f64>,
 }
 
 /// Finds the fastest drive for `problem` with sorofit's grid-then-Nelder–Mead search.
@@ -517,13 +523,35 @@ pub fn optimise(
         config_sha256: problem.sha256.clone(),
         elapsed_s: start.elapsed().as_secs_f64(),
     };
-    let map = found.slice01();
+    // The map's slice: the grid's duty nearest the best, as `found.slice01` takes it, with the
+    // speed above the ceiling too (the search keeps only allowed values; the report draws the
+    // ceiling as a boundary over them).
+    let [ps, fs, duties] = &found.axes;
+    let map_duty = duties
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - drive.duty).abs().total_cmp(&(b - drive.duty).abs()))
+        .unwrap_or(drive.duty);
+    let speeds = |p: f64, d: f64, fs: &[f64]| -> Result<Vec<f64>> {
+        fs.iter()
+            .map(|&f| Ok(model.steady_speed(&Drive::new(p, f, d)?)))
+            .collect()
+    };
+    let map = ps
+        .iter()
+        .map(|&p| speeds(p, map_duty, fs))
+        .collect::<Result<Vec<_>>>()?;
+    let line = search::linspace(flo, fhi, 97);
+    let at_optimum = speeds(drive.pressure, drive.duty, &line)?;
     Ok((
         out,
         Search {
             model,
             best: drive,
-            grid: (found.axes[0].clone(), found.axes[1].clone(), map),
+            grid: (ps.clone(), fs.clone(), map),
+            map_duty,
+            line,
+            at_optimum,
         },
     ))
 }

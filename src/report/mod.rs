@@ -35,7 +35,7 @@ mod table;
 
 pub use chart::{chart_svg, Axis, Chart, Series, SeriesKind, Shape};
 pub use grid::panel_grid;
-pub use heatmap::{heatmap_svg, Heatmap};
+pub use heatmap::{heatmap_svg, Heatmap, MapConstraint, MapMarker};
 pub use html::{check_index, index_html, IndexEntry};
 pub use summary::{write_index, PageTable, Summary};
 pub use table::{table_html, table_html_linked, table_svg, Table};

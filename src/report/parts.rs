@@ -67,13 +67,14 @@ pub fn sig(v: f64) -> String {
 }
 
 /// The optimum's marker on a speed-against-frequency chart: speed (± its standard error) at the
-/// optimum's frequency, labelled with `decimals` digits of frequency.
+/// optimum's frequency, labelled with `decimals` digits of speed and of frequency.
 pub fn optimum_marker(
     speed: &crate::optimise::Quantity,
     frequency: f64,
-    decimals: usize,
+    decimals: [usize; 2],
     color: usize,
 ) -> Series {
+    let [ds, df] = decimals;
     series(
         "",
         color,
@@ -81,9 +82,11 @@ pub fn optimum_marker(
             x: frequency,
             y: speed.value,
             text: format!(
-                "{:.1}{} mm/s at {frequency:.decimals$} Hz",
+                "{:.ds$}{} mm/s at {frequency:.df$} Hz",
                 speed.value,
-                speed.stderr.map_or(String::new(), |e| format!(" ± {e:.1}")),
+                speed
+                    .stderr
+                    .map_or(String::new(), |e| format!(" ± {e:.ds$}")),
             ),
         },
     )

@@ -121,9 +121,11 @@ pub struct Search {
     pub limits: Limits,
     /// The best drive.
     pub best: Drive,
-    /// Grid voltages (V) and frequencies (Hz) and the speed map (m/s, NaN where infeasible) at the
-    /// best duty: `map[iv][if]`.
+    /// Grid voltages (V) and frequencies (Hz) and the speed map (m/s, over the power cap too) at
+    /// the grid's duty nearest the best: `map[iv][if]`.
     pub grid: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+    /// The grid's duty of `grid`.
+    pub map_duty: f64,
     /// Frequencies (Hz) of the line through the optimum: 81 across the frequency range.
     pub line: Vec<f64>,
     /// Steady speed (mm/s) along `line` at the optimum's voltage and duty.
@@ -237,11 +239,24 @@ pub fn optimise(problem: &Problem, progress: &(dyn Fn(u64) + Sync)) -> Result<(O
     } else {
         None
     };
-    let grid = (
-        found.axes[0].clone(),
-        found.axes[1].clone(),
-        found.slice01(),
-    );
+    // The map's slice: the grid's duty nearest the best, as `found.slice01` takes it, with the
+    // speed over the power cap too (the search keeps only allowed values; the report draws the
+    // cap as a boundary over them).
+    let [vs, fs, duties] = &found.axes;
+    let map_duty = duties
+        .iter()
+        .copied()
+        .min_by(|a, b| (a - drive.duty).abs().total_cmp(&(b - drive.duty).abs()))
+        .unwrap_or(drive.duty);
+    let map = vs
+        .par_iter()
+        .map(|&v| {
+            fs.iter()
+                .map(|&f| model.steady_speed(&Drive::new(v, f, map_duty)?))
+                .collect::<Result<Vec<f64>>>()
+        })
+        .collect::<Result<Vec<Vec<f64>>>>()?;
+    let grid = (vs.clone(), fs.clone(), map);
     Ok((
         out,
         Search {
@@ -249,6 +264,7 @@ pub fn optimise(problem: &Problem, progress: &(dyn Fn(u64) + Sync)) -> Result<(O
             limits,
             best: drive,
             grid,
+            map_duty,
             line,
             at_optimum,
             at_supply_limit,

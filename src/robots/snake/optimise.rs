@@ -9,6 +9,9 @@
 //! each of 5 phase lags, in parallel); the speed's standard error comes from the fit's covariance
 //! ([`crate::fit::propagate`]).
 
+use std::collections::HashMap;
+use std::sync::Mutex;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -114,13 +117,20 @@ pub struct SnakeSearch {
     pub limits: Limits,
     /// The best gait.
     pub best: Gait,
-    /// Frequencies (Hz), pressures (Pa), speeds (m/s, NaN where the heading drifts too far) at
-    /// the best phase lag: `map[if][ip]`.
+    /// Frequencies (Hz), pressures (Pa), speeds (m/s, also where the heading drifts too far;
+    /// NaN where not evaluated) at the grid's phase lag nearest the best: `map[if][ip]`.
     pub map: (Vec<f64>, Vec<f64>, Vec<Vec<f64>>),
+    /// The heading drift (rad) at the same nodes, `drift[if][ip]`: the constraint the report
+    /// draws as a boundary.
+    pub drift: Vec<Vec<f64>>,
+    /// The grid's phase lag (rad) of `map`.
+    pub map_lag: f64,
     /// Frequencies (Hz) of the line through the optimum: 31 across the frequency range.
     pub line: Vec<f64>,
     /// Mean speed (mm/s) along `line` at the optimum's pressure and phase lag.
     pub at_optimum: Vec<f64>,
+    /// Heading drift (rad) along `line`.
+    pub line_drift: Vec<f64>,
     /// The best gait's body over its first 12 s, every 3 s, as the fit report draws it.
     pub body: crate::robots::snake::figures::Body,
 }
@@ -145,8 +155,14 @@ pub fn optimise(
         let drift = r.heading.last().copied().unwrap_or(0.0).abs();
         Ok((r.mean_speed, drift))
     };
+    // Every evaluation's speed and drift by point: the search keeps only allowed values, the
+    // report draws the excluded nodes' speeds and the drift's boundary too.
+    let seen = Mutex::new(HashMap::new());
     let objective = |x: &Point| -> Result<(f64, f64)> {
         let (v, drift) = run(x)?;
+        if let Ok(mut seen) = seen.lock() {
+            seen.insert(bits(x.values()), (v, drift));
+        }
         Ok((v, (drift - limits.heading_drift_max).max(0.0)))
     };
     let found =
@@ -201,28 +217,56 @@ pub fn optimise(
     let line: Vec<f64> = (0..=30)
         .map(|i| flo + (fhi - flo) * f64::from(i) / 30.0)
         .collect();
-    let at_optimum = line
+    let (at_optimum, line_drift): (Vec<f64>, Vec<f64>) = line
         .par_iter()
         .map(|f| {
-            model
-                .mean_speed(
-                    Gait::new(best.pressure, *f, best.phase_lag)?,
-                    limits.duration,
-                )
-                .map(|v| v * 1e3)
+            let x = space.point(vec![*f, best.pressure, best.phase_lag]);
+            run(&x).map(|(v, drift)| (v * 1e3, drift))
         })
-        .collect::<Result<Vec<f64>>>()?;
+        .collect::<Result<Vec<(f64, f64)>>>()?
+        .into_iter()
+        .unzip();
     let body = crate::robots::snake::figures::body(&model, &best)?;
-    let map = found.slice01();
+    // The map's slice: the grid's phase lag nearest the best, as `found.slice01` takes it.
+    let [fs, ps, lags] = &found.axes;
+    let map_lag = lags
+        .iter()
+        .copied()
+        .min_by(|a, b| {
+            (a - best.phase_lag)
+                .abs()
+                .total_cmp(&(b - best.phase_lag).abs())
+        })
+        .unwrap_or(best.phase_lag);
+    let seen = seen.into_inner().unwrap_or_default();
+    let at = |f: f64, p: f64| seen.get(&bits(&[f, p, map_lag])).copied();
+    let nodes = |pick: fn((f64, f64)) -> f64| -> Vec<Vec<f64>> {
+        fs.iter()
+            .map(|&f| {
+                ps.iter()
+                    .map(|&p| at(f, p).map_or(f64::NAN, pick))
+                    .collect()
+            })
+            .collect()
+    };
     Ok((
         out,
         SnakeSearch {
             limits,
             best,
-            map: (found.axes[0].clone(), found.axes[1].clone(), map),
+            map: (fs.clone(), ps.clone(), nodes(|(v, _)| v)),
+            drift: nodes(|(_, d)| d),
+            map_lag,
             line,
             at_optimum,
+            line_drift,
             body,
         },
     ))
+}
+
+/// A point's coordinates as bits: the key of an evaluation (grid nodes are the same `f64`s
+/// whenever they are built from the same axes).
+fn bits(x: &[f64]) -> Vec<u64> {
+    x.iter().map(|v| v.to_bits()).collect()
 }

@@ -7,8 +7,9 @@ use std::path::Path;
 use super::report_fit::body_chart;
 use crate::error::Result;
 use crate::optimise::{OptResult, Problem};
-use crate::report::optimum::{grid_optimum_report, SpeedLine, SpeedMap};
+use crate::report::optimum::{excluded_ranges, grid_optimum_report, SpeedLine, SpeedMap};
 use crate::report::parts::{series, write_svg};
+use crate::report::MapConstraint;
 use crate::report::SeriesKind;
 use crate::robots::snake::model::PSI;
 use crate::robots::snake::optimise::SnakeSearch;
@@ -27,26 +28,47 @@ pub fn optimum_report(
 ) -> Result<()> {
     let (fs, ps, map) = &search.map;
     let best = &search.best;
+    let limit = search.limits.heading_drift_max;
+    let drift_label = format!("heading drift ≤ {limit:.2} rad");
     // map[if][ip] → heatmap z[iy = pressure][ix = frequency].
-    let z: Vec<Vec<f64>> = (0..ps.len())
-        .map(|ip| (0..fs.len()).map(|jf| map[jf][ip] * 1e3).collect())
-        .collect();
+    let by_pressure = |m: &[Vec<f64>], scale: f64, offset: f64| -> Vec<Vec<f64>> {
+        (0..ps.len())
+            .map(|ip| (0..fs.len()).map(|jf| m[jf][ip] * scale - offset).collect())
+            .collect()
+    };
     let speed_map = SpeedMap {
         title: format!(
-            "Mean CoM speed over {} s at phase lag {:.2} rad (grey: heading drifts over {:.2} rad)",
-            search.limits.duration, best.phase_lag, search.limits.heading_drift_max
+            "Mean CoM speed over {} s at phase lag {:.3} rad",
+            search.limits.duration, search.map_lag
         ),
         y_label: "pressure [psi]",
+        y_unit: "psi",
         frequencies: fs.clone(),
         y: ps.iter().map(|p| p / PSI).collect(),
-        z,
+        z: by_pressure(map, 1e3, 0.0),
+        constraints: vec![MapConstraint {
+            label: drift_label.clone(),
+            margin: by_pressure(&search.drift, 1.0, limit),
+        }],
         optimum_y: best.pressure / PSI,
+        slice: format!(
+            "The map is the grid's phase lag {:.3} rad nearest the optimum's {:.3} rad.{}",
+            search.map_lag,
+            best.phase_lag,
+            opt.predicted
+                .get("heading_drift")
+                .map_or(String::new(), |d| format!(
+                    " The optimum's heading drift is {:.3} rad against the limit {limit:.2} rad.",
+                    d.value
+                ))
+        ),
     };
+    let margin: Vec<f64> = search.line_drift.iter().map(|d| d - limit).collect();
     let line = SpeedLine {
         title: "Speed against frequency through the optimum",
         curves: vec![series(
             format!(
-                "{:.2} psi, lag {:.2} rad",
+                "{:.2} psi, lag {:.3} rad",
                 best.pressure / PSI,
                 best.phase_lag
             ),
@@ -56,6 +78,10 @@ pub fn optimum_report(
                 y: search.at_optimum.clone(),
                 dashed: false,
             },
+        )],
+        excluded: vec![(
+            format!("excluded: heading drift > {limit:.2} rad"),
+            excluded_ranges(&search.line, &margin),
         )],
         note: None,
         decimals: 3,
