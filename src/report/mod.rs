@@ -39,7 +39,7 @@ mod table;
 
 pub use chart::{chart_svg, Axis, Chart, Series, SeriesKind, Shape};
 pub use grid::panel_grid;
-pub use heatmap::{heatmap_svg, Heatmap};
+pub use heatmap::{heatmap_svg, Heatmap, MapConstraint, MapMarker};
 pub use html::{check_index, index_html, IndexEntry};
 pub use residuals::{frechet_floor, FrechetTrack, Residuals};
 pub use summary::{write_index, PageTable, Summary};
