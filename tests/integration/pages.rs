@@ -1,8 +1,11 @@
 //! The shipped report pages (`reports/`, `examples/crawler/reports/`): every page's body is
 //! well-formed, every link and image it holds resolves to a file, and every SVG parses with a
-//! viewBox.
+//! viewBox and stays under 200 KB.
 
 use std::path::{Path, PathBuf};
+
+/// The largest SVG a report may ship.
+const MAX_SVG_BYTES: usize = 200_000;
 
 /// `%XX` escapes of a relative URL decoded.
 fn decoded(url: &str) -> String {
@@ -74,6 +77,14 @@ fn every_shipped_page_link_and_figure_resolves() {
                 doc.root_element().attribute("viewBox").is_some(),
                 "{}: no viewBox",
                 svg.display()
+            );
+            // A figure a browser and a mail attachment can carry: dense data are decimated.
+            assert!(
+                text.len() < MAX_SVG_BYTES,
+                "{}: {} KB, more than {} KB",
+                svg.display(),
+                text.len() / 1000,
+                MAX_SVG_BYTES / 1000
             );
         }
     }
