@@ -226,7 +226,10 @@ pub fn fit_summary(
         .keys()
         .filter_map(|k| result.param(k).filter(|p| p.vary).map(|p| (k, p)))
         .take(3)
-        .map(|(k, p)| format!("{k} {}", with_unit(&rounded(p.value, p.stderr), &p.unit)))
+        .map(|(k, p)| {
+            let shown = rounded(p.value, error_scale(result, k, &p));
+            format!("{k} {}", with_unit(&shown, &p.unit))
+        })
         .collect::<Vec<_>>()
         .join(", ");
     let p = &result.provenance;
@@ -327,6 +330,14 @@ fn with_unit(value: &str, unit: &str) -> String {
     }
 }
 
+/// The error a value of parameter `k` is rounded to: its standard error, or without one an
+/// indifference range's quarter width (a 95 % range spans about four of them), so a Fréchet
+/// fit's digits match what it can support.
+fn error_scale(result: &FitResult, k: &str, p: &crate::fit::ParamResult) -> Option<f64> {
+    p.stderr
+        .or(result.indifference(k).map(|[a, b]| (b - a) / 4.0))
+}
+
 /// `v` with at most six significant digits and no trailing zeros, for values that have no error
 /// to round to (π/2 reads 1.5708).
 fn plain(v: f64) -> String {
@@ -379,11 +390,7 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
             fixed.push((k.clone(), p.value, p.unit.clone(), shown));
             continue;
         }
-        // Without a standard error, an indifference range's quarter width stands in for one
-        // (a 95 % range spans about four of them), so its digits match what it can support.
-        let scale = p
-            .stderr
-            .or(result.indifference(k).map(|[a, b]| (b - a) / 4.0));
+        let scale = error_scale(result, k, &p);
         let r = |x: f64| rounded(x, scale);
         let interval = |[a, b]: [f64; 2]| format!("[{}, {}]", r(a), r(b));
         // A cost-based (Fréchet) fit has no covariance: its interval is the indifference range.
