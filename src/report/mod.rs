@@ -26,6 +26,7 @@
 //! - Tables and the index are plain string building: a table is a grid of escaped text, which no
 //!   crate makes simpler than a loop.
 
+mod basic;
 mod chart;
 mod grid;
 mod heatmap;

@@ -25,7 +25,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use statrs::distribution::{ContinuousCDF, Normal as StdNormal};
 
-use super::parts::{chart, series, write_svg};
+use super::basic::{chart, series, write_svg};
 use super::{chart_svg, panel_grid, text_width, Axis, Chart, SeriesKind, Shape};
 use crate::data::Data;
 use crate::error::Result;
