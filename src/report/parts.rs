@@ -326,7 +326,12 @@ fn rounded(v: f64, stderr: Option<f64>) -> String {
     match stderr {
         Some(e) if e > 0.0 && e.is_finite() && v.is_finite() => {
             let decimals = (1.0 - e.log10().floor()).max(0.0) as usize;
-            if decimals > 12 || v.abs() >= 1e9 {
+            if v != 0.0 && v.abs() < 1e-3 && e < 1e-3 {
+                // Small values in scientific notation (0.000001 would hide 1.03e-6's digits),
+                // with as many digits as the error supports and at least one.
+                let digits = (v.abs().log10().floor() - e.log10().floor() + 1.0).max(0.0) as usize;
+                format!("{v:.digits$e}")
+            } else if decimals > 12 || v.abs() >= 1e9 {
                 sig(v)
             } else {
                 format!("{v:.decimals$}")
@@ -438,6 +443,10 @@ mod tests {
         assert_eq!(super::rounded(1.09843, Some(7.1075e-3)), "1.0984");
         assert_eq!(super::rounded(1234.5, Some(25.0)), "1234");
         assert_eq!(super::rounded(1.0234e-3, Some(1.0234e-3)), "0.0010");
+        // Small values keep their digits: scientific, to the error's precision.
+        assert_eq!(super::rounded(1.0323e-6, Some(2.5e-5)), "1e-6");
+        assert_eq!(super::rounded(1.0e-4, Some(2.5e-5)), "1.00e-4");
+        assert_eq!(super::rounded(5.37e-6, Some(2.1e-7)), "5.37e-6");
         // Without an error, five significant digits.
         assert_eq!(super::rounded(35.0, None), "35.000");
         assert_eq!(super::with_unit("0.6", "–"), "0.6");
