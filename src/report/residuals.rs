@@ -768,27 +768,14 @@ fn pooled_acf(runs: &[&[f64]], lags: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Tracker noise σ of a track (its units): 1.4826·median|Δ²| / √6 over x and y (second
-/// differences of white noise have variance 6σ²; the median ignores where the robot
-/// accelerates).
-fn tracker_sigma(x: &[f64], y: &[f64]) -> Option<f64> {
-    let mut d: Vec<f64> = [x, y]
-        .iter()
-        .flat_map(|v| v.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).abs()))
-        .collect();
-    d.sort_by(f64::total_cmp);
-    let s = 1.4826 * d.get(d.len() / 2)? / 6f64.sqrt();
-    (s.is_finite() && s > 0.0).then_some(s)
-}
-
 /// The noise floor of a measured track `(x, y)` for its normalised Fréchet distance (a
 /// fraction of its bounding-box diagonal): mean and standard deviation, over
 /// [`FLOOR_REALISATIONS`] seeded realisations, of the distance between the track and itself
-/// plus fresh Gaussian noise of its tracker σ ([`tracker_sigma`]). It needs no model: the
+/// plus fresh Gaussian noise of its tracker σ ([`crate::metrics::noise_sigma`]). It needs no model: the
 /// distance a perfect model would leave is that of one realisation of the noise. `None` when σ
 /// cannot be estimated.
 pub fn frechet_floor(x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
-    let sigma = tracker_sigma(x, y)?;
+    let sigma = Some(crate::metrics::noise_sigma(x, y)).filter(|s| s.is_finite() && *s > 0.0)?;
     let normal = Normal::new(0.0, sigma).ok()?;
     let mut rng = StdRng::seed_from_u64(FLOOR_SEED);
     let measured: Vec<[f64; 2]> = x.iter().zip(y).map(|(a, b)| [*a, *b]).collect();

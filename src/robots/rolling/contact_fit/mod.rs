@@ -65,9 +65,7 @@ mod outcome;
 mod profiles;
 mod search;
 
-pub use objective::{
-    aligned_distance, diagonal, noise_sigma, Axis, Comparison, ContactObjective, Track,
-};
+pub use objective::{aligned_distance, diagonal, Axis, Comparison, ContactObjective, Track};
 pub use outcome::{ContactOutcome, ObjectiveSummary, TrackResult};
 pub use profiles::Profile;
 pub use search::fit;

@@ -12,7 +12,7 @@ use crate::data::{Data, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::{DataSpec, Experiment};
 use crate::fit::{load_datasets, SigmaSource};
-use crate::metrics::{normalised_frechet, Normalise, Point};
+use crate::metrics::{noise_sigma, normalised_frechet, Normalise, Point};
 use crate::params::ParamSet;
 use crate::robots::rolling::model::dynamics::Contact;
 use crate::robots::rolling::model::schedule::Schedule;
@@ -154,19 +154,6 @@ fn track_settings(
         ));
     }
     Ok((slope.to_radians(), cycles))
-}
-
-/// Tracker noise σ (m) estimated from a track: 1.4826·median|Δ²| / √6 over x and y.
-pub fn noise_sigma(x: &[f64], y: &[f64]) -> f64 {
-    let mut d: Vec<f64> = [x, y]
-        .iter()
-        .flat_map(|v| v.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).abs()))
-        .collect();
-    if d.is_empty() {
-        return f64::NAN;
-    }
-    d.sort_by(f64::total_cmp);
-    1.4826 * d[d.len() / 2] / 6f64.sqrt()
 }
 
 /// Golden-section minimum of a unimodal-ish `f` on `[a, b]` with `iters` steps: (x, f(x)).
