@@ -57,15 +57,22 @@ pub struct DataSpec {
     /// `pressure` and `frequency`, the rolling robot's `slope`), checked by the model's objective
     /// through [`DataSpec::check_keys`], so a typo is still an error that names the key.
     pub extra: Vec<(String, f64)>,
+    /// A dataset held in memory that stands in for the file: a synthetic replicate drawn from a
+    /// fit (`sorofit validate`), refitted with everything else of the experiment unchanged.
+    pub replicate: Option<std::sync::Arc<Dataset>>,
 }
 
 impl DataSpec {
-    /// Loads the dataset, naming this entry of `experiment` in any error
-    /// (`fits/x.toml: data[2].path: datasets/x.csv:12:3: …`), so a bad cell points at both files.
+    /// Loads the dataset (or returns its in-memory [`DataSpec::replicate`]), naming this entry of
+    /// `experiment` in any error (`fits/x.toml: data[2].path: datasets/x.csv:12:3: …`), so a bad
+    /// cell points at both files.
     ///
     /// # Errors
     /// The errors of [`data::load`], wrapped in [`Error::Config`] with the key `data[i].path`.
     pub fn load(&self, experiment: &Path) -> Result<Dataset> {
+        if let Some(d) = &self.replicate {
+            return Ok(Dataset::clone(d));
+        }
         data::load(&self.path, self.kind, &Experiment::load_options(self)).map_err(|e| {
             cfg(
                 experiment,
@@ -158,6 +165,10 @@ pub struct FitSettings {
     /// Scan points of the profile that searches and bounds a parameter the residuals are locally
     /// flat in (a zero Jacobian column, as the inchworm's static friction ratio is).
     pub profile_points: usize,
+    /// `profiles = "all"`: profile every free smooth parameter, not only those whose
+    /// linearised interval is suspect (confounded, rough, or carrying a gating parameter's
+    /// uncertainty), and report the profile as its 95 % interval.
+    pub profile_all: bool,
 }
 
 impl Default for FitSettings {
@@ -165,6 +176,7 @@ impl Default for FitSettings {
         FitSettings {
             max_evals: 2000,
             profile_points: 21,
+            profile_all: false,
             starts: None,
             objective: TrackObjective::LeastSquares,
         }
@@ -341,8 +353,27 @@ impl Experiment {
                 path,
                 "fit.",
                 f,
-                &["max_evals", "profile_points", "starts", "objective"],
+                &[
+                    "max_evals",
+                    "profile_points",
+                    "starts",
+                    "objective",
+                    "profiles",
+                ],
             )?;
+            if let Some(v) = f.get("profiles") {
+                fit.profile_all = match string(path, "fit.profiles", v)? {
+                    "all" => true,
+                    "auto" => false,
+                    other => {
+                        return Err(cfg(
+                            path,
+                            "fit.profiles",
+                            format!("`{other}`: expected \"all\" or \"auto\""),
+                        ))
+                    }
+                };
+            }
             if let Some(v) = f.get("objective") {
                 fit.objective = match string(path, "fit.objective", v)? {
                     "lsq" => TrackObjective::LeastSquares,
@@ -457,6 +488,7 @@ fn data_spec(path: &Path, base: &Path, i: usize, item: &toml::Value) -> Result<D
         sigma,
         index: i,
         extra,
+        replicate: None,
     })
 }
 

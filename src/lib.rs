@@ -73,5 +73,6 @@ pub mod robots;
 pub mod sim;
 pub mod synth;
 pub mod units;
+pub mod validate;
 
 pub use error::{Error, Result};

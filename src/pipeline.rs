@@ -96,6 +96,42 @@ pub fn fit_file(
     })
 }
 
+/// Where a validation wrote its outputs, and what it found.
+#[derive(Debug, Clone)]
+pub struct ValidateRun {
+    /// The coverages (also in `json`).
+    pub validation: crate::validate::Validation,
+    /// The validation JSON.
+    pub json: PathBuf,
+    /// The report folder.
+    pub report: PathBuf,
+}
+
+/// Validates the intervals of one experiment file's fit with `replicates` synthetic replicates
+/// seeded by `seed` ([`crate::validate`]), and writes its JSON (default
+/// `NAME_validation.json` beside the experiment) and report (default `root/NAME_validation`).
+///
+/// # Errors
+/// As [`fit_file`], and [`crate::validate::validate`]'s.
+pub fn validate_file(
+    path: &Path,
+    robots: &Registry,
+    outputs: Outputs,
+    (replicates, seed): (usize, u64),
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<ValidateRun> {
+    let (exp, robot) = robots.read_experiment(path)?;
+    let (json, report) = outputs.resolve(path, &format!("{}_validation", exp.name))?;
+    let validation = crate::validate::validate(&exp, robot, replicates, seed, progress)?;
+    write_json(&validation, &json)?;
+    report::validation::write(&validation, &report)?;
+    Ok(ValidateRun {
+        validation,
+        json,
+        report,
+    })
+}
+
 /// Where an optimisation wrote its outputs, and a one-line summary of its answer.
 #[derive(Debug, Clone)]
 pub struct OptRun {

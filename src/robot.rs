@@ -201,6 +201,17 @@ pub trait Fitted {
     /// # Errors
     /// Output errors.
     fn report(&self, dir: &Path) -> Result<()>;
+    /// One synthetic replicate of every dataset, in experiment order, drawn from the fitted
+    /// model with the fitted noise (`sorofit validate` refits them); `seed` fixes the draw.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the fit's route cannot draw replicates (the default).
+    fn replicate(&self, _seed: u64) -> Result<Vec<crate::data::Dataset>> {
+        Err(Error::Invalid(format!(
+            "a `{}` fit cannot draw replicates of its data yet, so it cannot be validated",
+            self.result().model
+        )))
+    }
 }
 
 /// A file an optimisation writes beside its JSON: its name and its contents.
@@ -450,16 +461,17 @@ impl Registry {
 }
 
 /// The weighted least-squares route ([`crate::fit::run`]) for a robot whose objective is
-/// residuals: fits `objective` to `exp`, then computes with `figures` everything its report
-/// shows that the model gives (curves, bands, predictions, simulations), and keeps it for
-/// `draw`. A robot with a [`crate::fit::Objective`] returns this from [`Robot::fit`].
+/// residuals: fits `objective` to `exp`; its report computes with `figures` everything it shows
+/// that the model gives (curves, bands, predictions, simulations) and hands that to `draw`. A
+/// robot with a [`crate::fit::Objective`] returns this from [`Robot::fit`].
 ///
 /// `draw` is handed the objective's data blocks (the measured points) and the figures, not the
-/// objective, so a report only draws: whatever it shows of the model was computed here, right
-/// after the fit.
+/// objective, so a report only draws. The figures are computed when the report is asked for,
+/// not with the fit, so the refits of `sorofit validate` do not pay for simulations no one
+/// draws.
 ///
 /// # Errors
-/// The fit's errors, and those of `figures`.
+/// The fit's errors.
 pub fn least_squares<'a, O: Objective + 'a, F: 'a>(
     exp: &'a Experiment,
     objective: O,
@@ -468,7 +480,6 @@ pub fn least_squares<'a, O: Objective + 'a, F: 'a>(
     draw: fn(&Experiment, &[Block], &FitOutcome, &F, &Path) -> Result<()>,
 ) -> Result<Box<dyn Fitted + 'a>> {
     let outcome = crate::fit::run(exp, &objective, progress)?;
-    let figures = figures(&objective, &outcome)?;
     Ok(Box::new(LeastSquares {
         exp,
         objective,
@@ -483,7 +494,7 @@ struct LeastSquares<'a, O, F> {
     exp: &'a Experiment,
     objective: O,
     outcome: FitOutcome,
-    figures: F,
+    figures: fn(&O, &FitOutcome) -> Result<F>,
     draw: fn(&Experiment, &[Block], &FitOutcome, &F, &Path) -> Result<()>,
 }
 
@@ -495,13 +506,19 @@ impl<O: Objective, F> Fitted for LeastSquares<'_, O, F> {
         serde_json::to_value(&self.outcome.result).map_err(|e| Error::Invalid(e.to_string()))
     }
     fn report(&self, dir: &Path) -> Result<()> {
+        let figures = (self.figures)(&self.objective, &self.outcome)?;
         (self.draw)(
             self.exp,
             self.objective.blocks(),
             &self.outcome,
-            &self.figures,
+            &figures,
             dir,
         )
+    }
+    fn replicate(&self, seed: u64) -> Result<Vec<crate::data::Dataset>> {
+        use rand::SeedableRng;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        crate::fit::replicate(&self.objective, &self.outcome, &mut rng)
     }
 }
 

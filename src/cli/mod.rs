@@ -103,6 +103,27 @@ pub enum Command {
         #[arg(long)]
         report: Option<PathBuf>,
     },
+    /// Check a fit's intervals: refit N synthetic replicates drawn from the fitted model and
+    /// report how often each interval method holds the value the replicates were drawn from.
+    ///
+    /// Writes NAME_validation.json beside the TOML (or --out) and reports/NAME_validation/ (or
+    /// --report). Exit 1 when a reported 95 % interval under-covers.
+    Validate {
+        /// The experiment TOML.
+        experiment: PathBuf,
+        /// Replicates to draw and refit (200 gives each coverage to about ±3 %).
+        #[arg(long)]
+        replicates: usize,
+        /// Seed of the replicates' noise (replicate r's seed is derived from it).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output JSON (default: NAME_validation.json beside the TOML); its folder must exist.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Report folder (default: reports/NAME_validation; created if missing).
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
     /// Simulate a model and write its trajectory as CSV.
     Simulate(SimulateArgs),
     /// Optimise actuation for a problem file: writes NAME.json beside the TOML (or --out) and
@@ -348,6 +369,49 @@ pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<Exi
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(1)
+            })
+        }
+        Command::Validate {
+            experiment,
+            replicates,
+            seed,
+            out,
+            report,
+        } => {
+            let pb = bar(
+                quiet,
+                replicates as u64,
+                &format!("validating {}", experiment.display()),
+            );
+            let outputs = pipeline::Outputs {
+                json: out.as_deref(),
+                report: report.as_deref(),
+                root: Path::new("reports"),
+            };
+            let run =
+                pipeline::validate_file(&experiment, robots, outputs, (replicates, seed), &|n| {
+                    pb.set_position(n as u64)
+                })?;
+            pb.finish_and_clear();
+            report::write_index(pipeline::index_folder(&run.report))?;
+            let v = &run.validation;
+            say!(
+                "{} ({}): {} replicates, seed {}; {} failed, {} did not converge",
+                v.name,
+                v.model,
+                v.replicates,
+                v.seed,
+                v.failed,
+                v.not_converged
+            );
+            for line in v.verdicts.values().filter_map(|l| l.as_str()) {
+                say!("  {line}");
+            }
+            say!("wrote {} and {}/", run.json.display(), run.report.display());
+            Ok(if v.under_covers() {
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
             })
         }
         Command::Simulate(args) => simulate::simulate(&args, robots, flags, quiet),

@@ -31,6 +31,7 @@ mod com_track;
 mod commands;
 mod force_span;
 mod free_bending;
+mod replicate;
 mod residual_layout;
 mod speed_sweep;
 mod table;

@@ -15,8 +15,8 @@ use super::solve::Solved;
 use super::uncertainty::Uncertainty;
 use super::weighted::unweighted;
 use super::{
-    Block, BlockResult, DatasetProvenance, FitResult, NamedMatrix, ParamResult, ProfileInterval,
-    Provenance,
+    Block, BlockResult, DatasetProvenance, FitResult, IntervalMethod, NamedMatrix, ParamResult,
+    ProfileInterval, Provenance,
 };
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
@@ -26,9 +26,13 @@ use crate::params::ParamSet;
 pub(super) struct Intervals {
     /// Standard error (linearised), where the covariance has one.
     pub(super) stderr: Vec<Option<f64>>,
-    /// 95 % interval: the linearised one, or a gating parameter's from its profile scan.
+    /// The reported 95 % interval, by the method in `method`.
     pub(super) ci95: Vec<Option<(f64, f64)>>,
-    /// Profile-likelihood interval of a confounded parameter.
+    /// The linearised (covariance) 95 % interval.
+    pub(super) covariance: Vec<Option<(f64, f64)>>,
+    /// The method behind `ci95`.
+    pub(super) method: Vec<Option<IntervalMethod>>,
+    /// Profile-likelihood interval, where the fit profiled the parameter.
     pub(super) profile: Vec<Option<ProfileInterval>>,
 }
 
@@ -61,6 +65,8 @@ pub(super) struct Assembly<'a> {
     pub(super) warnings: Vec<String>,
     /// The adequacy tests of the blocks.
     pub(super) adequacy: Vec<Adequacy>,
+    /// Each free parameter's identifiability verdict, keyed by name.
+    pub(super) identifiability: serde_json::Map<String, serde_json::Value>,
     /// When the fit started (for `elapsed_s`).
     pub(super) start: Instant,
 }
@@ -90,6 +96,8 @@ pub(super) fn fit_result(a: Assembly) -> Result<FitResult> {
         adequacy: a.adequacy,
         correlation,
         covariance,
+        identifiability: a.identifiability,
+        condition_number: a.uncertainty.condition,
         datasets: block_results(a.blocks, a.scales, &a.solved.residuals),
         provenance: Provenance {
             sorofit_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -139,6 +147,18 @@ fn param_entries(
             max: Some(p.to_display(p.max)).filter(|v| v.is_finite()),
         };
         let mut value = serde_json::to_value(r).map_err(|e| Error::Invalid(e.to_string()))?;
+        if let (Some(i), Some(obj)) = (idx, value.as_object_mut()) {
+            if let Some(m) = intervals.method[i] {
+                let name = serde_json::to_value(m).map_err(|e| Error::Invalid(e.to_string()))?;
+                obj.insert("ci95_method".into(), name);
+                if let (IntervalMethod::Profile, Some((a, b))) = (m, intervals.covariance[i]) {
+                    obj.insert(
+                        "covariance_interval".into(),
+                        serde_json::json!([p.to_display(a), p.to_display(b)]),
+                    );
+                }
+            }
+        }
         if let (Some(iv), Some(obj)) = (
             idx.and_then(|i| intervals.profile[i]),
             value.as_object_mut(),

@@ -60,8 +60,10 @@
 //! (`result.rs`) and [`propagate`] (`delta.rs`) are re-exported here.
 
 pub mod adequacy;
+mod identify;
 pub mod lsq;
 pub(crate) mod noise;
+mod replicate;
 pub(crate) mod sweep;
 pub mod uncertainty;
 
@@ -84,14 +86,16 @@ use crate::experiment::{DataSpec, Experiment};
 use crate::params::ParamSet;
 use json::{Assembly, Intervals};
 use lsq::{EvalError, LmOptions};
-use profile::{confound_profiles, f_threshold, profile_interval};
+use profile::{carried_profiles, f_threshold, profile_interval};
 use warnings::Findings;
 use weighted::{initial_scales, unweighted, Counted};
 
 pub use delta::{band, propagate, t975};
+pub use identify::{Identifiability, Verdict};
+pub use replicate::replicate;
 pub use result::{
-    BlockResult, DatasetProvenance, FitOutcome, FitResult, NamedMatrix, ParamResult,
-    ProfileInterval, Provenance,
+    BlockResult, DatasetProvenance, FitOutcome, FitResult, IntervalMethod, NamedMatrix,
+    ParamResult, ProfileInterval, Provenance,
 };
 
 /// Where a block's noise scale came from.
@@ -271,11 +275,15 @@ pub fn run(
     let mut intervals = Intervals {
         stderr: vec![None; free.len()],
         ci95: vec![None; free.len()],
+        covariance: vec![None; free.len()],
+        method: vec![None; free.len()],
         profile: vec![None; free.len()],
     };
     for (k, &j) in lin.keep.iter().enumerate() {
         intervals.stderr[j] = unc.stderr[k];
         intervals.ci95[j] = unc.ci95[k];
+        intervals.covariance[j] = unc.ci95[k];
+        intervals.method[j] = unc.ci95[k].map(|_| IntervalMethod::Covariance);
     }
     let threshold = f_threshold(report.cost, n_data, lin.keep.len() + report.profiles.len());
     let gating_ci: Vec<Option<(f64, f64)>> = report
@@ -286,10 +294,15 @@ pub fn run(
     for ((j, _), ci) in report.profiles.iter().zip(&gating_ci) {
         if ci.is_some() {
             intervals.ci95[*j] = *ci;
+            intervals.method[*j] = Some(IntervalMethod::ProfileScan);
         }
     }
 
-    // 8. Profile intervals of the confounded parameters.
+    // 8. Profile intervals where the linearised one is suspect: a parameter in a confounded
+    // pair (a curved valley), one whose residuals are rough (the secant is an average over
+    // switches), and every one when a gating parameter's scan accepts more than its best point
+    // (its uncertainty then moves the others); each profile is the union over the accepted
+    // scan points. The profile is then the reported 95 % interval.
     let confounded: Vec<(usize, usize, f64)> = unc
         .correlation
         .as_ref()
@@ -298,11 +311,31 @@ pub fn run(
         .into_iter()
         .map(|(a, b, r)| (lin.keep[a], lin.keep[b], r))
         .collect();
+    let mut starts = vec![report.x.clone()];
+    for (_, prof) in &report.profiles {
+        starts.extend(
+            prof.iter()
+                .filter(|p| p.cost <= threshold && p.x != report.x)
+                .map(|p| p.x.clone()),
+        );
+    }
+    let rough: Vec<usize> = lin.rough.iter().map(|&c| report.smooth[c]).collect();
+    let profiled: Vec<usize> = lin
+        .keep
+        .iter()
+        .copied()
+        .filter(|j| {
+            exp.fit.profile_all
+                || starts.len() > 1
+                || rough.contains(j)
+                || confounded.iter().any(|c| c.0 == *j)
+        })
+        .collect();
     let pinned_gating: Vec<usize> = report.profiles.iter().map(|(g, _)| *g).collect();
-    let prof = confound_profiles(
+    let prof = carried_profiles(
         &counted,
-        &report.x,
-        &confounded.iter().map(|c| c.0).collect::<Vec<_>>(),
+        &starts,
+        &profiled,
         &intervals.stderr,
         &pinned_gating,
         bounds,
@@ -311,9 +344,12 @@ pub fn run(
     );
     total_evals += prof.evaluations;
     failed += prof.failed_evaluations;
-    for ((j, _, _), iv) in confounded.iter().zip(&prof.intervals) {
-        intervals.profile[*j] = Some(*iv);
+    for (&j, iv) in profiled.iter().zip(&prof.intervals) {
+        intervals.profile[j] = Some(*iv);
+        intervals.ci95[j] = Some((iv.lower, iv.upper));
+        intervals.method[j] = Some(IntervalMethod::Profile);
     }
+    let identifiability = identifiability(&free, &report.x, bounds, &lin, &unc, &intervals)?;
     let mut warnings = warnings::least_squares(&Findings {
         objective,
         uncertainty: &unc.warnings,
@@ -322,8 +358,8 @@ pub fn run(
         linearised: &lin,
         gating: &gating_ci,
         confounded: &confounded,
-        profiles: &prof.intervals,
-        ci95: &intervals.ci95,
+        intervals: &intervals,
+        carried: starts.len() > 1,
     })?;
 
     // 9. Adequacy: is each block's misfit noise or systematic?
@@ -350,6 +386,7 @@ pub fn run(
         failed_evaluations: failed,
         warnings,
         adequacy,
+        identifiability,
         start,
     })?;
     Ok(FitOutcome {
@@ -357,6 +394,46 @@ pub fn run(
         params: fitted,
         block_sigma: scales,
     })
+}
+
+/// Each free parameter's identifiability verdict ([`identify`]), keyed by name, from the
+/// linearised fit, its correlations and the profiles.
+///
+/// # Errors
+/// [`Error::Invalid`] when a verdict cannot be serialised.
+fn identifiability(
+    free: &[&'static str],
+    x: &[f64],
+    (lower, upper): (&[f64], &[f64]),
+    lin: &solve::Linearised,
+    unc: &uncertainty::Uncertainty,
+    intervals: &Intervals,
+) -> Result<serde_json::Map<String, serde_json::Value>> {
+    let mut out = serde_json::Map::new();
+    for (j, name) in free.iter().enumerate() {
+        let mut correlated: Vec<(&str, f64)> = Vec::new();
+        if let (Some(c), Some(a)) = (&unc.correlation, lin.keep.iter().position(|&k| k == j)) {
+            for (b, &k) in lin.keep.iter().enumerate() {
+                if b != a && c[(a, b)].abs() > uncertainty::CORR_WARN {
+                    correlated.push((free[k], c[(a, b)]));
+                }
+            }
+        }
+        correlated.sort_by(|p, q| q.1.abs().total_cmp(&p.1.abs()));
+        let profile = intervals.profile[j];
+        let v = identify::verdict(&identify::Evidence {
+            gating: lin.solved.profiles.iter().any(|(g, _)| *g == j),
+            no_effect: lin.flat.contains(&j),
+            at_bound: uncertainty::at_bound(x[j], lower[j], upper[j]),
+            flat: profile.map_or((false, false), |p| (p.flat_below, p.flat_above)),
+            correlated,
+        });
+        out.insert(
+            name.to_string(),
+            serde_json::to_value(v).map_err(|e| Error::Invalid(e.to_string()))?,
+        );
+    }
+    Ok(out)
 }
 
 /// Checks there is something to fit and enough data for it.

@@ -1,7 +1,8 @@
 //! Profile-likelihood intervals (steps 4, 7 and 8 of [`super`]'s doc; Venzon & Moolgavkar 1988):
 //! the F-test threshold a one-parameter profile is held to ([`f_threshold`]), the interval of a
-//! gating parameter read off its scan ([`profile_interval`]), and the walk-and-bisect intervals of
-//! the confounded smooth parameters ([`confound_profiles`]).
+//! gating parameter read off its scan ([`profile_interval`]), the walk-and-bisect intervals of
+//! smooth parameters ([`confound_profiles`]), and their union over the gating parameters'
+//! accepted scan points ([`carried_profiles`]).
 //!
 //! Hand-written because each profile point is a bounded least-squares re-fit with some
 //! parameters pinned ([`pinned_fit`]), which no statistics crate does for a user's residuals.
@@ -29,9 +30,9 @@ pub(super) struct Profiles {
 }
 
 /// Steps of the walk out from the optimum (doubling from one standard error: 2⁴⁰ of them is
-/// past any bound) and bisections of the crossing (to 1/1024 of the last step).
+/// past any bound) and bisections of the crossing (to 1/64 of the last step: a fiftieth of a standard error, finer than the F threshold itself is known).
 const PROFILE_WALK: usize = 40;
-const PROFILE_BISECT: usize = 10;
+const PROFILE_BISECT: usize = 6;
 
 /// The profile-likelihood interval of each parameter in `which` (indices into the free
 /// parameters) at the optimum `x`: each end found by [`profile_end`], all ends in parallel.
@@ -79,6 +80,56 @@ pub(super) fn confound_profiles(
         evaluations: ends.iter().map(|e| e.2).sum(),
         failed_evaluations: ends.iter().map(|e| e.3).sum(),
     }
+}
+
+/// Profile intervals of `which` that carry the gating parameters' uncertainty: the union of
+/// [`confound_profiles`] from each point of `starts` (the optimum first, then every gating-scan
+/// point whose cost is within `threshold`, each with its gating values pinned), all against the
+/// one threshold. The profile over a gating parameter and the smooth ones together is the least
+/// cost over both; at scan resolution that is the least over the accepted scan points, whose
+/// sub-level sets are these intervals, so their union is its interval. Holding the gating
+/// parameter at its best scan value instead gives intervals too narrow by the spread its own
+/// uncertainty causes.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn carried_profiles(
+    f: &dyn Residuals,
+    starts: &[Vec<f64>],
+    which: &[usize],
+    stderr: &[Option<f64>],
+    pinned: &[usize],
+    bounds: (&[f64], &[f64]),
+    opts: &LmOptions,
+    threshold: f64,
+) -> Profiles {
+    let mut out: Option<Profiles> = None;
+    for x in starts {
+        let p = confound_profiles(f, x, which, stderr, pinned, bounds, opts, threshold);
+        out = Some(match out {
+            None => p,
+            Some(mut acc) => {
+                for (a, b) in acc.intervals.iter_mut().zip(&p.intervals) {
+                    if b.lower < a.lower {
+                        (a.lower, a.flat_below) = (b.lower, b.flat_below);
+                    } else if b.lower == a.lower {
+                        a.flat_below |= b.flat_below;
+                    }
+                    if b.upper > a.upper {
+                        (a.upper, a.flat_above) = (b.upper, b.flat_above);
+                    } else if b.upper == a.upper {
+                        a.flat_above |= b.flat_above;
+                    }
+                }
+                acc.evaluations += p.evaluations;
+                acc.failed_evaluations += p.failed_evaluations;
+                acc
+            }
+        });
+    }
+    out.unwrap_or(Profiles {
+        intervals: Vec::new(),
+        evaluations: 0,
+        failed_evaluations: 0,
+    })
 }
 
 /// One end of the profile interval of parameter `j`, walking from `x` in direction `dir` (±1):
@@ -247,7 +298,7 @@ mod tests {
     ) -> (Solved, uncertainty::Uncertainty, Profiles) {
         let (lower, upper) = (vec![0.01, 0.01], vec![a_max, 100.0]);
         let opts = LmOptions::default();
-        let fit = solve(c, &[0.8, 1.2], (&lower, &upper), &[], &opts, 0).unwrap();
+        let fit = solve(c, &[0.8, 1.2], &[], (&lower, &upper), &[], &opts, 0).unwrap();
         let unc = uncertainty::estimate(
             &["a", "b"],
             &fit.x,
@@ -311,10 +362,10 @@ mod tests {
         for (j, (iv, (lo, hi))) in prof.intervals.iter().zip(expect).enumerate() {
             let se = unc.stderr[j].unwrap();
             assert!(!iv.flat_below && !iv.flat_above, "{j}: {iv:?}");
-            // The bisection stops at 1/1024 of a step of ≤ 2 se, on the outer side.
+            // The bisection stops at 1/64 of a step of ≤ 2 se, on the outer side.
             for (got, want) in [(iv.lower, lo), (iv.upper, hi)] {
                 assert!(
-                    (got - want).abs() < 5e-3 * se,
+                    (got - want).abs() < 0.035 * se,
                     "{j}: {got} vs {want} (se {se})"
                 );
             }

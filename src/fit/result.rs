@@ -47,6 +47,18 @@ pub struct ProfileInterval {
     pub flat_above: bool,
 }
 
+/// The method behind a parameter's reported `ci95`, written as its `ci95_method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntervalMethod {
+    /// Student-t interval from the linearised covariance.
+    Covariance,
+    /// Profile likelihood (the others re-fitted) against the F-test threshold.
+    Profile,
+    /// A gating parameter's profile scan, at the scan's resolution.
+    ProfileScan,
+}
+
 /// A labelled square matrix (correlation, covariance) of the free parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NamedMatrix {
@@ -137,6 +149,13 @@ pub struct FitResult {
     pub correlation: Option<NamedMatrix>,
     /// Covariance of the free parameters in their reporting units.
     pub covariance: Option<NamedMatrix>,
+    /// One identifiability verdict per free parameter ([`super::Identifiability`]), keyed by
+    /// name; empty for routes that do not assess it and in older files.
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub identifiability: serde_json::Map<String, serde_json::Value>,
+    /// Condition number of JᵀJ with the Jacobian's columns scaled to unit norm, when computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub condition_number: Option<f64>,
     /// Per-dataset fit quality.
     pub datasets: Vec<BlockResult>,
     /// Inputs.
@@ -160,6 +179,29 @@ impl FitResult {
             .get(name)
             .and_then(|v| v.get("profile_interval"))
             .and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
+    /// The method behind `name`'s reported `ci95`: its `ci95_method`, or the covariance for a
+    /// file written before the key existed.
+    pub fn ci95_method(&self, name: &str) -> Option<IntervalMethod> {
+        let v = self.params.get(name)?;
+        match v.get("ci95_method") {
+            Some(m) => serde_json::from_value(m.clone()).ok(),
+            None => v
+                .get("ci95")
+                .filter(|c| !c.is_null())
+                .map(|_| IntervalMethod::Covariance),
+        }
+    }
+
+    /// The linearised (covariance) 95 % interval of `name`: its `covariance_interval` when the
+    /// reported `ci95` comes from another method, else the `ci95` itself.
+    pub fn covariance_interval(&self, name: &str) -> Option<[f64; 2]> {
+        let v = self.params.get(name)?;
+        match self.ci95_method(name)? {
+            IntervalMethod::Covariance => serde_json::from_value(v.get("ci95")?.clone()).ok(),
+            _ => serde_json::from_value(v.get("covariance_interval")?.clone()).ok(),
+        }
     }
 
     /// The indifference range `[lower, upper]` (reporting unit) a cost-based fit (the rolling

@@ -14,6 +14,7 @@ use super::weighted::{rescale, weights, Counted};
 use super::SigmaSource;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
+use crate::numeric::stats::chi2_sf;
 
 /// Runs the solver passes of `exp` on `counted`: one when every block's noise is known, else
 /// two, the blocks of estimated noise rescaled in `scales` (and `counted` reweighted) by their
@@ -59,20 +60,61 @@ pub(super) fn passes(
         } else {
             1
         };
-        let x_start = if starts > 1 {
-            let (x, e) = best_start(&*counted, &x0, bounds, gating, opts, starts, exp.seed);
+        let (x_start, refined) = if starts > 1 {
+            let (refined, e) = best_start(&*counted, &x0, bounds, gating, opts, starts, exp.seed);
             total_evals += e;
-            x
+            (
+                refined.first().cloned().unwrap_or_else(|| x0.clone()),
+                refined,
+            )
         } else {
-            x0.clone()
+            (x0.clone(), Vec::new())
         };
-        let r = solve(&*counted, &x_start, bounds, gating, opts, points).map_err(|e| {
+        // Each profile point is also fitted from the given values: the multistart's best point
+        // was best with the gating parameters at its own random values, and from there a pinned
+        // fit can settle in a local minimum of the others at the right gating value (a damping
+        // 20 % low, RMS 1.27 where the given start reaches 1.05).
+        let also = if pass == 0 && starts > 1 {
+            vec![x0.clone()]
+        } else {
+            Vec::new()
+        };
+        let cannot = |e: EvalError| {
             Error::Invalid(format!(
                 "{}: the model cannot be evaluated at the {} values: {e}",
                 exp.path.display(),
                 if pass == 0 { "initial" } else { "first-pass" }
             ))
-        })?;
+        };
+        let mut r =
+            solve(&*counted, &x_start, &also, bounds, gating, opts, points).map_err(cannot)?;
+        // With every block's noise known the cost is χ² on n − p degrees of freedom; one far in
+        // its tail (p < 0.001) is a local minimum far more often than bad luck. The scan is then
+        // searched again from the best refined starts too, with finite-difference steps of 1e-4
+        // and 1e-2 of each value: on a stick–slip surface a √ε step sees one smooth piece, and
+        // which wider step follows the trend into the right basin varies, so both are tried and
+        // the best kept (a coverage replicate stuck at cost 136 where its truth scores 110 was
+        // freed by either).
+        let dof = counted.len().saturating_sub(x0.len()) as f64;
+        let improbable = chi2_sf(r.cost, dof).is_some_and(|p| p < LOCAL_MINIMUM_P);
+        if passes == 1 && starts > 1 && improbable {
+            let mut wider = also.clone();
+            wider.extend(refined.iter().skip(1).take(RESCUE_STARTS).cloned());
+            for step in RESCUE_STEPS {
+                let o = LmOptions {
+                    rel_step: Some(step),
+                    ..opts.clone()
+                };
+                let mut again = solve(&*counted, &x_start, &wider, bounds, gating, &o, points)
+                    .map_err(cannot)?;
+                // The loser's evaluations are spent; the winner's are counted below.
+                if again.cost < r.cost {
+                    std::mem::swap(&mut r, &mut again);
+                }
+                total_evals += again.evaluations;
+                failed += again.failed_evaluations;
+            }
+        }
         total_evals += r.evaluations;
         failed += r.failed_evaluations;
         x0 = r.x.clone();
@@ -86,6 +128,14 @@ pub(super) fn passes(
     let report = report.ok_or_else(|| Error::Invalid("no solver pass ran".into()))?;
     Ok((report, total_evals, failed))
 }
+
+/// The χ² upper-tail probability of a fit's cost below which, with every noise scale known, the
+/// scan is searched again from every refined start.
+const LOCAL_MINIMUM_P: f64 = 1e-3;
+/// Refined starts beyond the best that the rescue of an improbable cost also scans from.
+const RESCUE_STARTS: usize = 3;
+/// Finite-difference steps (relative to each value) the rescue's scans take.
+const RESCUE_STEPS: [f64; 2] = [1e-4, 1e-2];
 
 /// A solved fit with the Jacobian the covariance is built on (step 6 of [`super`]'s doc).
 pub(super) struct Linearised {
@@ -266,10 +316,12 @@ pub(super) fn pinned_fit(
 /// pinned at each of `points` values across its bounds and the smooth parameters re-fitted — sees
 /// across the steps, gives the best value at the scan's resolution, and gives its interval
 /// (profile intervals: Venzon & Moolgavkar 1988). Several gating parameters are profiled in turn,
-/// twice round.
+/// twice round. Each point is fitted from `x0` and from each of `also_from`, and keeps the
+/// lowest cost.
 pub(super) fn solve(
     f: &dyn Residuals,
     x0: &[f64],
+    also_from: &[Vec<f64>],
     bounds: (&[f64], &[f64]),
     gating: &[usize],
     opts: &LmOptions,
@@ -303,18 +355,30 @@ pub(super) fn solve(
                         .iter()
                         .map(|&k| (k, if k == g { value } else { x[k] }))
                         .collect();
-                    match pinned_fit(f, &x, fixed, bounds, opts) {
-                        Ok((full, r)) => (
-                            Some(ProfilePoint {
-                                value,
-                                cost: r.cost,
-                                x: full,
-                            }),
-                            r.evaluations,
-                            r.failed_evaluations,
-                        ),
-                        Err(_) => (None, 1, 1),
+                    let mut best: Option<ProfilePoint> = None;
+                    let (mut evals, mut failed) = (0, 0);
+                    for from in std::iter::once(&x).chain(also_from) {
+                        match pinned_fit(f, from, fixed.clone(), bounds, opts) {
+                            Ok((full, r)) => {
+                                evals += r.evaluations;
+                                failed += r.failed_evaluations;
+                                // Ties keep the first start, so the answer is the same
+                                // whichever finishes first.
+                                if best.as_ref().is_none_or(|b| r.cost < b.cost) {
+                                    best = Some(ProfilePoint {
+                                        value,
+                                        cost: r.cost,
+                                        x: full,
+                                    });
+                                }
+                            }
+                            Err(_) => {
+                                evals += 1;
+                                failed += 1;
+                            }
+                        }
                     }
+                    (best, evals, failed)
                 })
                 .collect();
             evals += runs.iter().map(|r| r.1).sum::<usize>();
@@ -364,8 +428,9 @@ pub(super) fn solve(
 /// and `n − 1` points from `StdRng(seed)`, each smooth parameter log-uniform within a factor of 3
 /// of its given value (uniform within ±50 % of the bound range when the value is 0 or negative)
 /// and each gating parameter uniform in its bounds, all clamped to the bounds. The starts are
-/// refined in parallel; ties keep the earlier start, so thread timing cannot change the answer.
-/// Returns the best refined point (or `x0` when nothing could be evaluated) and the evaluations.
+/// refined in parallel. Returns the refined points, best first (ties keep the earlier start, so
+/// thread timing cannot change the answer; empty when nothing could be evaluated), and the
+/// evaluations.
 fn best_start(
     f: &dyn Residuals,
     x0: &[f64],
@@ -374,7 +439,7 @@ fn best_start(
     opts: &LmOptions,
     n: usize,
     seed: u64,
-) -> (Vec<f64>, usize) {
+) -> (Vec<Vec<f64>>, usize) {
     use rand::{Rng, SeedableRng};
     use rayon::prelude::*;
     let (lower, upper) = bounds;
@@ -410,11 +475,11 @@ fn best_start(
         })
         .collect();
     let evals = runs.iter().flatten().map(|r| r.2).sum();
-    let best = runs
-        .into_iter()
-        .flatten()
-        .reduce(|a, b| if b.1 < a.1 { b } else { a });
-    (best.map_or_else(|| x0.to_vec(), |b| b.0), evals)
+    // Sorted by cost, ties in start order (a stable sort), so thread timing cannot reorder them.
+    let mut refined: Vec<(Vec<f64>, f64)> =
+        runs.into_iter().flatten().map(|r| (r.0, r.1)).collect();
+    refined.sort_by(|a, b| a.1.total_cmp(&b.1));
+    (refined.into_iter().map(|r| r.0).collect(), evals)
 }
 
 /// Central secant derivatives of `f` over 0.1 % of each smooth parameter's value (or of its

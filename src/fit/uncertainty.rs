@@ -37,7 +37,7 @@ const RANK_RTOL: f64 = 1e-8;
 /// Condition number of the column-scaled Jacobian above which a warning is given.
 const COND_WARN: f64 = 1e4;
 /// |correlation| above which two parameters are flagged.
-const CORR_WARN: f64 = 0.95;
+pub(super) const CORR_WARN: f64 = 0.95;
 /// Relative distance to a bound within which a parameter counts as at the bound.
 const BOUND_RTOL: f64 = 1e-6;
 
@@ -56,6 +56,9 @@ pub struct Uncertainty {
     pub ci95: Vec<Option<(f64, f64)>>,
     /// Correlation matrix, when `JᵀJ` is invertible (it does not need `dof > 0`).
     pub correlation: Option<DMatrix<f64>>,
+    /// Condition number of `JᵀJ` with the Jacobian's columns scaled to unit norm (so units do
+    /// not count), when the SVD exists: the square of the scaled Jacobian's.
+    pub condition: Option<f64>,
     /// Human-readable doubts naming the parameters and numbers involved.
     pub warnings: Vec<String>,
 }
@@ -82,6 +85,7 @@ pub fn estimate(
         stderr: vec![None; p],
         ci95: vec![None; p],
         correlation: None,
+        condition: None,
         warnings: Vec::new(),
     };
     if names.len() != p || x.len() != p || lower.len() != p || upper.len() != p {
@@ -153,6 +157,7 @@ pub fn estimate(
     let smax = sv.iter().copied().fold(0.0, f64::max);
     let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
     let rank = sv.iter().filter(|&&s| s > RANK_RTOL * smax).count();
+    out.condition = Some((smax / smin).powi(2));
     if rank < p {
         let culprits = if n < p {
             format!("{p} parameters cannot be determined from {n} residuals")
@@ -250,7 +255,7 @@ pub fn confounded(correlation: &DMatrix<f64>) -> Vec<(usize, usize, f64)> {
 }
 
 /// Which bound `x` sits on (within [`BOUND_RTOL`] of the bound's magnitude or the box width).
-fn at_bound(x: f64, lower: f64, upper: f64) -> Option<(&'static str, f64)> {
+pub(super) fn at_bound(x: f64, lower: f64, upper: f64) -> Option<(&'static str, f64)> {
     let width = upper - lower;
     let width = if width.is_finite() { width } else { 0.0 };
     let near = |b: f64| {

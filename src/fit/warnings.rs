@@ -6,8 +6,9 @@
 //! Kept apart from the computation in [`super::run`] so that the wording can be read and changed
 //! in one place; it only formats what the steps found.
 
+use super::json::Intervals;
 use super::solve::{Linearised, Solved};
-use super::{Objective, ProfileInterval};
+use super::{IntervalMethod, Objective, ProfileInterval};
 use crate::error::Result;
 use crate::params::ParamSet;
 
@@ -28,10 +29,10 @@ pub(super) struct Findings<'a> {
     pub(super) gating: &'a [Option<(f64, f64)>],
     /// Confounded parameters (free index, partner's free index, correlation).
     pub(super) confounded: &'a [(usize, usize, f64)],
-    /// Their profile intervals (SI), in the same order.
-    pub(super) profiles: &'a [ProfileInterval],
-    /// Every free parameter's linearised (or gating profile) 95 % interval (SI).
-    pub(super) ci95: &'a [Option<(f64, f64)>],
+    /// Every free parameter's intervals (SI).
+    pub(super) intervals: &'a Intervals,
+    /// Whether the profiles were carried over more than one accepted gating scan point.
+    pub(super) carried: bool,
 }
 
 /// The warnings of a least-squares fit, in the fit JSON's order (the adequacy tests' follow).
@@ -56,11 +57,15 @@ pub(super) fn least_squares(f: &Findings) -> Result<Vec<String>> {
     );
     warnings.extend(f.uncertainty.iter().cloned());
     for &c in &f.linearised.rough {
+        let j = smooth[c];
+        let p = f.fitted.param(free[j])?;
         warnings.push(format!(
-            "the residuals are not smooth in `{}` at the optimum (derivatives over √ε and over 0.1 % \
-             of its value disagree by more than a factor 2, e.g. a sweep point at a stick–slip \
-             switch): its interval uses the 0.1 % secant and is only as good as that average slope",
-            free[smooth[c]]
+            "the residuals are not smooth in `{}` at the optimum (derivatives over √ε and over \
+             0.1 % of its value disagree by more than a factor 2, e.g. a sweep point at a \
+             stick–slip switch): its 95 % interval is its profile{}, since a standard error \
+             from a local slope is an average over switches",
+            free[j],
+            profile_text(f.intervals.profile[j], p)
         ));
     }
     if !termination.converged() {
@@ -96,32 +101,53 @@ pub(super) fn least_squares(f: &Findings) -> Result<Vec<String>> {
             )),
         }
     }
-    for ((j, partner, r), iv) in f.confounded.iter().zip(f.profiles) {
+    for (j, partner, r) in f.confounded {
         let p = f.fitted.param(free[*j])?;
-        let lin = f.ci95[*j].map_or("none".to_string(), |(a, b)| {
-            format!("[{}, {}]", p.to_display(a), p.to_display(b))
+        let lin = f.intervals.covariance[*j].map_or("none".to_string(), |(a, b)| {
+            format!("[{}, {}] {}", p.to_display(a), p.to_display(b), p.unit)
         });
-        let flat = match (iv.flat_below, iv.flat_above) {
-            (true, true) => "; the profile is flat to both bounds: the data do not bound it",
-            (true, false) => {
-                "; the profile is flat down to the lower bound: the data do not bound it below"
-            }
-            (false, true) => {
-                "; the profile is flat up to the upper bound: the data do not bound it above"
-            }
-            (false, false) => "",
-        };
         warnings.push(format!(
-            "`{}` is confounded with `{}` (r = {r:.4}): its linearised 95 % interval {lin} {} \
-             assumes a straight valley; the profile (the others re-fitted) stays within the \
-             F-test threshold over [{}, {}] {}{flat}",
+            "`{}` is confounded with `{}` (r = {r:.4}): its 95 % interval is its profile{}; \
+             the linearised {lin} assumes a straight valley",
             free[*j],
             free[*partner],
-            p.unit,
-            p.to_display(iv.lower),
-            p.to_display(iv.upper),
-            p.unit
+            profile_text(f.intervals.profile[*j], p)
+        ));
+    }
+    if f.carried {
+        let carried: Vec<String> = (0..free.len())
+            .filter(|&j| f.intervals.method[j] == Some(IntervalMethod::Profile))
+            .map(|j| format!("`{}`", free[j]))
+            .collect();
+        let gating: Vec<String> = profiles
+            .iter()
+            .map(|(g, _)| format!("`{}`", free[*g]))
+            .collect();
+        warnings.push(format!(
+            "the 95 % intervals of {} are profiles over every value of {} its scan accepts, \
+             so they carry its uncertainty (at its best value alone they would be too narrow)",
+            carried.join(", "),
+            gating.join(", ")
         ));
     }
     Ok(warnings)
+}
+
+/// ` [a, b] unit` of a profile interval in display units, with where it is flat to a bound.
+fn profile_text(iv: Option<ProfileInterval>, p: &crate::params::Param) -> String {
+    let Some(iv) = iv else {
+        return " (not computed)".into();
+    };
+    let flat = match (iv.flat_below, iv.flat_above) {
+        (true, true) => ", flat to both bounds: the data do not bound it",
+        (true, false) => ", flat down to the lower bound: the data do not bound it below",
+        (false, true) => ", flat up to the upper bound: the data do not bound it above",
+        (false, false) => "",
+    };
+    format!(
+        " [{}, {}] {} (the others re-fitted, within the F-test threshold){flat}",
+        p.to_display(iv.lower),
+        p.to_display(iv.upper),
+        p.unit
+    )
 }

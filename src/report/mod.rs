@@ -37,6 +37,7 @@ pub mod parts;
 mod residuals;
 mod summary;
 mod table;
+pub mod validation;
 
 pub use chart::{chart_svg, Axis, Chart, Series, SeriesKind, Shape};
 pub use grid::panel_grid;

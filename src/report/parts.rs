@@ -8,7 +8,7 @@ use super::residuals::Residuals;
 use super::{Series, SeriesKind, Summary, Table};
 use crate::error::Result;
 use crate::experiment::Experiment;
-use crate::fit::{Block, FitResult};
+use crate::fit::{Block, FitResult, IntervalMethod};
 
 pub use super::basic::{chart, series, write_svg, H, W};
 
@@ -285,7 +285,7 @@ fn short(sha: &str) -> &str {
 }
 
 /// `value` with `unit`, none for a dimensionless one (a "–" would read as missing).
-fn with_unit(value: &str, unit: &str) -> String {
+pub(crate) fn with_unit(value: &str, unit: &str) -> String {
     if unit.is_empty() || unit == "–" {
         value.to_string()
     } else {
@@ -368,7 +368,9 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
             (None, Some(iv)) => format!("indifference {}", interval(iv)),
             (None, None) => "not computed".into(),
         };
-        let other = result.profile_interval(k).map_or(String::new(), |iv| {
+        // The other interval beside the reported one: the linearised one where the profile
+        // is reported, the profile where it was computed but is not.
+        let profile = result.profile_interval(k).map(|iv| {
             format!(
                 "profile [{}{}, {}{}]",
                 if iv.flat_below { "≤ " } else { "" },
@@ -377,6 +379,13 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
                 r(iv.upper)
             )
         });
+        let other = match (result.ci95_method(k), profile) {
+            (Some(IntervalMethod::Profile), _) => result
+                .covariance_interval(k)
+                .map_or(String::new(), |iv| format!("linearised {}", interval(iv))),
+            (_, Some(p)) => p,
+            (_, None) => String::new(),
+        };
         no_stderr |= p.stderr.is_none();
         let mut row = vec![k.clone(), r(p.value)];
         if known.has_truth() {
@@ -416,7 +425,8 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
     }
     if known.has_truth() {
         notes.push(format!(
-            "True values are those the synthetic data were generated with (their truth.json);              {inside} of {} fall inside the fit's reported interval.",
+            "True values are those the synthetic data were generated with (their truth.json); \
+             {inside} of {} fall inside the fit's reported interval.",
             rows.len()
         ));
     }

@@ -836,6 +836,7 @@ mod tests {
                 sigma: None,
                 index: 0,
                 extra: Vec::new(),
+                replicate: None,
             },
             dataset,
             point_sigma: vec![1.0; observed.len()],

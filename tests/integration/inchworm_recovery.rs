@@ -81,3 +81,36 @@ fn recovers_the_defaults() {
         ],
     );
 }
+
+/// The replicate the coverage study of issue 12 found stuck (seed 1001 of the shipped truths):
+/// its multistart's best start, refined at its own random static-friction ratio, led every
+/// profile point into a local minimum at 20 % low damping (RMS 1.27, mu_static 1.6). Fitting
+/// each profile point also from the given values finds the right basin.
+#[test]
+fn the_multistart_escapes_the_local_minimum_of_seed_1001() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut p = sorofit::robots::registry().defaults("inchworm").unwrap();
+    for (n, v) in [
+        ("k", 22.0),
+        ("rest_span", 38.0),
+        ("beta", 2.0e-3),
+        ("mu_static", 1.8),
+        ("body_damping", 0.12),
+    ] {
+        p.set_display(n, v).unwrap();
+    }
+    synth::campaign(&p, &InchwormCampaign::default(), 1001, dir.path()).unwrap();
+    let shipped = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fits/inchworm.toml"),
+    )
+    .unwrap()
+    .replace("../datasets/inchworm/", "");
+    let toml = dir.path().join("e.toml");
+    std::fs::write(&toml, shipped).unwrap();
+    let exp = Experiment::read(&toml, &sorofit::robots::registry().catalogue()).unwrap();
+    let obj = InchwormObjective::new(&exp).unwrap();
+    let out = fit::run(&exp, &obj, &|_| {}).unwrap();
+    let mu = out.result.param("mu_static").unwrap().value;
+    assert!((mu - 1.8).abs() < 1e-9, "mu_static {mu}");
+    assert!(out.result.rmse < 1.1, "RMS {}", out.result.rmse);
+}

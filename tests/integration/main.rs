@@ -15,3 +15,4 @@ mod rolling_contact;
 mod rolling_optimise;
 mod schedules;
 mod snake_recovery;
+mod validate;

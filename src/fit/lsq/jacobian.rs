@@ -18,6 +18,7 @@ pub(super) struct FiniteDiff<'a> {
     pub(super) upper: &'a [f64],
     pub(super) typ: &'a [f64],
     pub(super) central: bool,
+    pub(super) rel_step: Option<f64>,
 }
 
 /// One column's outcome: the derivative (or `None`) and the evaluations spent on it.
@@ -106,7 +107,7 @@ impl FiniteDiff<'_> {
                 }
             }
         }
-        let h = f64::EPSILON.sqrt() * scale;
+        let h = self.rel_step.unwrap_or(f64::EPSILON.sqrt()) * scale;
         let room_up = u - xj;
         let room_down = xj - l;
         let prefer_up = room_up >= h || (room_down < h && room_up >= room_down);

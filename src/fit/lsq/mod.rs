@@ -124,6 +124,11 @@ pub struct LmOptions {
     pub gtol: f64,
     /// Central differences (2 evaluations per column, more accurate) instead of forward ones.
     pub central_diff: bool,
+    /// Forward-difference step relative to each value, when wider than the default √ε: for a
+    /// residual that is only piecewise smooth (a stick–slip switch at some data points), a
+    /// derivative over √ε sees one smooth piece, while one over a wider step follows the trend
+    /// across the pieces that the solver has to descend.
+    pub rel_step: Option<f64>,
 }
 
 impl Default for LmOptions {
@@ -134,6 +139,7 @@ impl Default for LmOptions {
             xtol: 1e-10,
             gtol: 1e-10,
             central_diff: false,
+            rel_step: None,
         }
     }
 }
@@ -265,6 +271,7 @@ pub fn minimise(
         upper,
         typ: &typ,
         central: opts.central_diff,
+        rel_step: opts.rel_step,
     };
     let mut counts = Counts::default();
 
@@ -963,6 +970,7 @@ mod tests {
             gtol: 1e-14,
             max_evals: 5000,
             central_diff: false,
+            rel_step: None,
         }
     }
 

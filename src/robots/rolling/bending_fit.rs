@@ -481,6 +481,8 @@ pub fn fit(exp: &Experiment) -> Result<BendingFit> {
         adequacy,
         correlation,
         covariance,
+        identifiability: serde_json::Map::new(),
+        condition_number: None,
         datasets: sets
             .iter()
             .zip(&exp.data)

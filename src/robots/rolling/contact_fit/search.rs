@@ -160,6 +160,8 @@ pub fn fit(
         adequacy: Vec::new(),
         correlation: None,
         covariance: None,
+        identifiability: serde_json::Map::new(),
+        condition_number: None,
         datasets: blocks(objective, &tracks),
         provenance: provenance(exp, objective),
         elapsed_s: start.elapsed().as_secs_f64(),
