@@ -12,8 +12,9 @@ use std::time::Duration;
 use crate::error::{Error, Result};
 use crate::fit::FitResult;
 use crate::io::write_json;
+use crate::optimise::Problem;
 use crate::report;
-use crate::robot::Registry;
+use crate::robot::{Optimised, Registry, Robot};
 
 /// Where a fit wrote its outputs.
 #[derive(Debug, Clone)]
@@ -120,6 +121,22 @@ pub fn optimise_file(
     outputs: Outputs,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<OptRun> {
+    optimise_with(path, robots, outputs, |problem, robot| {
+        robot.optimise(problem, progress)
+    })
+}
+
+/// [`optimise_file`] with the optimisation given: `run` computes it from the problem read and
+/// its robot, after the outputs are checked (`sorofit merge` refines a sharded sweep's design).
+///
+/// # Errors
+/// As [`optimise_file`], and the errors of `run`.
+pub fn optimise_with(
+    path: &Path,
+    robots: &Registry,
+    outputs: Outputs,
+    run: impl for<'a> FnOnce(&'a Problem, &'static dyn Robot) -> Result<Box<dyn Optimised + 'a>>,
+) -> Result<OptRun> {
     let (problem, robot) = robots.read_problem(path)?;
     let (json, report) = outputs.resolve(path, &problem.name)?;
     let side = robot.side_outputs(&problem.name);
@@ -140,7 +157,7 @@ pub fn optimise_file(
             crate::io::check_output_file(&json.with_file_name(name))?;
         }
     }
-    let optimised = robot.optimise(&problem, progress)?;
+    let optimised = run(&problem, robot)?;
     for (name, bytes) in optimised.side_files()? {
         crate::io::write_atomic(&json.with_file_name(name), &bytes)?;
     }

@@ -4,7 +4,8 @@
 //! ([`Robot::fit`], which returns a [`Fitted`] the pipeline writes and asks to draw its report),
 //! its actuation (the drive variables a gait is made of, [`Robot::drive`], and the other
 //! settings a simulation takes, [`Robot::settings`]), simulation to a trajectory CSV, a synthetic
-//! campaign, and its optimisation problems ([`Robot::optimise`], returning an [`Optimised`]). The
+//! campaign, and its optimisation problems (`optimise`, returning an [`Optimised`], in two
+//! stages a sharded sweep can split: [`Robot::evaluate_design`], [`Robot::optimise_from`]). The
 //! design follows argmin's capability traits: every capability is a method with a clear "cannot"
 //! answer (a data kind a robot does not fit, an objective it does not have), so a robot that
 //! lacks one fails with an error that names it, never in a fallback arm of a `match` on names.
@@ -22,6 +23,7 @@ use crate::data::Kind;
 use crate::error::{Error, Result};
 use crate::experiment::Experiment;
 use crate::fit::{Block, FitOutcome, FitResult, Objective};
+use crate::optimise::shard::{Design, Evaluated};
 use crate::optimise::Problem;
 use crate::params::{Catalogue, ParamSet, ParamSpec};
 
@@ -292,19 +294,65 @@ pub trait Robot: Sync {
         Vec::new()
     }
 
-    /// Optimises the actuation for `problem` (checked by [`Robot::check_problem`]).
-    /// `progress` is told the evaluations done so far.
+    /// The points of `problem`'s design (checked by [`Robot::check_problem`]): what its
+    /// optimisation evaluates before it refines (a grid, a sample), flattened, which
+    /// `sorofit sweep` splits into shards ([`crate::optimise::shard`]).
+    ///
+    /// # Errors
+    /// Limit errors.
+    fn design_size(&self, problem: &Problem) -> Result<usize>;
+
+    /// Evaluates the design points `indices` (each below [`Robot::design_size`]), one record
+    /// each, in order. `progress` is told the points done so far.
     ///
     /// # Errors
     /// Model errors.
-    fn optimise<'a>(
+    fn evaluate_design(
+        &self,
+        problem: &Problem,
+        indices: &[usize],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Evaluated>>;
+
+    /// Refines from the evaluated `design` (every point of it, by index) to the optimisation's
+    /// answer. `progress` is told the evaluations done so far.
+    ///
+    /// # Errors
+    /// Model errors; [`Error::Invalid`] for a design that is not `problem`'s.
+    fn optimise_from<'a>(
         &self,
         problem: &'a Problem,
+        design: &Design,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Box<dyn Optimised + 'a>>;
 
     /// The expected wall time of one optimisation, in seconds, as [`Robot::fit_cost`].
     fn optimise_cost(&self) -> u32;
+}
+
+impl dyn Robot {
+    /// Optimises the actuation for `problem` (checked by [`Robot::check_problem`]): its whole
+    /// design evaluated ([`Robot::evaluate_design`]), then refined ([`Robot::optimise_from`]).
+    /// Not a method a robot implements, so one process and a sharded sweep merged run the same
+    /// two stages and cannot drift apart. `progress` is told the evaluations done so far.
+    ///
+    /// # Errors
+    /// Limit and model errors.
+    pub fn optimise<'a>(
+        &self,
+        problem: &'a Problem,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Box<dyn Optimised + 'a>> {
+        let start = std::time::Instant::now();
+        let size = self.design_size(problem)?;
+        let all: Vec<usize> = (0..size).collect();
+        let points = self.evaluate_design(problem, &all, progress)?;
+        let design = Design {
+            points,
+            elapsed_s: start.elapsed().as_secs_f64(),
+        };
+        self.optimise_from(problem, &design, &|n| progress(size as u64 + n))
+    }
 }
 
 /// The robots a run knows: the only list of model names. Built-in robots come from

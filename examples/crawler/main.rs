@@ -28,6 +28,8 @@ fn registry() -> sorofit::robot::Registry {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use robot::Crawler;
+    use sorofit::optimise::shard::Design;
     use sorofit::robot::Robot;
 
     #[test]
@@ -143,7 +145,14 @@ mod tests {
         )
         .unwrap();
         let (problem, _) = registry().read_problem(&p).unwrap();
-        let (opt, _) = robot::optimise(&problem, &|_| {}).unwrap();
+        // The two stages `sorofit optimise` runs: the whole grid, then the refinement.
+        let all: Vec<usize> = (0..Crawler.design_size(&problem).unwrap()).collect();
+        let points = Crawler.evaluate_design(&problem, &all, &|_| {}).unwrap();
+        let design = Design {
+            points,
+            elapsed_s: 0.0,
+        };
+        let (opt, _) = robot::optimise_from(&problem, &design, &|_| {}).unwrap();
         assert!(
             (opt.schedule.pressure.value - 60.0).abs() < 1e-3,
             "{:?}",

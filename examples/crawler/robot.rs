@@ -14,7 +14,8 @@ use sorofit::data::{Commands, Interpolation, Kind};
 use sorofit::error::{Error, Result};
 use sorofit::experiment::Experiment;
 use sorofit::io::{self, csv::Rows};
-use sorofit::optimise::search::{self, Point, Space, Var};
+use sorofit::optimise::search::{self, Grid, Point, Space, Var};
+use sorofit::optimise::shard::{Design, Evaluated};
 use sorofit::optimise::{Problem, Quantity};
 use sorofit::params::{ParamSet, ParamSpec};
 use sorofit::robot::{
@@ -187,12 +188,29 @@ impl Robot for Crawler {
         Limits::from_problem(problem).map(drop)
     }
 
-    fn optimise<'a>(
+    fn design_size(&self, problem: &Problem) -> Result<usize> {
+        Ok(setup(problem)?.3.len())
+    }
+
+    fn evaluate_design(
+        &self,
+        problem: &Problem,
+        indices: &[usize],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Evaluated>> {
+        let (_, model, f_qs, grid) = setup(problem)?;
+        let record = |x: &Point| objective(&model, f_qs, x).map(|(v, over)| vec![v, over]);
+        grid.evaluate(indices, &record, progress)
+            .map_err(in_limits(problem))
+    }
+
+    fn optimise_from<'a>(
         &self,
         problem: &'a Problem,
+        design: &Design,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Box<dyn Optimised + 'a>> {
-        let (optimum, search) = optimise(problem, progress)?;
+        let (optimum, search) = optimise_from(problem, design, progress)?;
         Ok(Box::new(Optimum {
             problem,
             optimum,
@@ -443,15 +461,9 @@ pub struct Search {
     pub at_optimum: Vec<f64>,
 }
 
-/// Finds the fastest drive for `problem` with sorofit's grid-then-Nelder–Mead search.
-///
-/// # Errors
-/// Limit and model errors.
-pub fn optimise(
-    problem: &Problem,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<(CrawlerOptimum, Search)> {
-    let start = std::time::Instant::now();
+/// What both stages of the search rebuild from the problem file: the limits, the model, its
+/// quasi-static frequency ceiling (Hz, a third of the natural frequency) and the grid.
+fn setup(problem: &Problem) -> Result<(Limits, model::Crawler, f64, Grid)> {
     let limits = Limits::from_problem(problem)?;
     let model = model::Crawler::from_params(&problem.params)?;
     let f_qs = model.natural_frequency() / 3.0;
@@ -460,20 +472,48 @@ pub fn optimise(
         Var::new("frequency", limits.frequency),
         Var::new("duty", limits.duty),
     ]);
-    let drive_at = |x: &Point| Drive::new(x.get("pressure")?, x.get("frequency")?, x.get("duty")?);
-    let objective = |x: &Point| -> Result<(f64, f64)> {
-        let d = drive_at(x)?;
-        // Violation in Hz above the quasi-static ceiling: weighed at 1e3 a unit by the search.
-        Ok((model.steady_speed(&d), (d.frequency - f_qs).max(0.0)))
-    };
     let (flo, fhi) = limits.frequency;
-    let grid = [11, ((fhi - flo) / 0.1).round() as usize + 1, 5];
-    let found =
-        search::maximise(&space, grid, &objective, progress).map_err(|e| Error::Config {
-            path: problem.path.clone(),
-            key: "limits".into(),
-            message: e.to_string(),
-        })?;
+    let grid = Grid::new(&space, [11, ((fhi - flo) / 0.1).round() as usize + 1, 5])?;
+    Ok((limits, model, f_qs, grid))
+}
+
+/// The drive at `x`.
+fn drive_at(x: &Point) -> Result<Drive> {
+    Drive::new(x.get("pressure")?, x.get("frequency")?, x.get("duty")?)
+}
+
+/// The steady speed at `x` and the frequency above the quasi-static ceiling `f_qs`.
+fn objective(model: &model::Crawler, f_qs: f64, x: &Point) -> Result<(f64, f64)> {
+    let d = drive_at(x)?;
+    // Violation in Hz above the quasi-static ceiling: weighed at 1e3 a unit by the search.
+    Ok((model.steady_speed(&d), (d.frequency - f_qs).max(0.0)))
+}
+
+/// A search error as the problem's `[limits]`.
+fn in_limits(problem: &Problem) -> impl Fn(Error) -> Error + '_ {
+    |e| Error::Config {
+        path: problem.path.clone(),
+        key: "limits".into(),
+        message: e.to_string(),
+    }
+}
+
+/// The fastest drive for `problem` from its evaluated grid (`Robot::evaluate_design`): sorofit's
+/// Nelder–Mead from the best grid points.
+///
+/// # Errors
+/// Limit and model errors.
+pub fn optimise_from(
+    problem: &Problem,
+    design: &Design,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(CrawlerOptimum, Search)> {
+    let start = std::time::Instant::now();
+    let (limits, model, f_qs, grid) = setup(problem)?;
+    let found = grid
+        .maximise(design, &|x| objective(&model, f_qs, x), progress)
+        .map_err(in_limits(problem))?;
+    let (flo, fhi) = limits.frequency;
     let drive = drive_at(&found.x)?;
     let (params_source, stderr, warnings) =
         problem.propagate(&|q| Ok(model::Crawler::from_params(q)?.steady_speed(&drive)))?;
@@ -521,7 +561,7 @@ pub fn optimise(
         evaluations: found.evaluations,
         warnings,
         config_sha256: problem.sha256.clone(),
-        elapsed_s: start.elapsed().as_secs_f64(),
+        elapsed_s: design.elapsed_s + start.elapsed().as_secs_f64(),
     };
     // The map's slice: the grid's duty nearest the best, as `found.slice01` takes it, with the
     // speed above the ceiling too (the search keeps only allowed values; the report draws the

@@ -36,6 +36,7 @@ macro_rules! say {
 
 // After `say!`, which they use (macros are in scope from their definition on).
 mod all;
+mod shard;
 mod simulate;
 
 pub use simulate::{simulate_flags, SimFlag};
@@ -122,6 +123,11 @@ pub enum Command {
         #[arg(long)]
         report: Option<PathBuf>,
     },
+    /// Evaluate one shard I/N of a problem's design (its grid or sample) and write its part file
+    /// into DIR, for `merge` (README, "Sweeps on a cluster").
+    Sweep(shard::SweepArgs),
+    /// Combine the part files of every shard in DIR, refine, and write what `optimise` writes.
+    Merge(shard::MergeArgs),
     /// List each model's parameters: name, unit, default, range.
     Models {
         /// As JSON.
@@ -369,6 +375,8 @@ pub fn run(cli: Cli, robots: &Registry, flags: &[SimFlag]) -> anyhow::Result<Exi
             say!("wrote {} and {}/", run.json.display(), run.report.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Sweep(args) => shard::sweep(&args, robots, quiet),
+        Command::Merge(args) => shard::merge(&args, robots, quiet),
         Command::Models { json } => {
             if json {
                 say!("{}", models_json(robots)?);

@@ -33,9 +33,11 @@
 //! Every robot's answer has one shape, [`OptResult`]: the drive found and its prediction as
 //! named quantities, and the robot's own extras.
 //!
-//! The inchworm and the snake are searched by [`search::maximise`]: a parallel grid over three
+//! The inchworm and the snake are searched by [`search::Grid`]: a parallel grid over three
 //! named drive variables (the speed map the reports draw), then Nelder–Mead from the best grid
-//! points. The rolling robot cannot afford a grid (each evaluation solves a new deformation
+//! points. Every optimisation is two stages, the design (the grid, the rolling robot's sample)
+//! evaluated, then refined from it, so that `sorofit sweep` can evaluate the design in shards
+//! across a cluster and `sorofit merge` refine once ([`shard`]). The rolling robot cannot afford a grid (each evaluation solves a new deformation
 //! table), so it takes a seeded Latin-hypercube design and parallel Nelder–Mead chains on a small
 //! budget ([`rolling::search`]). For the inchworm and the snake, [`Problem::propagate`] gives the
 //! predicted speed a standard error from the fit's covariance, and says so when there is none
@@ -44,6 +46,7 @@
 
 pub mod result;
 pub mod search;
+pub mod shard;
 
 pub use result::{After, Named, OptResult};
 

@@ -1,7 +1,9 @@
 //! The search every grid-searched actuation problem uses: a parallel grid over a box of three
-//! named drive variables ([`Space`]), then the shared bounded Nelder–Mead
+//! named drive variables ([`Space`], [`Grid`]), then the shared bounded Nelder–Mead
 //! ([`crate::numeric::nelder_mead`]) from the best three grid points in box-normalised
-//! coordinates.
+//! coordinates. The two stages are separate calls ([`Grid::evaluate`], [`Grid::maximise`]) so
+//! that the grid can be evaluated in shards on other machines and refined once
+//! ([`crate::optimise::shard`]).
 //!
 //! Why grid first: the objectives (a ratchet's steady speed, a snake's mean speed) are only
 //! piecewise smooth — stick–slip regimes switch inside the box — so a local method from one start
@@ -15,6 +17,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::numeric::nelder_mead::{minimise, Counter, Failure, Options};
+use crate::optimise::shard::{Design, Evaluated};
 
 /// One variable of a search box: its name (as the result's drive names it) and its bounds, in
 /// the units the objective takes.
@@ -164,7 +167,7 @@ fn unknown<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> Error {
 /// The objective: value to maximise and the constraint violation (> 0 = infeasible) at `x`.
 pub type Objective<'a> = dyn Fn(&Point) -> Result<(f64, f64)> + Sync + 'a;
 
-/// The answer of [`maximise`].
+/// The answer of [`Grid::maximise`].
 #[derive(Debug, Clone)]
 pub struct Maximum {
     /// The best feasible point.
@@ -210,114 +213,198 @@ pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Maximises `f` over the box `space` of three variables with `grid` nodes along each (in the
-/// box's order), then refines.
-///
-/// `progress` is called with the number of grid points evaluated so far.
-///
-/// # Errors
-/// The errors of `f`; [`Error::Invalid`] when the box has not three variables or no grid point
-/// is feasible.
-pub fn maximise(
-    space: &Space,
-    grid: [usize; 3],
-    f: &Objective,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Result<Maximum> {
-    let [v0, v1, v2] = space.vars() else {
-        return Err(Error::Invalid(format!(
-            "the grid search takes three variables, got {}",
-            space.vars().len()
-        )));
-    };
-    let axes = [
-        linspace(v0.lo, v0.hi, grid[0]),
-        linspace(v1.lo, v1.hi, grid[1]),
-        linspace(v2.lo, v2.hi, grid[2]),
-    ];
-    let points: Vec<Point> = axes[0]
-        .iter()
-        .flat_map(|&a| {
-            let axes = &axes;
-            axes[1]
-                .iter()
-                .flat_map(move |&b| axes[2].iter().map(move |&c| space.point(vec![a, b, c])))
+/// What the grid keeps of one point: the objective's value and violation (the first two), then
+/// whatever else the robot's report draws there (the snake's heading drift).
+pub type Record<'a> = dyn Fn(&Point) -> Result<Vec<f64>> + Sync + 'a;
+
+/// The grid of a search over a box of three variables: its axes and its points, flattened as
+/// `(i0·n1 + i1)·n2 + i2` — the design that `sorofit sweep` shards
+/// ([`crate::optimise::shard`]). A search is [`Grid::evaluate`] at every point, then
+/// [`Grid::maximise`]; a sharded one evaluates the points in slices first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    space: Space,
+    axes: [Vec<f64>; 3],
+}
+
+impl Grid {
+    /// The grid over `space` with `nodes` nodes along each variable, in the box's order (one
+    /// along a fixed variable).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the box has not three variables.
+    pub fn new(space: &Space, nodes: [usize; 3]) -> Result<Grid> {
+        let [v0, v1, v2] = space.vars() else {
+            return Err(Error::Invalid(format!(
+                "the grid search takes three variables, got {}",
+                space.vars().len()
+            )));
+        };
+        Ok(Grid {
+            space: space.clone(),
+            axes: [
+                linspace(v0.lo, v0.hi, nodes[0]),
+                linspace(v1.lo, v1.hi, nodes[1]),
+                linspace(v2.lo, v2.hi, nodes[2]),
+            ],
         })
-        .collect();
-    let vars = space.vars();
-    let free = space.free();
-    // The point at normalised coordinates `u` (inside the box) of the free variables, the fixed
-    // ones at their bound.
-    let at = |u: &[f64]| {
-        let mut x = space.lower();
-        for (k, &i) in free.iter().enumerate() {
-            x.x[i] = vars[i].lo + (vars[i].hi - vars[i].lo) * u[k];
-        }
-        x
-    };
-    let counter = Counter::new();
-    let done = std::sync::atomic::AtomicU64::new(0);
-    let scored = points
-        .par_iter()
-        .map(|x| {
-            let r = counter.evaluate(|| f(x));
-            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
-            r.map(|(v, over)| if over > 0.0 { f64::NAN } else { v })
-        })
-        .collect::<Result<Vec<f64>>>()?;
-    let mut ranked: Vec<usize> = (0..points.len())
-        .filter(|&i| scored[i].is_finite())
-        .collect();
-    if ranked.is_empty() {
-        return Err(Error::Invalid(
-            "no point of the search box satisfies the constraints".into(),
-        ));
     }
-    ranked.sort_by(|&a, &b| scored[b].total_cmp(&scored[a]).then(a.cmp(&b)));
-    let (mut best, mut best_v) = (points[ranked[0]].clone(), scored[ranked[0]]);
-    if !free.is_empty() {
-        // A violation costs far more than any gain, 1e3 per unit; a step outside the box 1 per
-        // unit of normalised distance. A failed evaluation is the search's error.
-        let cost = |u: &[f64]| -> Result<f64> {
-            let (v, over) = f(&at(u))?;
-            Ok(-v + over * 1e3)
+
+    /// Its points.
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(Vec::len).product()
+    }
+
+    /// Whether it has no point (never: every axis has one at least).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The point at flattened index `k`.
+    pub fn point(&self, k: usize) -> Point {
+        let [a0, a1, a2] = &self.axes;
+        let (n1, n2) = (a1.len(), a2.len());
+        self.space
+            .point(vec![a0[k / (n1 * n2)], a1[k / n2 % n1], a2[k % n2]])
+    }
+
+    /// `record` at the points `indices`, in parallel; `progress` is called with the number
+    /// done so far.
+    ///
+    /// # Errors
+    /// The errors of `record` (the first in index order).
+    pub fn evaluate(
+        &self,
+        indices: &[usize],
+        record: &Record,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Evaluated>> {
+        let done = std::sync::atomic::AtomicU64::new(0);
+        indices
+            .par_iter()
+            .map(|&k| {
+                let r = record(&self.point(k));
+                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                r.map(Some)
+            })
+            .collect()
+    }
+
+    /// Refines from the evaluated grid `design` (every point's record, [`Grid::evaluate`]):
+    /// Nelder–Mead on `f` from the best three feasible points. The answer's evaluations count
+    /// the grid's; `progress` is called with the refinement's so far.
+    ///
+    /// # Errors
+    /// The errors of `f`; [`Error::Invalid`] when `design` is not this grid's (another size, a
+    /// point without its value and violation) or no grid point is feasible.
+    pub fn maximise(
+        &self,
+        design: &Design,
+        f: &Objective,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Maximum> {
+        if design.points.len() != self.len() {
+            return Err(Error::Invalid(format!(
+                "the design has {} points, the grid {}",
+                design.points.len(),
+                self.len()
+            )));
+        }
+        let scored = design
+            .points
+            .iter()
+            .enumerate()
+            .map(|(k, r)| match r.as_deref() {
+                Some([v, over, ..]) => Ok(if *over > 0.0 { f64::NAN } else { *v }),
+                _ => Err(Error::Invalid(format!(
+                    "grid point {k} has no value and violation: {r:?}"
+                ))),
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        let space = &self.space;
+        let vars = space.vars();
+        let free = space.free();
+        // The point at normalised coordinates `u` (inside the box) of the free variables, the
+        // fixed ones at their bound.
+        let at = |u: &[f64]| {
+            let mut x = space.lower();
+            for (k, &i) in free.iter().enumerate() {
+                x.x[i] = vars[i].lo + (vars[i].hi - vars[i].lo) * u[k];
+            }
+            x
         };
-        let options = Options {
-            step: 0.03,
-            sd_tolerance: 1e-7,
-            max_iters: 150,
-            outside_weight: 1.0,
-            failure: Failure::Abort,
-            budget: None,
-        };
-        for &i in ranked.iter().take(3) {
-            let x = &points[i].x;
-            let u0: Vec<f64> = free
-                .iter()
-                .map(|&k| (x[k] - vars[k].lo) / (vars[k].hi - vars[k].lo))
-                .collect();
-            let run = minimise(&cost, &counter, &u0, &options)?;
-            if let Some(u) = run.best {
-                let x = at(&u);
-                let (v, over) = counter.evaluate(|| f(&x))?;
-                if over <= 0.0 && v > best_v {
-                    (best, best_v) = (x, v);
+        let told = |n: usize| progress(n as u64);
+        let counter = Counter::with_progress(&told);
+        let mut ranked: Vec<usize> = (0..scored.len())
+            .filter(|&i| scored[i].is_finite())
+            .collect();
+        if ranked.is_empty() {
+            return Err(Error::Invalid(
+                "no point of the search box satisfies the constraints".into(),
+            ));
+        }
+        ranked.sort_by(|&a, &b| scored[b].total_cmp(&scored[a]).then(a.cmp(&b)));
+        let (mut best, mut best_v) = (self.point(ranked[0]), scored[ranked[0]]);
+        if !free.is_empty() {
+            // A violation costs far more than any gain, 1e3 per unit; a step outside the box 1
+            // per unit of normalised distance. A failed evaluation is the search's error.
+            let cost = |u: &[f64]| -> Result<f64> {
+                let (v, over) = f(&at(u))?;
+                Ok(-v + over * 1e3)
+            };
+            let options = Options {
+                step: 0.03,
+                sd_tolerance: 1e-7,
+                max_iters: 150,
+                outside_weight: 1.0,
+                failure: Failure::Abort,
+                budget: None,
+            };
+            for &i in ranked.iter().take(3) {
+                let x = self.point(i).x;
+                let u0: Vec<f64> = free
+                    .iter()
+                    .map(|&k| (x[k] - vars[k].lo) / (vars[k].hi - vars[k].lo))
+                    .collect();
+                let run = minimise(&cost, &counter, &u0, &options)?;
+                if let Some(u) = run.best {
+                    let x = at(&u);
+                    let (v, over) = counter.evaluate(|| f(&x))?;
+                    if over <= 0.0 && v > best_v {
+                        (best, best_v) = (x, v);
+                    }
                 }
             }
         }
+        Ok(Maximum {
+            x: best,
+            value: best_v,
+            evaluations: self.len() + counter.evaluations(),
+            axes: self.axes.clone(),
+            values: scored,
+        })
     }
-    Ok(Maximum {
-        x: best,
-        value: best_v,
-        evaluations: counter.evaluations(),
-        axes,
-        values: scored,
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The whole search: the grid evaluated at every point, then refined.
+    fn maximise(space: &Space, nodes: [usize; 3], f: &Objective) -> Result<Maximum> {
+        let grid = Grid::new(space, nodes)?;
+        let all: Vec<usize> = (0..grid.len()).collect();
+        let record = |x: &Point| f(x).map(|(v, over)| vec![v, over]);
+        let points = grid.evaluate(&all, &record, &|_| {})?;
+        grid.maximise(
+            &Design {
+                points,
+                elapsed_s: 0.0,
+            },
+            f,
+            &|_| {},
+        )
+    }
 
     fn space(lo: [f64; 3], hi: [f64; 3]) -> Space {
         Space::new(
@@ -341,7 +428,7 @@ mod tests {
             ))
         };
         let s = space([0.0, 0.0, 2.0], [1.0, 1.0, 2.0]);
-        let m = maximise(&s, [11, 11, 1], &f, &|_| {}).unwrap();
+        let m = maximise(&s, [11, 11, 1], &f).unwrap();
         let (x, y) = (m.x.get("x").unwrap(), m.x.get("y").unwrap());
         assert!(
             (x - 0.33).abs() < 2e-3 && (y - 0.57).abs() < 2e-3,
@@ -357,7 +444,7 @@ mod tests {
     #[test]
     fn an_empty_feasible_set_is_an_error() {
         let f = |_: &Point| -> Result<(f64, f64)> { Ok((1.0, 1.0)) };
-        assert!(maximise(&space([0.0; 3], [1.0; 3]), [3, 3, 3], &f, &|_| {}).is_err());
+        assert!(maximise(&space([0.0; 3], [1.0; 3]), [3, 3, 3], &f).is_err());
     }
 
     #[test]
@@ -371,6 +458,6 @@ mod tests {
         assert_eq!(s.free(), vec![0, 1]);
         let only_two = Space::new(s.vars()[..2].to_vec());
         let f = |_: &Point| -> Result<(f64, f64)> { Ok((1.0, 0.0)) };
-        assert!(maximise(&only_two, [3, 3, 3], &f, &|_| {}).is_err());
+        assert!(maximise(&only_two, [3, 3, 3], &f).is_err());
     }
 }

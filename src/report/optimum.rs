@@ -1,5 +1,5 @@
 //! The report of a grid-searched optimum, the same for every robot whose search is
-//! [`crate::optimise::search::maximise`]: the speed map over two drive variables with the
+//! [`crate::optimise::search::Grid`]: the speed map over two drive variables with the
 //! optimum marked and each limit's boundary drawn, speed against frequency through the optimum
 //! (curves the optimise stage computed) with the frequencies a limit excludes shaded, the
 //! robot's own figures, and the answer's table read by name from the result's drive and

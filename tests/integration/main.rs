@@ -14,4 +14,5 @@ mod pages;
 mod rolling_contact;
 mod rolling_optimise;
 mod schedules;
+mod shard;
 mod snake_recovery;

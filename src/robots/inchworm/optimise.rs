@@ -11,7 +11,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::optimise::search::{self, Point, Space, Var};
+use crate::optimise::search::{Grid, Point, Space, Var};
+use crate::optimise::shard::{Design, Evaluated};
 use crate::optimise::{After, Named, OptResult, Problem, Quantity};
 use crate::robots::inchworm::model::{Drive, Inchworm};
 
@@ -134,32 +135,78 @@ pub struct Search {
     pub at_supply_limit: Option<Vec<f64>>,
 }
 
-/// Finds the fastest drive for `problem`.
+/// What both stages rebuild from the problem file: the limits, the model and the grid.
+fn setup(problem: &Problem) -> Result<(Limits, Inchworm, Grid)> {
+    let limits = Limits::from_problem(problem)?;
+    let model = Inchworm::from_params(&problem.params)?;
+    let (flo, fhi) = limits.frequency;
+    let nodes = [9, ((fhi - flo) / 0.5).round() as usize + 1, 5];
+    let grid = Grid::new(&limits.space(), nodes)?;
+    Ok((limits, model, grid))
+}
+
+/// The drive at `x`.
+fn drive_at(x: &Point) -> Result<Drive> {
+    Drive::new(x.get("voltage")?, x.get("frequency")?, x.get("duty")?)
+}
+
+/// The objective at `x`: the steady speed (m/s) and the violation of the power cap (W).
+fn objective(limits: &Limits, model: &Inchworm, x: &Point) -> Result<(f64, f64)> {
+    let d = drive_at(x)?;
+    let over = limits
+        .power_max
+        .map_or(0.0, |pm| (model.power(&d) - pm).max(0.0));
+    // The violation in W: the search weighs it at 1e3 a unit, so 1 mW over costs 1 m/s.
+    Ok((model.steady_speed(&d)?, over))
+}
+
+/// A search error as the problem's: the box's limits leave no feasible point.
+fn in_limits(problem: &Problem) -> impl Fn(Error) -> Error + '_ {
+    |e| Error::Config {
+        path: problem.path.clone(),
+        key: "limits".into(),
+        message: e.to_string(),
+    }
+}
+
+/// The points of `problem`'s grid (its design).
+///
+/// # Errors
+/// Limit errors.
+pub fn design_size(problem: &Problem) -> Result<usize> {
+    Ok(setup(problem)?.2.len())
+}
+
+/// The grid points `indices` of `problem`: speed (m/s) and the power cap's violation (W).
+///
+/// # Errors
+/// Limit and model errors.
+pub fn evaluate_design(
+    problem: &Problem,
+    indices: &[usize],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Evaluated>> {
+    let (limits, model, grid) = setup(problem)?;
+    let record = |x: &Point| objective(&limits, &model, x).map(|(v, over)| vec![v, over]);
+    grid.evaluate(indices, &record, progress)
+        .map_err(in_limits(problem))
+}
+
+/// Finds the fastest drive for `problem` from its evaluated grid ([`evaluate_design`]).
 ///
 /// # Errors
 /// Limit and model errors; [`Error::Config`] when no grid point satisfies the power cap.
-pub fn optimise(problem: &Problem, progress: &(dyn Fn(u64) + Sync)) -> Result<(OptResult, Search)> {
+pub fn optimise_from(
+    problem: &Problem,
+    design: &Design,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(OptResult, Search)> {
     let start = std::time::Instant::now();
-    let limits = Limits::from_problem(problem)?;
-    let model = Inchworm::from_params(&problem.params)?;
+    let (limits, model, grid) = setup(problem)?;
     let space = limits.space();
-    let drive_at = |x: &Point| Drive::new(x.get("voltage")?, x.get("frequency")?, x.get("duty")?);
-    let objective = |x: &Point| -> Result<(f64, f64)> {
-        let d = drive_at(x)?;
-        let over = limits
-            .power_max
-            .map_or(0.0, |pm| (model.power(&d) - pm).max(0.0));
-        // The violation in W: the search weighs it at 1e3 a unit, so 1 mW over costs 1 m/s.
-        Ok((model.steady_speed(&d)?, over))
-    };
-    let (flo, fhi) = limits.frequency;
-    let grid = [9, ((fhi - flo) / 0.5).round() as usize + 1, 5];
-    let found =
-        search::maximise(&space, grid, &objective, progress).map_err(|e| Error::Config {
-            path: problem.path.clone(),
-            key: "limits".into(),
-            message: e.to_string(),
-        })?;
+    let found = grid
+        .maximise(design, &|x| objective(&limits, &model, x), progress)
+        .map_err(in_limits(problem))?;
     let (x, speed) = (&found.x, found.value);
     let drive = drive_at(x)?;
     let (params_source, stderr, warnings) =
@@ -218,8 +265,9 @@ pub fn optimise(problem: &Problem, progress: &(dyn Fn(u64) + Sync)) -> Result<(O
     out.params_source = params_source;
     out.evaluations = found.evaluations;
     out.warnings = warnings;
-    out.elapsed_s = start.elapsed().as_secs_f64();
+    out.elapsed_s = design.elapsed_s + start.elapsed().as_secs_f64();
     // The curves the report draws: speed against frequency through the optimum.
+    let (flo, fhi) = limits.frequency;
     let line: Vec<f64> = (0..=80)
         .map(|i| flo + (fhi - flo) * i as f64 / 80.0)
         .collect();

@@ -148,7 +148,8 @@ pub fn optimum_report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robots::inchworm::optimise::optimise;
+    use crate::optimise::shard::Design;
+    use crate::robots::inchworm::optimise::{design_size, evaluate_design, optimise_from};
 
     /// Every text of the SVG at `path`, joined by spaces (a wrapped caption reads whole again).
     fn text_of(path: &Path) -> String {
@@ -172,7 +173,12 @@ mod tests {
         )
         .unwrap();
         let (problem, _) = crate::robots::registry().read_problem(&toml).unwrap();
-        let (opt, search) = optimise(&problem, &|_| {}).unwrap();
+        let all: Vec<usize> = (0..design_size(&problem).unwrap()).collect();
+        let design = Design {
+            points: evaluate_design(&problem, &all, &|_| {}).unwrap(),
+            elapsed_s: 0.0,
+        };
+        let (opt, search) = optimise_from(&problem, &design, &|_| {}).unwrap();
         optimum_report(&problem, &opt, &search, d.path()).unwrap();
         let speed = opt.predicted.get("speed").unwrap().value;
         let frequency = opt.schedule.value("frequency");

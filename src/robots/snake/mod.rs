@@ -16,6 +16,7 @@ use crate::data::{Commands, Kind};
 use crate::error::{Error, Result};
 use crate::experiment::{Experiment, TrackObjective};
 use crate::io::{self, csv::Rows};
+use crate::optimise::shard::{Design, Evaluated};
 use crate::optimise::Problem;
 use crate::params::{ParamSet, ParamSpec};
 use crate::robot::{
@@ -184,12 +185,26 @@ impl Robot for SnakeRobot {
         optimise::Limits::from_problem(problem).map(drop)
     }
 
-    fn optimise<'a>(
+    fn design_size(&self, problem: &Problem) -> Result<usize> {
+        optimise::design_size(problem)
+    }
+
+    fn evaluate_design(
+        &self,
+        problem: &Problem,
+        indices: &[usize],
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<Vec<Evaluated>> {
+        optimise::evaluate_design(problem, indices, progress)
+    }
+
+    fn optimise_from<'a>(
         &self,
         problem: &'a Problem,
+        design: &Design,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<Box<dyn Optimised + 'a>> {
-        let (optimum, search) = optimise::optimise(problem, progress)?;
+        let (optimum, search) = optimise::optimise_from(problem, design, progress)?;
         Ok(Box::new(Optimum {
             problem,
             optimum,

@@ -9,14 +9,12 @@
 //! each of 5 phase lags, in parallel); the speed's standard error comes from the fit's covariance
 //! ([`crate::fit::propagate`]).
 
-use std::collections::HashMap;
-use std::sync::Mutex;
-
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::optimise::search::{self, Point, Space, Var};
+use crate::optimise::search::{Grid, Point, Space, Var};
+use crate::optimise::shard::{Design, Evaluated};
 use crate::optimise::{Named, OptResult, Problem, Quantity};
 use crate::robots::snake::model::{Gait, Snake, PSI};
 
@@ -135,45 +133,87 @@ pub struct SnakeSearch {
     pub body: crate::robots::snake::figures::Body,
 }
 
-/// Finds the fastest straight gait for `problem`.
+/// What both stages rebuild from the problem file: the limits, the model and the grid (20 × 20
+/// over frequency × pressure at each of 5 phase lags).
+fn setup(problem: &Problem) -> Result<(Limits, Snake, Grid)> {
+    let limits = Limits::from_problem(problem)?;
+    let model = Snake::from_params(&problem.params)?;
+    let grid = Grid::new(&limits.space(), [20, 20, 5])?;
+    Ok((limits, model, grid))
+}
+
+/// The gait at `x`.
+fn gait_at(x: &Point) -> Result<Gait> {
+    Gait::new(x.get("pressure")?, x.get("frequency")?, x.get("phase_lag")?)
+}
+
+/// The mean speed (m/s) and the final heading drift (rad) of the gait at `x`.
+fn run(model: &Snake, limits: &Limits, x: &Point) -> Result<(f64, f64)> {
+    let r = model.simulate(gait_at(x)?, limits.duration, limits.duration)?;
+    let drift = r.heading.last().copied().unwrap_or(0.0).abs();
+    Ok((r.mean_speed, drift))
+}
+
+/// The objective: the speed and the drift beyond the bound.
+fn objective(model: &Snake, limits: &Limits, x: &Point) -> Result<(f64, f64)> {
+    let (v, drift) = run(model, limits, x)?;
+    Ok((v, (drift - limits.heading_drift_max).max(0.0)))
+}
+
+/// A search error as the problem's: no gait keeps the heading within the bound.
+fn in_limits(problem: &Problem) -> impl Fn(Error) -> Error + '_ {
+    |e| Error::Config {
+        path: problem.path.clone(),
+        key: "limits.heading_drift_max".into(),
+        message: e.to_string(),
+    }
+}
+
+/// The points of `problem`'s grid (its design).
+///
+/// # Errors
+/// Limit errors.
+pub fn design_size(problem: &Problem) -> Result<usize> {
+    Ok(setup(problem)?.2.len())
+}
+
+/// The grid points `indices` of `problem`: speed (m/s), the drift beyond the bound and the drift
+/// (rad), which the report draws at the excluded nodes too.
+///
+/// # Errors
+/// Limit and model errors.
+pub fn evaluate_design(
+    problem: &Problem,
+    indices: &[usize],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Evaluated>> {
+    let (limits, model, grid) = setup(problem)?;
+    let record = |x: &Point| {
+        let (v, drift) = run(&model, &limits, x)?;
+        Ok(vec![v, (drift - limits.heading_drift_max).max(0.0), drift])
+    };
+    grid.evaluate(indices, &record, progress)
+        .map_err(in_limits(problem))
+}
+
+/// Finds the fastest straight gait for `problem` from its evaluated grid ([`evaluate_design`]).
 ///
 /// # Errors
 /// Limit and model errors; [`Error::Config`] when no gait keeps the heading within the bound.
-pub fn optimise(
+pub fn optimise_from(
     problem: &Problem,
+    design: &Design,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<(OptResult, SnakeSearch)> {
     let start = std::time::Instant::now();
-    let limits = Limits::from_problem(problem)?;
-    let model = Snake::from_params(&problem.params)?;
+    let (limits, model, grid) = setup(problem)?;
     let space = limits.space();
-    let gait_at =
-        |x: &Point| Gait::new(x.get("pressure")?, x.get("frequency")?, x.get("phase_lag")?);
-    let run = |x: &Point| -> Result<(f64, f64)> {
-        let gait = gait_at(x)?;
-        let r = model.simulate(gait, limits.duration, limits.duration)?;
-        let drift = r.heading.last().copied().unwrap_or(0.0).abs();
-        Ok((r.mean_speed, drift))
-    };
-    // Every evaluation's speed and drift by point: the search keeps only allowed values, the
-    // report draws the excluded nodes' speeds and the drift's boundary too.
-    let seen = Mutex::new(HashMap::new());
-    let objective = |x: &Point| -> Result<(f64, f64)> {
-        let (v, drift) = run(x)?;
-        if let Ok(mut seen) = seen.lock() {
-            seen.insert(bits(x.values()), (v, drift));
-        }
-        Ok((v, (drift - limits.heading_drift_max).max(0.0)))
-    };
-    let found =
-        search::maximise(&space, [20, 20, 5], &objective, progress).map_err(|e| Error::Config {
-            path: problem.path.clone(),
-            key: "limits.heading_drift_max".into(),
-            message: e.to_string(),
-        })?;
+    let found = grid
+        .maximise(design, &|x| objective(&model, &limits, x), progress)
+        .map_err(in_limits(problem))?;
     let x = &found.x;
     let best = gait_at(x)?;
-    let (speed, drift) = run(x)?;
+    let (speed, drift) = run(&model, &limits, x)?;
     let (params_source, stderr, warnings) =
         problem.propagate(&|q| Snake::from_params(q)?.mean_speed(best, limits.duration))?;
     let mut active = Vec::new();
@@ -211,7 +251,7 @@ pub fn optimise(
     out.params_source = params_source;
     out.evaluations = found.evaluations;
     out.warnings = warnings;
-    out.elapsed_s = start.elapsed().as_secs_f64();
+    out.elapsed_s = design.elapsed_s + start.elapsed().as_secs_f64();
     // The curve the report draws: speed against frequency through the optimum.
     let (flo, fhi) = limits.frequency;
     let line: Vec<f64> = (0..=30)
@@ -221,7 +261,7 @@ pub fn optimise(
         .par_iter()
         .map(|f| {
             let x = space.point(vec![*f, best.pressure, best.phase_lag]);
-            run(&x).map(|(v, drift)| (v * 1e3, drift))
+            run(&model, &limits, &x).map(|(v, drift)| (v * 1e3, drift))
         })
         .collect::<Result<Vec<(f64, f64)>>>()?
         .into_iter()
@@ -229,22 +269,29 @@ pub fn optimise(
     let body = crate::robots::snake::figures::body(&model, &best)?;
     // The map's slice: the grid's phase lag nearest the best, as `found.slice01` takes it.
     let [fs, ps, lags] = &found.axes;
-    let map_lag = lags
+    let (k, map_lag) = lags
         .iter()
         .copied()
+        .enumerate()
         .min_by(|a, b| {
-            (a - best.phase_lag)
+            (a.1 - best.phase_lag)
                 .abs()
-                .total_cmp(&(b - best.phase_lag).abs())
+                .total_cmp(&(b.1 - best.phase_lag).abs())
         })
-        .unwrap_or(best.phase_lag);
-    let seen = seen.into_inner().unwrap_or_default();
-    let at = |f: f64, p: f64| seen.get(&bits(&[f, p, map_lag])).copied();
-    let nodes = |pick: fn((f64, f64)) -> f64| -> Vec<Vec<f64>> {
-        fs.iter()
-            .map(|&f| {
-                ps.iter()
-                    .map(|&p| at(f, p).map_or(f64::NAN, pick))
+        .unwrap_or((0, best.phase_lag));
+    // The map's nodes from the grid's records: the speed and the drift also where the heading
+    // drifts too far (the search keeps only allowed values; the report draws the excluded
+    // nodes' speeds and the drift's boundary too).
+    let nodes = |pick: usize| -> Vec<Vec<f64>> {
+        (0..fs.len())
+            .map(|i| {
+                (0..ps.len())
+                    .map(|j| {
+                        design.points[(i * ps.len() + j) * lags.len() + k]
+                            .as_ref()
+                            .and_then(|r| r.get(pick).copied())
+                            .unwrap_or(f64::NAN)
+                    })
                     .collect()
             })
             .collect()
@@ -254,8 +301,8 @@ pub fn optimise(
         SnakeSearch {
             limits,
             best,
-            map: (fs.clone(), ps.clone(), nodes(|(v, _)| v)),
-            drift: nodes(|(_, d)| d),
+            map: (fs.clone(), ps.clone(), nodes(0)),
+            drift: nodes(2),
             map_lag,
             line,
             at_optimum,
@@ -263,10 +310,4 @@ pub fn optimise(
             body,
         },
     ))
-}
-
-/// A point's coordinates as bits: the key of an evaluation (grid nodes are the same `f64`s
-/// whenever they are built from the same axes).
-fn bits(x: &[f64]) -> Vec<u64> {
-    x.iter().map(|v| v.to_bits()).collect()
 }

@@ -2,7 +2,7 @@
 //! objective and, for the slope objective, the bisection for the steepest slope that still rolls.
 
 use super::{Goal, Limits, Vars};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::robots::rolling::model::simulate::{contact, Prepared, Setup, Trajectory};
 use crate::robots::rolling::model::Rolling;
 
@@ -21,6 +21,47 @@ pub struct Evaluation {
     pub max_slope: Option<f64>,
     /// First cycle's stride on that slope (m).
     pub stride_at_max_slope: Option<f64>,
+}
+
+impl Evaluation {
+    /// As a design record (`sorofit sweep`'s part files): `value`, `speed`, `stride`, `rolled`
+    /// (1 or 0), then `max_slope` and `stride_at_max_slope` when there are (both or neither).
+    pub fn record(&self) -> Vec<f64> {
+        let mut r = vec![
+            self.value,
+            self.speed,
+            self.stride,
+            f64::from(u8::from(self.rolled)),
+        ];
+        if let (Some(s), Some(at)) = (self.max_slope, self.stride_at_max_slope) {
+            r.extend([s, at]);
+        }
+        r
+    }
+
+    /// The evaluation a [`Evaluation::record`] holds.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a record of another shape.
+    pub fn from_record(r: &[f64]) -> Result<Evaluation> {
+        let (slope, at) = match r.len() {
+            4 => (None, None),
+            6 => (Some(r[4]), Some(r[5])),
+            n => {
+                return Err(Error::Invalid(format!(
+                    "a rolling design record has 4 or 6 numbers, got {n}"
+                )))
+            }
+        };
+        Ok(Evaluation {
+            value: r[0],
+            speed: r[1],
+            stride: r[2],
+            rolled: r[3] != 0.0,
+            max_slope: slope,
+            stride_at_max_slope: at,
+        })
+    }
 }
 
 /// The largest `s` in [`lo`, `hi`) with `rolls(s)` = `Some(_)`, by bisection to width `tol`,
@@ -119,6 +160,28 @@ fn first_stride(run: &Trajectory) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn records_hold_evaluations_exactly() {
+        let level = Evaluation {
+            value: 21.25,
+            speed: 0.02125,
+            stride: 0.1062,
+            rolled: true,
+            max_slope: None,
+            stride_at_max_slope: None,
+        };
+        let steep = Evaluation {
+            rolled: false,
+            max_slope: Some(0.2),
+            stride_at_max_slope: Some(0.05),
+            ..level
+        };
+        for e in [level, steep] {
+            assert_eq!(Evaluation::from_record(&e.record()).unwrap(), e);
+        }
+        assert!(Evaluation::from_record(&[1.0; 5]).is_err());
+    }
 
     #[test]
     fn bisection_finds_a_threshold_to_the_tolerance() {

@@ -64,6 +64,7 @@ mod sweep;
 
 use crate::error::{Error, Result};
 use crate::optimise::search::{Point, Space};
+use crate::optimise::shard::{Design, Evaluated};
 use crate::optimise::{After, Named, OptResult, Problem, Quantity};
 use crate::robots::rolling::model::schedule::{Phase, Schedule};
 use crate::robots::rolling::model::simulate::{contact, Prepared, Setup};
@@ -74,7 +75,7 @@ pub use evaluate::{bisect_max, evaluate, Evaluation};
 pub use limits::Limits;
 use output::{performance, schedule_named};
 pub use output::{schedule_csv, schedule_csv_name, RollingSearch};
-pub use search::{search, Found};
+pub use search::{search, search_from, Found};
 pub use snapshots::{pressure_curve, snapshots, world_profile, PressureCurve, Snapshot};
 pub use sweep::{slope_sweep, sweep_max_slope, SweepPoint};
 
@@ -173,33 +174,102 @@ pub enum Goal {
     Slope,
 }
 
-/// Finds the best schedule for `problem` (objective `speed` or `slope`).
+/// The objective of `problem`.
+///
+/// # Errors
+/// [`Error::Config`] for one the robot does not have.
+fn goal(problem: &Problem) -> Result<Goal> {
+    match problem.objective.as_str() {
+        "speed" => Ok(Goal::Speed),
+        "slope" => Ok(Goal::Slope),
+        other => Err(Error::Config {
+            path: problem.path.clone(),
+            key: "objective".into(),
+            message: format!("`{other}`: expected `speed` or `slope` for model rolling"),
+        }),
+    }
+}
+
+/// The design of `problem` ([`search::design`]): the paper schedule, clamped into the box, then
+/// the Latin hypercube.
+///
+/// # Errors
+/// Limit errors.
+fn problem_design(problem: &Problem) -> Result<(Limits, Vec<Vars>)> {
+    let limits = Limits::from_problem(problem)?;
+    let points = search::design(&limits, Some(Vars::paper()))?;
+    Ok((limits, points))
+}
+
+/// The points of `problem`'s design.
+///
+/// # Errors
+/// Limit errors.
+pub fn design_size(problem: &Problem) -> Result<usize> {
+    Ok(problem_design(problem)?.1.len())
+}
+
+/// The design points `indices` of `problem`, evaluated ([`Evaluation::record`]; `None` where
+/// the evaluation failed, which the search scores infeasible).
+///
+/// # Errors
+/// Objective, limit and model errors; [`Error::Invalid`] for an index outside the design.
+pub fn evaluate_design(
+    problem: &Problem,
+    indices: &[usize],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Evaluated>> {
+    let goal = goal(problem)?;
+    let (limits, points) = problem_design(problem)?;
+    let model = Rolling::from_params(&problem.params)?;
+    let chosen = indices
+        .iter()
+        .map(|&k| {
+            points
+                .get(k)
+                .copied()
+                .ok_or_else(|| Error::Invalid(format!("design point {k} of {}", points.len())))
+        })
+        .collect::<Result<Vec<Vars>>>()?;
+    Ok(
+        search::evaluate_design(&model, &limits, goal, &chosen, progress)
+            .into_iter()
+            .map(|e| e.map(|e| e.record()))
+            .collect(),
+    )
+}
+
+/// Finds the best schedule for `problem` (objective `speed` or `slope`) from its evaluated
+/// design ([`evaluate_design`]).
 ///
 /// # Errors
 /// [`Error::Config`] for a bad objective or limits; model errors; any failure of the paper
-/// schedule's evaluation.
-pub fn optimise(
+/// schedule's evaluation; [`Error::Invalid`] for a design that is not `problem`'s.
+pub fn optimise_from(
     problem: &Problem,
+    design: &Design,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<(OptResult, RollingSearch)> {
     let started = std::time::Instant::now();
-    let goal = match problem.objective.as_str() {
-        "speed" => Goal::Speed,
-        "slope" => Goal::Slope,
-        other => {
-            return Err(Error::Config {
-                path: problem.path.clone(),
-                key: "objective".into(),
-                message: format!("`{other}`: expected `speed` or `slope` for model rolling"),
-            })
-        }
-    };
-    let limits = Limits::from_problem(problem)?;
+    let goal = goal(problem)?;
+    let (limits, points) = problem_design(problem)?;
+    if design.points.len() != points.len() {
+        return Err(Error::Invalid(format!(
+            "the design has {} points, the problem's {}",
+            design.points.len(),
+            points.len()
+        )));
+    }
+    let scored = points
+        .into_iter()
+        .zip(&design.points)
+        .map(|(v, r)| Ok((v, r.as_deref().map(Evaluation::from_record).transpose()?)))
+        .collect::<Result<Vec<_>>>()?;
     let model = Rolling::from_params(&problem.params)?;
     let paper_vars = Vars::paper();
     let paper_prep = Prepared::new(&model, &paper_vars.schedule()?, limits.cycles)?;
     let paper_eval = evaluate_prepared(&model, &paper_prep, &limits, goal)?;
-    let found = search(&model, &limits, goal, Some(paper_vars), progress)?;
+    let found = search_from(&model, &limits, goal, scored, progress)?;
     let best = found.best;
     let best_prep = Prepared::new(&model, &best.schedule()?, limits.cycles)?;
     let c = contact(&model);
@@ -342,7 +412,7 @@ pub fn optimise(
     out.params_source = params_source;
     out.evaluations = found.evaluations;
     out.warnings = warnings;
-    out.elapsed_s = started.elapsed().as_secs_f64();
+    out.elapsed_s = design.elapsed_s + started.elapsed().as_secs_f64();
     let shots = (
         snapshots(&best_prep, &tracks.0),
         snapshots(&paper_prep, &tracks.1),

@@ -58,7 +58,7 @@ impl Evaluator<'_> {
 const WORST: f64 = 1e6;
 
 /// Latin-hypercube design of `n` points in the box (seeded; fixed variables stay at `lo`).
-fn design(limits: &Limits, n: usize) -> Result<Vec<Vars>> {
+fn latin(limits: &Limits, n: usize) -> Result<Vec<Vars>> {
     let mut rng = StdRng::seed_from_u64(limits.seed);
     let space = limits.space();
     latin_hypercube(n, space.vars().len(), Draws::OffsetsFirst, &mut rng)
@@ -67,9 +67,43 @@ fn design(limits: &Limits, n: usize) -> Result<Vec<Vars>> {
         .collect()
 }
 
+/// The design the search evaluates first: `start` (clamped into the box) if given, then the
+/// Latin hypercube of `limits.design_points` points. The order is the design's flattened index
+/// that `sorofit sweep` shards.
+///
+/// # Errors
+/// Errors building a schedule's variables.
+pub fn design(limits: &Limits, start: Option<Vars>) -> Result<Vec<Vars>> {
+    let mut points = latin(limits, limits.design_points)?;
+    if let Some(s) = start {
+        points.insert(0, limits.clamp(s)?);
+    }
+    Ok(points)
+}
+
+/// Evaluates the design `points` in parallel, `None` where an evaluation failed. `progress`
+/// is called with the number done so far.
+pub fn evaluate_design(
+    model: &Rolling,
+    limits: &Limits,
+    goal: Goal,
+    points: &[Vars],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<Option<Evaluation>> {
+    let ev = Evaluator {
+        model,
+        limits,
+        goal,
+        counter: Counter::new(),
+        progress,
+        done: AtomicU64::new(0),
+    };
+    points.par_iter().map(|v| ev.eval(v)).collect()
+}
+
 /// Maximises `goal` for `model` within `limits`: the design (plus `start`, clamped into the box),
-/// then Nelder–Mead chains from the best points. `progress` is called with the number of
-/// evaluations so far.
+/// then Nelder–Mead chains from the best points ([`design`], [`evaluate_design`],
+/// [`search_from`]). `progress` is called with the number of evaluations so far.
 ///
 /// # Errors
 /// [`Error::Invalid`] when no evaluation succeeds.
@@ -80,6 +114,26 @@ pub fn search(
     start: Option<Vars>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Found> {
+    let points = design(limits, start)?;
+    let evals = evaluate_design(model, limits, goal, &points, progress);
+    let n = points.len() as u64;
+    let scored = points.into_iter().zip(evals).collect();
+    search_from(model, limits, goal, scored, &|k| progress(n + k))
+}
+
+/// [`search`] from its evaluated design `scored` (every point in the design's order, `None`
+/// where the evaluation failed): Nelder–Mead chains from the best points. The answer's counts
+/// include the design's.
+///
+/// # Errors
+/// [`Error::Invalid`] when no evaluation succeeds.
+pub fn search_from(
+    model: &Rolling,
+    limits: &Limits,
+    goal: Goal,
+    scored: Vec<(Vars, Option<Evaluation>)>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Found> {
     let ev = Evaluator {
         model,
         limits,
@@ -88,12 +142,6 @@ pub fn search(
         progress,
         done: AtomicU64::new(0),
     };
-    let mut points = design(limits, limits.design_points)?;
-    if let Some(s) = start {
-        points.insert(0, limits.clamp(s)?);
-    }
-    let scored: Vec<(Vars, Option<Evaluation>)> =
-        points.par_iter().map(|v| (*v, ev.eval(v))).collect();
     let mut ranked: Vec<(Vars, Evaluation)> = scored
         .iter()
         .filter_map(|(v, e)| e.map(|e| (*v, e)))
@@ -110,6 +158,8 @@ pub fn search(
             .map(|(v, e)| refine(&ev, &free, *v, *e))
             .collect::<Result<Vec<_>>>()?
     };
+    let evaluations = scored.len() + ev.counter.evaluations();
+    let failed = scored.iter().filter(|(_, e)| e.is_none()).count() + ev.counter.failed();
     let best = ranked
         .iter()
         .chain(&refined)
@@ -117,15 +167,14 @@ pub fn search(
         .max_by(|a, b| a.1.value.total_cmp(&b.1.value))
         .ok_or_else(|| {
             Error::Invalid(format!(
-                "rolling optimisation: all {} evaluations failed",
-                ev.counter.evaluations()
+                "rolling optimisation: all {evaluations} evaluations failed"
             ))
         })?;
     Ok(Found {
         best: best.0,
         eval: best.1,
-        evaluations: ev.counter.evaluations(),
-        failed: ev.counter.failed(),
+        evaluations,
+        failed,
         design: scored
             .into_iter()
             .map(|(v, e)| (v, e.map_or(f64::NAN, |e| e.value)))
@@ -191,7 +240,7 @@ mod tests {
     fn design_is_a_latin_hypercube_inside_the_box() {
         let l = Limits::default();
         let space = l.space();
-        let pts = design(&l, 10).unwrap();
+        let pts = latin(&l, 10).unwrap();
         assert_eq!(pts.len(), 10);
         for v in space.vars() {
             let mut strata: Vec<usize> = pts
@@ -205,6 +254,6 @@ mod tests {
             strata.sort_unstable();
             assert_eq!(strata, (0..10).collect::<Vec<_>>(), "variable {}", v.name);
         }
-        assert_eq!(design(&l, 10).unwrap(), pts, "seeded");
+        assert_eq!(latin(&l, 10).unwrap(), pts, "seeded");
     }
 }
