@@ -369,14 +369,13 @@ pub struct OptimiseParts {
 }
 
 impl OptimiseParts {
-    /// Parses `parts` (of kind [`OPTIMISE`], read from `dir`) and checks they are one complete
-    /// sweep of one problem by this sorofit ([`check_complete`]).
+    /// Parses `parts` (of kind [`OPTIMISE`], read from `dir`) and checks they are of one problem
+    /// by this sorofit, then that they are one complete sweep ([`check_complete`]).
     ///
     /// # Errors
     /// [`Error::Io`] naming a part that does not parse; [`Error::Invalid`] naming two parts
     /// that disagree, or a part of another sorofit version.
     pub fn new(dir: &Path, parts: &[PartFile]) -> Result<OptimiseParts> {
-        check_complete(dir, parts)?;
         let mut out: Vec<(PathBuf, OptimisePart)> = Vec::with_capacity(parts.len());
         for p in parts {
             let part: OptimisePart =
@@ -425,6 +424,9 @@ impl OptimiseParts {
             }
             out.push((p.path.clone(), part));
         }
+        // After the problems are compared: two sweeps' parts in one folder are two problems,
+        // not shards given twice.
+        check_complete(dir, parts)?;
         out.sort_by_key(|(_, p)| p.shard.index);
         Ok(OptimiseParts {
             dir: dir.to_path_buf(),
@@ -618,6 +620,14 @@ mod tests {
         assert_eq!(check_complete(d.path(), &p).unwrap(), 2);
         let sweep = OptimiseParts::new(d.path(), &p).unwrap();
         assert_eq!(sweep.problem(), PathBuf::from("p.toml"));
+        // Two sweeps' parts in one folder are two problems, not shards given twice.
+        let (d, mut p) = parts(&[shard(1, 2), shard(1, 2)], 10);
+        p[1].json["problem"] = "q.toml".into();
+        let e = OptimiseParts::new(d.path(), &p).unwrap_err().to_string();
+        assert!(
+            e.contains("not of one problem: problem file p.toml in"),
+            "{e}"
+        );
     }
 
     #[test]
