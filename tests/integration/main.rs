@@ -14,5 +14,6 @@ mod pages;
 mod rolling_contact;
 mod rolling_optimise;
 mod schedules;
+mod shard;
 mod snake_recovery;
 mod validate;
