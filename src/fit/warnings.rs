@@ -104,7 +104,12 @@ pub(super) fn least_squares(f: &Findings) -> Result<Vec<String>> {
     for (j, partner, r) in f.confounded {
         let p = f.fitted.param(free[*j])?;
         let lin = f.intervals.covariance[*j].map_or("none".to_string(), |(a, b)| {
-            format!("[{}, {}] {}", p.to_display(a), p.to_display(b), p.unit)
+            format!(
+                "[{}, {}] {}",
+                short(p.to_display(a)),
+                short(p.to_display(b)),
+                p.unit
+            )
         });
         warnings.push(format!(
             "`{}` is confounded with `{}` (r = {r:.4}): its 95 % interval is its profile{}; \
@@ -146,8 +151,22 @@ fn profile_text(iv: Option<ProfileInterval>, p: &crate::params::Param) -> String
     };
     format!(
         " [{}, {}] {} (the others re-fitted, within the F-test threshold){flat}",
-        p.to_display(iv.lower),
-        p.to_display(iv.upper),
+        short(p.to_display(iv.lower)),
+        short(p.to_display(iv.upper)),
         p.unit
     )
+}
+
+/// `v` to five significant digits, the precision an interval end in a sentence needs (the JSON
+/// keeps every digit).
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    let digits = (4 - v.abs().log10().floor() as i32).max(0) as usize;
+    if v.abs() < 1e-3 || v.abs() >= 1e6 {
+        format!("{v:.4e}")
+    } else {
+        format!("{v:.digits$}")
+    }
 }

@@ -341,6 +341,26 @@ fn rounded(v: f64, stderr: Option<f64>) -> String {
     }
 }
 
+/// `name`'s identifiability verdict in words (`correlated with beta`, `flat profile`).
+fn identifiability(result: &FitResult, name: &str) -> String {
+    let Some(v) = result
+        .identifiability
+        .get(name)
+        .and_then(|v| serde_json::from_value::<crate::fit::Identifiability>(v.clone()).ok())
+    else {
+        return String::new();
+    };
+    use crate::fit::Verdict;
+    match v.verdict {
+        Verdict::Determined => "determined".into(),
+        Verdict::Correlated => format!("correlated with {}", v.with.join(", ")),
+        Verdict::FlatProfile => "flat profile (not identifiable)".into(),
+        Verdict::AtBound => "at a bound".into(),
+        Verdict::Gating => "gating (scan)".into(),
+        Verdict::NoEffect => "no effect (not identifiable)".into(),
+    }
+}
+
 /// The fit's parameters for its page: the fitted ones with value, unit, standard error and
 /// intervals at the precision the error supports, and the true value when the data are synthetic
 /// with a known truth; the fixed ones collapsed into notes that say where each value came from.
@@ -412,14 +432,18 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
             interval_cell,
             other,
         ]);
+        if !result.identifiability.is_empty() {
+            row.push(identifiability(result, k));
+        }
         rows.push(row);
     }
     let mut notes = Vec::new();
     if no_stderr {
         notes.push(
-            "A blank standard error: the fit has no covariance for that parameter (a Fréchet \
-             fit has none; its interval is the indifference range, the values whose distance \
-             stays within the noise floor)."
+            "A blank standard error: the fit has no covariance for that parameter (a gating \
+             parameter's interval is read off its profile scan; a Fréchet fit has none, its \
+             interval is the indifference range, the values whose distance stays within the \
+             noise floor)."
                 .to_string(),
         );
     }
@@ -431,11 +455,25 @@ fn page_params(result: &FitResult, known: &Known) -> super::PageTable {
         ));
     }
     notes.extend(known.fixed_notes(&fixed));
+    if let Some(c) = result.condition_number {
+        notes.push(format!(
+            "Condition number of JᵀJ, its columns scaled to unit norm: {}{}.",
+            sig(c),
+            if c > 1e8 {
+                " (ill-conditioned: the data barely tell some combination of parameters apart)"
+            } else {
+                ""
+            }
+        ));
+    }
     let mut header = vec!["parameter", "value"];
     if known.has_truth() {
         header.push("true value");
     }
     header.extend(["unit", "std. error", "95 % interval", "other interval"]);
+    if !result.identifiability.is_empty() {
+        header.push("identifiability");
+    }
     super::PageTable {
         title: "Fitted parameters".into(),
         header: header.into_iter().map(String::from).collect(),

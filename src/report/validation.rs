@@ -13,8 +13,9 @@ use super::{chart_svg, panel_grid, PageTable, SeriesKind, Summary};
 use crate::error::Result;
 use crate::validate::{Coverage, Validation, METHODS};
 
-/// Panels per row of the coverage figure.
+/// Panels per row of the coverage figure, and each panel's size (pixels).
 const COLS: usize = 2;
+const PANEL: (u32, u32) = (W / 2 + 100, H * 3 / 4);
 
 /// Writes the validation's figure, page and index summary into `dir`.
 ///
@@ -29,8 +30,7 @@ pub fn write(v: &Validation, dir: &Path) -> Result<()> {
         .map(|name| panel(v, name))
         .collect::<Result<_>>()?;
     if !panels.is_empty() {
-        let rows = panels.len().div_ceil(COLS) as u32;
-        let svg = panel_grid(&panels, COLS, W * COLS as u32 / 2 + 200, rows * H * 3 / 4)?;
+        let svg = panel_grid(&panels, COLS, PANEL.0, PANEL.1)?;
         write_svg(dir, "intervals.svg", &svg, &mut figures)?;
     }
     summary(v, figures).write(dir)
@@ -106,13 +106,15 @@ fn panel(v: &Validation, name: &str) -> Result<String> {
         1,
         SeriesKind::Segments { pairs: miss },
     ));
+    // The estimates as one line (sorted, so it rises): a marker per refit would be most of the
+    // figure's bytes and hide the intervals' ends.
     c.series.push(series(
-        format!("estimate ({} refits)", rows.len()),
+        format!("estimate ({} refits, sorted)", rows.len()),
         7,
-        SeriesKind::Symbols {
+        SeriesKind::Line {
             x: (1..=rows.len()).map(|i| i as f64).collect(),
             y: rows.iter().map(|r| r.0).collect(),
-            shape: super::Shape::Disc,
+            dashed: false,
         },
     ));
     c.series.push(series(
@@ -126,7 +128,7 @@ fn panel(v: &Validation, name: &str) -> Result<String> {
     ));
     c.note =
         coverage(v, name, "ci95").map(|cv| format!("reported 95 % interval covers {}", shown(&cv)));
-    chart_svg(&c, W / 2 + 100, H * 3 / 4)
+    chart_svg(&c, PANEL.0, PANEL.1)
 }
 
 /// The page: the coverage table and the verdicts.
@@ -192,7 +194,15 @@ fn summary(v: &Validation, figures: Vec<String>) -> Summary {
                 v.replicates, v.seed, v.failed, v.not_converged
             ),
             "The truth is the nominal fit's value: the replicates were drawn from it.".into(),
-        ],
+        ]
+        .into_iter()
+        .chain(
+            v.verdicts
+                .values()
+                .filter_map(|s| s.as_str())
+                .map(|s| format!("{s}.")),
+        )
+        .collect(),
     };
     Summary {
         name: format!("{}_validation", v.name),
@@ -209,7 +219,7 @@ fn summary(v: &Validation, figures: Vec<String>) -> Summary {
             .map(String::from)
             .collect(),
         status: status.into(),
-        n: Some(used),
+        n: None,
         goodness: String::new(),
         headline: v
             .verdicts
@@ -231,9 +241,13 @@ fn summary(v: &Validation, figures: Vec<String>) -> Summary {
             ["sorofit".into(), v.provenance.sorofit_version.clone()],
         ],
         elapsed_s: Some(v.elapsed_s),
-        synthetic: vec![format!(
-            "{} replicates: synthetic, drawn from the fit (seed {})",
-            v.replicates, v.seed
-        )],
+        // The replicates are synthetic by construction; the banner names what the nominal fit
+        // itself was fitted to, when that is synthetic too.
+        synthetic: v
+            .provenance
+            .datasets
+            .iter()
+            .filter_map(|d| Some(format!("{}: {}", d.path, d.synthetic.as_ref()?)))
+            .collect(),
     }
 }
