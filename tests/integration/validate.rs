@@ -135,3 +135,32 @@ fn zero_replicates_is_an_error() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--replicates must be at least 1"), "{err}");
 }
+
+#[test]
+fn snake_tracks_compared_from_their_first_frame_are_redrawn_about_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = repo().join("fits/snake.toml");
+    let o = sorofit(
+        &[
+            "validate",
+            toml.to_str().unwrap(),
+            "--replicates",
+            "1",
+            "--out",
+            "v.json",
+            "--report",
+            "rep",
+            "--quiet",
+        ],
+        dir.path(),
+        None,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("v.json")).unwrap()).unwrap();
+    assert_eq!(v["failed"], 0, "{}", v["refits"]);
+    // A replicate refitted near the truth: its RMS normalised residual is of order one.
+    let rmse = v["refits"][0]["rmse"].as_f64().unwrap();
+    assert!((0.7..1.4).contains(&rmse), "rmse {rmse}");
+}
