@@ -221,13 +221,18 @@ fn summary(v: &Validation, figures: Vec<String>) -> Summary {
         status: status.into(),
         n: None,
         goodness: String::new(),
-        headline: v
-            .verdicts
-            .values()
-            .filter_map(|s| s.as_str())
-            .map(String::from)
-            .collect::<Vec<_>>()
-            .join(" "),
+        // One line for the overview: each parameter's reported-interval coverage; the
+        // sentences are on the page.
+        headline: format!(
+            "ci95 coverage over {used} refits: {}",
+            v.truth
+                .keys()
+                .filter_map(
+                    |n| coverage(v, n, "ci95").map(|c| format!("{n} {:.1} %", 100.0 * c.fraction))
+                )
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
         tables: vec![table],
         provenance: vec![
             ["experiment".into(), v.provenance.config_sha256.clone()],
