@@ -32,6 +32,10 @@ use crate::robot::Robot;
 /// The interval methods coverage is measured for, in the order the JSON and the page list them.
 pub const METHODS: [&str; 4] = ["ci95", "covariance", "profile", "bootstrap"];
 
+/// The most replicates one validation draws: their datasets are held in memory together (a
+/// snake campaign's tracks are about 0.2 MB a replicate).
+pub const MAX_REPLICATES: usize = 10_000;
+
 /// Nominal coverage of every interval sorofit reports.
 pub const NOMINAL: f64 = 0.95;
 
@@ -131,8 +135,8 @@ pub fn replicate_seed(seed: u64, r: usize) -> u64 {
 /// `progress` is told the refits finished so far.
 ///
 /// # Errors
-/// The nominal fit's errors; [`Error::Invalid`] when no replicate is asked for or the robot's
-/// fit cannot draw replicates.
+/// The nominal fit's errors; [`Error::Invalid`] when no replicate or more than
+/// [`MAX_REPLICATES`] are asked for, or the robot's fit cannot draw replicates.
 pub fn validate(
     exp: &Experiment,
     robot: &dyn Robot,
@@ -143,6 +147,12 @@ pub fn validate(
     let start = Instant::now();
     if replicates == 0 {
         return Err(Error::Invalid("--replicates must be at least 1".into()));
+    }
+    if replicates > MAX_REPLICATES {
+        return Err(Error::Invalid(format!(
+            "--replicates {replicates}: at most {MAX_REPLICATES} (every replicate's data are drawn \
+             before the refits and held in memory; 200 already give each coverage to ±3 %)"
+        )));
     }
     let nominal = robot.fit(exp, &|_| {})?;
     let truth_fit = nominal.result().clone();

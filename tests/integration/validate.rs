@@ -123,7 +123,7 @@ fn a_fit_that_cannot_draw_replicates_is_refused_with_its_reason() {
 }
 
 #[test]
-fn zero_replicates_is_an_error() {
+fn zero_or_too_many_replicates_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let toml = pull_test(dir.path());
     let o = sorofit(
@@ -134,6 +134,19 @@ fn zero_replicates_is_an_error() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("--replicates must be at least 1"), "{err}");
+    let o = sorofit(
+        &[
+            "validate",
+            toml.to_str().unwrap(),
+            "--replicates",
+            "1000000000",
+        ],
+        dir.path(),
+        None,
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("at most 10000"), "{err}");
 }
 
 #[test]
