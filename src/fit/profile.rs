@@ -1,7 +1,7 @@
 //! Profile-likelihood intervals (steps 4, 7 and 8 of [`super`]'s doc; Venzon & Moolgavkar 1988):
 //! the F-test threshold a one-parameter profile is held to ([`f_threshold`]), the interval of a
 //! gating parameter read off its scan ([`profile_interval`]), the walk-and-bisect intervals of
-//! smooth parameters ([`confound_profiles`]), and their union over the gating parameters'
+//! smooth parameters ([`profiles_at`]), and their union over the gating parameters'
 //! accepted scan points ([`carried_profiles`]).
 //!
 //! Hand-written because each profile point is a bounded least-squares re-fit with some
@@ -30,7 +30,8 @@ pub(super) struct Profiles {
 }
 
 /// Steps of the walk out from the optimum (doubling from one standard error: 2⁴⁰ of them is
-/// past any bound) and bisections of the crossing (to 1/64 of the last step: a fiftieth of a standard error, finer than the F threshold itself is known).
+/// past any bound) and bisections of the crossing (to 1/64 of the bracket: 1/64 of a standard
+/// error where the profile is near quadratic, finer than the F threshold itself is known).
 const PROFILE_WALK: usize = 40;
 const PROFILE_BISECT: usize = 6;
 
@@ -38,7 +39,7 @@ const PROFILE_BISECT: usize = 6;
 /// parameters) at the optimum `x`: each end found by [`profile_end`], all ends in parallel.
 /// `pinned` are held at their values throughout (the gating parameters, already profiled).
 #[allow(clippy::too_many_arguments)]
-pub(super) fn confound_profiles(
+fn profiles_at(
     f: &dyn Residuals,
     x: &[f64],
     which: &[usize],
@@ -83,7 +84,7 @@ pub(super) fn confound_profiles(
 }
 
 /// Profile intervals of `which` that carry the gating parameters' uncertainty: the union of
-/// [`confound_profiles`] from each point of `starts` (the optimum first, then every gating-scan
+/// [`profiles_at`] from each point of `starts` (the optimum first, then every gating-scan
 /// point whose cost is within `threshold`, each with its gating values pinned), all against the
 /// one threshold. The profile over a gating parameter and the smooth ones together is the least
 /// cost over both; at scan resolution that is the least over the accepted scan points, whose
@@ -103,7 +104,7 @@ pub(super) fn carried_profiles(
 ) -> Profiles {
     let mut out: Option<Profiles> = None;
     for x in starts {
-        let p = confound_profiles(f, x, which, stderr, pinned, bounds, opts, threshold);
+        let p = profiles_at(f, x, which, stderr, pinned, bounds, opts, threshold);
         out = Some(match out {
             None => p,
             Some(mut acc) => {
@@ -308,7 +309,7 @@ mod tests {
             &fit.residuals,
         );
         let threshold = f_threshold(fit.cost, 10, 2);
-        let prof = confound_profiles(
+        let prof = profiles_at(
             c,
             &fit.x,
             which,

@@ -20,8 +20,10 @@ use crate::numeric::stats::chi2_sf;
 /// two, the blocks of estimated noise rescaled in `scales` (and `counted` reweighted) by their
 /// RMS residuals after the first. Only the first pass searches from several starts (`starts`,
 /// default 8 when there are `gating` parameters, else 1), and every pass but the last profiles
-/// the gating parameters on a coarse grid. Returns the last pass's solution and the evaluations
-/// and failed evaluations of all passes.
+/// the gating parameters on a coarse grid. With every noise known and a cost far in its χ² tail,
+/// the first pass's scan is searched again from more starts with wider difference steps (the
+/// rescue below). Returns the last pass's solution and the evaluations and failed evaluations of
+/// all passes.
 ///
 /// # Errors
 /// [`Error::Invalid`] naming the experiment file when the model cannot be evaluated at the
